@@ -276,8 +276,9 @@ def test_compiled_model_is_immutable(models, derived):
     assert cm.coordinate_names == ("x_A", "y_A", "beta", "alpha1", "alpha2")
     assert cm.speed_names == ("alpha1_dot", "alpha2_dot")
     assert cm.input_names == ("M1", "M2")
-    assert cm.parameter_names == tuple(derived("amigobot").parameters)
-    assert cm.parameters == {n: p.value for n, p in derived("amigobot").parameters.items()}
+    assert cm.parameter_names == (*derived("amigobot").parameters, "sign_smoothing_speed")
+    assert cm.parameters == {**{n: p.value for n, p in derived("amigobot").parameters.items()},
+                             "sign_smoothing_speed": 0.0}
 
 
 # --------------------------------------------------------------------------- cache, fallback
@@ -358,18 +359,97 @@ def test_sources_are_printed_from_cse(derived):
                       ("void appell_inverse(const double *q, const double *u, "
                        "const double *udot, const double *p, double *Q)")):
         assert signature in c
-    assert "const double t0 = " in c and "> 0) - (" in c and "#include <math.h>" in c
+    assert "const double t0 = " in c and "(x > 0.0) - (x < 0.0)" in c and "#include <math.h>" in c
     py = codegen.numpy_source(model)
     compile(py, "<generated>", "exec")
     assert "t0 = " in py and "math.cos(q[5])" in py and "_sign(" in py
     namespace = {}
     exec(compile(py, "<generated>", "exec"), namespace)
-    assert [namespace["_sign"](x) for x in (-2.0, 0.0, -0.0, 3.0)] == [-1.0, 0.0, 0.0, 1.0]
+    assert [namespace["_sign"](x, 0.0) for x in (-2.0, 0.0, -0.0, 3.0)] == [-1.0, 0.0, 0.0, 1.0]
+    assert namespace["_sign"](1e-3, 1e-3) == pytest.approx(np.tanh(1.0), rel=1e-15)
     lay = codegen.layout(model)
     assert lay.coordinates == tuple(s.name for s in model.q)
-    assert lay.parameters == tuple(model.parameters) and lay.square_inputs
+    assert lay.parameters == (*model.parameters, codegen.SIGN_SMOOTHING) and lay.square_inputs
 
 
 def test_compile_model_takes_a_robot_name(tmp_path):
     cm = compile_model("amigobot", backend="numpy")
     assert cm.name == "amigobot" and cm.m == 2
+
+
+# --------------------------------------------------------------------------- q-ddot, RK4 loop, sign
+
+
+@pytest.mark.parametrize("backend", ["c", "numpy"])
+@pytest.mark.parametrize("name", ROBOTS)
+def test_qddot_is_the_time_derivative_of_qdot(models, derived, name, backend):
+    """q-ddot(q, u, u-dot) against a central difference of D(q(t)) u(t) along a motion."""
+    if backend not in models[name]:
+        pytest.skip("no C compiler on this machine")
+    cm = models[name][backend]
+    for q, u, _, udot in states(derived(name), 5, seed=11):
+        h = 1e-6
+        ahead = cm.qdot(q + h * cm.qdot(q, u), u + h * udot)
+        behind = cm.qdot(q - h * cm.qdot(q, u), u - h * udot)
+        close(cm.qddot(q, u, udot), (ahead - behind) / (2 * h), rtol=1e-7)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_rk4_batch_steps_exactly_like_the_python_rk4(models, derived, name):
+    """Bit for bit: the loop in C (or generated Python) and simulate(method='rk4')."""
+    from appell.simulate import simulate
+    for backend, cm in models[name].items():
+        rows = list(states(derived(name), 3, seed=5))
+        x = np.array([np.concatenate([q, 0.1 * u]) for q, u, _, _ in rows])
+        tau = np.array([t for _, _, t, _ in rows])
+        start = x.copy()
+        assert cm.rk4_batch(x, tau, 0.01, 50) == 0
+        for i in range(len(rows)):
+            run = simulate(cm, start[i, :cm.n], start[i, cm.n:], tau[i], 0.5, method="rk4",
+                           dt=0.01)
+            assert np.array_equal(x[i], np.concatenate([run.q[-1], run.u[-1]])), backend
+
+
+@pytest.mark.parametrize("backend", ["c", "numpy"])
+def test_rk4_batch_takes_one_parameter_set_per_row(models, backend):
+    if backend not in models["amigobot"]:
+        pytest.skip("no C compiler on this machine")
+    cm = models["amigobot"][backend]
+    heavy = cm.with_parameters(m3=7.0, Iz3=0.1)
+    P = np.array([cm.parameter_vector, heavy.parameter_vector])
+    x = np.zeros((2, cm.n + cm.m))
+    tau = np.array([[0.05, 0.04], [0.05, 0.04]])
+    cm.rk4_batch(x, tau, 0.01, 100, parameters=P)
+    alone = np.zeros((1, cm.n + cm.m))
+    heavy.rk4_batch(alone, tau[:1], 0.01, 100)
+    assert np.array_equal(x[1], alone[0])
+    assert abs(x[1, 0]) < abs(x[0, 0])          # the heavier robot went less far
+
+
+@pytest.mark.parametrize("backend", ["c", "numpy"])
+def test_rk4_batch_reports_rows_that_diverge(models, backend):
+    if backend not in models["amigobot"]:
+        pytest.skip("no C compiler on this machine")
+    cm = models["amigobot"][backend]
+    x = np.zeros((3, cm.n + cm.m))
+    tau = np.array([[0.05, 0.04], [np.inf, 0.0], [0.0, 0.0]])
+    assert cm.rk4_batch(x, tau, 0.01, 10) == 1
+    assert np.all(np.isfinite(x)) and np.all(x[1] == 0)       # the bad row kept its start
+    with pytest.raises(ValueError, match="C-contiguous float64"):
+        cm.rk4_batch(np.zeros((3, 2)), tau, 0.01, 10)
+
+
+@pytest.mark.parametrize("backend", ["c", "numpy"])
+def test_sign_smoothing_is_tanh_of_speed_over_scale(models, backend):
+    """F = N f sign(w) exactly by default; N f tanh(w / s) with sign_smoothing_speed = s."""
+    if backend not in models["amigobot"]:
+        pytest.skip("no C compiler on this machine")
+    cm = models["amigobot"][backend]
+    p = cm.parameters
+    q, u = np.zeros(cm.n), np.array([2e-4, -5e-4])
+    lever = np.array([p["N1"] * p["f1"], p["N2"] * p["f2"]])
+    coriolis = cm.bias(q, u) - lever * np.sign(u)         # C u, tiny at these speeds
+    assert np.max(np.abs(coriolis)) < 1e-6
+    smooth = cm.with_parameters(sign_smoothing_speed=1e-3)
+    close(smooth.bias(q, u) - coriolis, lever * np.tanh(u / 1e-3), rtol=1e-10)
+    close(smooth.bias(q, [3.0, -3.0]), cm.bias(q, [3.0, -3.0]), rtol=1e-12)

@@ -45,10 +45,19 @@ Functions (the same names, arguments and meaning in both languages; the C
 * ``appell_inverse_inputs(q, u, udot, p, tau) -> int``: the inputs giving
   them, B tau = M u-dot + C u + F - Q0; 1 when B is singular, 2 when the
   model has no square affine input map (k != m or Q not affine in tau).
+* ``appell_qddot(q, u, udot, p, qddot)``: q-ddot = D u-dot + D-dot u (n).
+* ``appell_rk4_batch(count, steps, dt, x, tau, p, p_stride) -> int``: ``steps``
+  classical RK4 steps of ``dt`` for each of ``count`` states x = (q, u) (rows of
+  n + m, in place), tau held; row i uses the parameters at ``p + i * p_stride``
+  (stride 0: one shared set).  Returns the number of rows stopped early by a
+  singular M or a non-finite state (those keep their last finite state).
 * C only: ``appell_dims(int *dims)`` writes n, m, k, np.
 
-``sign(x)`` is ``((x) > 0) - ((x) < 0)`` in C and the same in Python
-(sign(0) = 0; NaN gives 0 in both).
+``sign(x)`` (dry friction, e.g. rolling resistance N f sign(w)) is exact,
+``(x > 0) - (x < 0)`` with sign(0) = 0, while the extra last parameter
+``sign_smoothing_speed`` is 0 (its default); when it is s > 0 it becomes
+tanh(x / s), a documented regularization for integrators that cannot step
+over the jump (see :func:`appell.simulate.simulate`).
 """
 from __future__ import annotations
 
@@ -64,8 +73,9 @@ from ..errors import AppellError
 
 __all__ = ["Layout", "c_declarations", "c_source", "layout", "numpy_source"]
 
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
 SINGULAR_PIVOT = 1e-14
+SIGN_SMOOTHING = "sign_smoothing_speed"
 
 
 @dataclass(frozen=True)
@@ -112,6 +122,7 @@ class _Expressions:
     B: tuple[sp.Expr, ...]           # m*k row-major
     Q0: tuple[sp.Expr, ...]          # m
     udot: tuple[sp.Expr, ...]        # the array elements udot[j]
+    qddot: tuple[sp.Expr, ...]       # n: D udot + D-dot u
 
 
 def layout(model) -> Layout:
@@ -132,7 +143,7 @@ def _expressions_cached(model) -> _Expressions:
     ub = sp.IndexedBase("u", shape=(m,))
     udb = sp.IndexedBase("udot", shape=(m,))
     tb = sp.IndexedBase("tau", shape=(max(k, 1),))
-    pb = sp.IndexedBase("p", shape=(max(len(params), 1),))
+    pb = sp.IndexedBase("p", shape=(len(params) + 1,))
     q_map = {s: qb[i] for i, s in enumerate(model.q)}
     u_map = {s: ub[i] for i, s in enumerate(model.u)}
     t_map = {s: tb[i] for i, s in enumerate(model.inputs)}
@@ -152,8 +163,14 @@ def _expressions_cached(model) -> _Expressions:
 
     u_vec = sp.Matrix(model.u)
     qdot = convert(model.D * u_vec, "D", q_map, u_map, p_map)
+    qddot = convert(model.D * sp.Matrix(model.u_dot) + _D_dot(model) * u_vec, "D-dot",
+                    q_map, u_map, p_map, {s: udb[j] for j, s in enumerate(model.u_dot)})
     M = convert(model.M, "M", q_map, p_map)
     h = convert(model.C * u_vec + model.F, "C u + F", q_map, u_map, p_map)
+    smoothing = any(e.has(sp.sign) for e in h)
+    if smoothing:       # one more runtime parameter: sign(x) -> tanh(x / p[last]) when > 0
+        sign_speed = pb[len(params)]
+        h = [e.replace(sp.sign, lambda x: _SmoothSign(x, sign_speed)) for e in h]
     Q = convert(model.Q, "Q", q_map, t_map, p_map)
     Qm = sp.Matrix(Q)
     taus = [tb[i] for i in range(k)]
@@ -166,12 +183,28 @@ def _expressions_cached(model) -> _Expressions:
         coordinates=tuple(s.name for s in model.q),
         speeds=tuple(s.name for s in model.u),
         inputs=tuple(s.name for s in model.inputs),
-        parameters=tuple(par.name for par in params),
+        parameters=tuple(par.name for par in params) + ((SIGN_SMOOTHING,) if smoothing else ()),
         affine_inputs=bool(affine),
         square_inputs=bool(affine and k == m and k > 0))
     return _Expressions(lay, tuple(qdot), tuple(M), tuple(h), tuple(Q),
                         tuple(Bm) if affine else (), tuple(Q0m) if affine else (),
-                        tuple(udb[j] for j in range(m)))
+                        tuple(udb[j] for j in range(m)), tuple(qddot))
+
+
+def _D_dot(model) -> sp.Matrix:
+    """d D / dt along q-dot = D u: sum over j of (dD/dq_j) (D u)_j."""
+    qdot = model.D * sp.Matrix(model.u)
+    out = sp.zeros(*model.D.shape)
+    for j, qj in enumerate(model.q):
+        if model.D.has(qj):
+            out += model.D.diff(qj) * qdot[j]
+    return out
+
+
+class _SmoothSign(sp.Function):
+    """sign(x) where the speed scale s is 0, else tanh(x / s): the printed form of the
+    dry-friction sign with its runtime smoothing parameter."""
+    nargs = 2
 
 
 # ----------------------------------------------------------------------------
@@ -182,7 +215,18 @@ class _PythonPrinter(PythonCodePrinter):
     """math-module Python; sign(x) through the module's ``_sign`` (sign(0) = 0)."""
 
     def _print_sign(self, expr):
-        return f"_sign({self._print(expr.args[0])})"
+        return f"_sign({self._print(expr.args[0])}, 0.0)"
+
+    def _print__SmoothSign(self, expr):
+        return f"_sign({self._print(expr.args[0])}, {self._print(expr.args[1])})"
+
+
+class _CPrinter(C99CodePrinter):
+    def _print_sign(self, expr):
+        return f"appell_sign_({self._print(expr.args[0])}, 0.0)"
+
+    def _print__SmoothSign(self, expr):
+        return f"appell_sign_({self._print(expr.args[0])}, {self._print(expr.args[1])})"
 
 
 def _python_printer():
@@ -190,7 +234,7 @@ def _python_printer():
 
 
 def _c_printer():
-    return C99CodePrinter({"strict": True})
+    return _CPrinter({"strict": True})
 
 
 def _block(printer, assignments, statement, temp) -> list[str]:
@@ -239,7 +283,9 @@ N, M_SIZE, K, NP = {n}, {m}, {k}, {np}
 SQUARE_INPUTS = {square}
 
 
-def _sign(x):
+def _sign(x, speed):
+    if speed > 0:
+        return math.tanh(x / speed)
     return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
 
 
@@ -279,6 +325,40 @@ def _solve(n, A, b):
             s -= A[r * n + j] * b[j]
         b[r] = s / A[r * n + r]
     return 0
+'''
+
+
+_PY_RK4 = '''\
+def _rk4(steps, dt, x, tau, p):
+    """RK4 of x = (q, u) in place, tau held; 1 when M is singular or x not finite."""
+    half, sixth, S = dt / 2, dt / 6, {n} + {m}
+    k = [[0.0] * S for _ in range(4)]
+    for _ in range(steps):
+        y = x
+        for stage, c in enumerate((half, half, dt, None)):
+            ks = k[stage]
+            qd, ud = [0.0] * {n}, [0.0] * {m}
+            if appell_forward(y[:{n}], y[{n}:], tau, p, qd, ud):
+                return 1
+            ks[:{n}], ks[{n}:] = qd, ud
+            if c is not None:
+                y = [x[j] + c * ks[j] for j in range(S)]
+        nxt = [x[j] + sixth * (k[0][j] + 2 * k[1][j] + 2 * k[2][j] + k[3][j]) for j in range(S)]
+        if not all(math.isfinite(v) for v in nxt):
+            return 1
+        x[:] = nxt
+    return 0
+
+
+def appell_rk4_batch(count, steps, dt, x, tau, p, p_stride):
+    """RK4 of count states (rows of x, n + m each) in place; the number of rows that failed."""
+    failed, S = 0, {n} + {m}
+    for i in range(count):
+        row = x[i * S:(i + 1) * S]
+        failed += _rk4(steps, dt, row, tau[i * {k}:(i + 1) * {k}],
+                       p[i * p_stride:i * p_stride + NP] if p_stride else p)
+        x[i * S:(i + 1) * S] = row
+    return failed
 '''
 
 
@@ -346,8 +426,12 @@ def numpy_source(model) -> str:
         f"        qdot[i * {n}:(i + 1) * {n}] = row_qdot",
         f"        udot[i * {m}:(i + 1) * {m}] = row_udot",
         "    return failed", "", ""]
+    out += _PY_RK4.format(n=n, m=m, k=k).splitlines()
+    out += ["", ""]
     out += function("appell_inverse(q, u, udot, p, Q)", _assign("Q", _inverse_rhs(ex)),
                     doc="Q = M udot + C u + F, the generalized forces needed")
+    out += function("appell_qddot(q, u, udot, p, qddot)", _assign("qddot", ex.qddot),
+                    doc="q-ddot = D udot + D-dot u")
     if lay.square_inputs:
         rhs_tau = [a - b for a, b in zip(_inverse_rhs(ex), ex.Q0)]
         out += function(
@@ -412,6 +496,53 @@ static int appell_solve_(int n, double *A, double *b)
 }
 '''
 
+_C_SIGN = r'''
+/* sign(x), or tanh(x / speed) when the smoothing speed is positive. */
+static double appell_sign_(double x, double speed)
+{
+    if (speed > 0.0) return tanh(x / speed);
+    return (double)((x > 0.0) - (x < 0.0));
+}
+'''
+
+_C_RK4 = r'''
+/* Classical RK4 of x = (q, u) with tau held, the same operations in the same order as
+   appell.simulate.integrators.rk4_step. 1 (x left at the last finite state) when M is
+   singular or the state stops being finite. */
+static int appell_rk4_(int steps, double dt, double *x, const double *tau, const double *p)
+{
+    enum { S = APPELL_N + APPELL_M };
+    double k1[S], k2[S], k3[S], k4[S], y[S], next[S];
+    const double half = dt / 2, sixth = dt / 6;
+    for (int step = 0; step < steps; ++step) {
+        int bad = appell_forward(x, x + APPELL_N, tau, p, k1, k1 + APPELL_N);
+        for (int j = 0; j < S; ++j) y[j] = x[j] + half * k1[j];
+        bad |= appell_forward(y, y + APPELL_N, tau, p, k2, k2 + APPELL_N);
+        for (int j = 0; j < S; ++j) y[j] = x[j] + half * k2[j];
+        bad |= appell_forward(y, y + APPELL_N, tau, p, k3, k3 + APPELL_N);
+        for (int j = 0; j < S; ++j) y[j] = x[j] + dt * k3[j];
+        bad |= appell_forward(y, y + APPELL_N, tau, p, k4, k4 + APPELL_N);
+        for (int j = 0; j < S; ++j) {
+            next[j] = x[j] + sixth * (k1[j] + 2 * k2[j] + 2 * k3[j] + k4[j]);
+            if (!isfinite(next[j])) bad = 1;
+        }
+        if (bad) return 1;
+        for (int j = 0; j < S; ++j) x[j] = next[j];
+    }
+    return 0;
+}
+
+int appell_rk4_batch(int count, int steps, double dt, double *x, const double *tau,
+                     const double *p, int p_stride)
+{
+    int failed = 0;
+    for (int i = 0; i < count; ++i)
+        failed += appell_rk4_(steps, dt, x + (long)i * (APPELL_N + APPELL_M),
+                              tau + (long)i * APPELL_K, p + (long)i * p_stride);
+    return failed;
+}
+'''
+
 _C_DECLARATIONS = """\
 void appell_dims(int *dims);
 void appell_qdot(const double *q, const double *u, const double *p, double *qdot);
@@ -427,6 +558,10 @@ void appell_inverse(const double *q, const double *u, const double *udot, const 
                     double *Q);
 int appell_inverse_inputs(const double *q, const double *u, const double *udot,
                           const double *p, double *tau);
+void appell_qddot(const double *q, const double *u, const double *udot, const double *p,
+                  double *qddot);
+int appell_rk4_batch(int count, int steps, double dt, double *x, const double *tau,
+                     const double *p, int p_stride);
 """
 
 
@@ -465,6 +600,7 @@ def c_source(model) -> str:
         f"#define APPELL_K {k}",
         f"#define APPELL_NP {lay.n_parameters}",
         _C_SOLVE % {"pivot": SINGULAR_PIVOT},
+        _C_SIGN,
         "void appell_dims(int *dims)",
         "{",
         "    dims[0] = APPELL_N; dims[1] = APPELL_M; dims[2] = APPELL_K; dims[3] = APPELL_NP;",
@@ -506,8 +642,11 @@ def c_source(model) -> str:
         "}",
         "",
     ]
+    out += [_C_RK4]
     out += function("void appell_inverse(const double *q, const double *u, const double *udot, "
                     "const double *p, double *Q)", _assign("Q", _inverse_rhs(ex)))
+    out += function("void appell_qddot(const double *q, const double *u, const double *udot, "
+                    "const double *p, double *qddot)", _assign("qddot", ex.qddot))
     signature = ("int appell_inverse_inputs(const double *q, const double *u, "
                  "const double *udot, const double *p, double *tau)")
     if lay.square_inputs:

@@ -204,6 +204,7 @@ class _CFunctions:
         self.inputs, self.input_map = lib.appell_inputs, lib.appell_input_map
         self.forward, self.forward_batch = lib.appell_forward, lib.appell_forward_batch
         self.inverse, self.inverse_inputs = lib.appell_inverse, lib.appell_inverse_inputs
+        self.qddot, self.rk4_batch = lib.appell_qddot, lib.appell_rk4_batch
 
     def batch_arg(self, a):
         return self.arg(a)
@@ -220,6 +221,7 @@ class _PyFunctions:
         self.inputs, self.input_map = ns["appell_inputs"], ns["appell_input_map"]
         self.forward, self.forward_batch = ns["appell_forward"], ns["appell_forward_batch"]
         self.inverse, self.inverse_inputs = ns["appell_inverse"], ns["appell_inverse_inputs"]
+        self.qddot, self.rk4_batch = ns["appell_qddot"], ns["appell_rk4_batch"]
 
     @staticmethod
     def arg(a):
@@ -510,6 +512,47 @@ class CompiledModel:
                               f"{count} rows (their u-dot is NaN)")
         return qdot, udot
 
+    def qddot(self, q, u, udot) -> np.ndarray:
+        """q-ddot = D(q) u-dot + D-dot(q, u) u: the accelerations of every coordinate."""
+        f, lay = self._functions, self._layout
+        out = np.empty(lay.n)
+        f.qddot(f.arg(_vec(q, lay.n, "q")), f.arg(_vec(u, lay.m, "u")),
+                f.arg(_vec(udot, lay.m, "udot")), self._p, f.handle(out))
+        return out
+
+    def rk4_batch(self, x, tau, dt: float, steps: int, parameters=None) -> int:
+        """Advance many robots ``steps`` RK4 steps of ``dt`` in place, the loop in C.
+
+        ``x``: (count, n + m) float64, C-contiguous, rows (q, u), overwritten;
+        ``tau``: (count, k), held over the steps; ``parameters``: None (this
+        model's values for every row) or (count, n_parameters), one set per row
+        (see :attr:`parameter_names`).  Returns how many rows stopped early
+        (singular M or a non-finite state; such a row keeps its last finite state).
+        Each row is stepped exactly as :func:`appell.simulate.rk4_step` would.
+        """
+        f, lay = self._functions, self._layout
+        if not (isinstance(x, np.ndarray) and x.dtype == np.float64 and x.flags.c_contiguous
+                and x.ndim == 2 and x.shape[1] == lay.n + lay.m):
+            raise ValueError(f"x: expected a C-contiguous float64 array (count, {lay.n + lay.m})")
+        count = x.shape[0]
+        tau = _rows(tau, lay.k if lay.k else 1, "tau") if lay.k else np.zeros((count, 1))
+        if tau.shape[0] != count:
+            raise ValueError(f"tau must have {count} rows, got {tau.shape[0]}")
+        if parameters is None:
+            p, stride = self._p, 0
+        else:
+            params = _rows(parameters, lay.n_parameters, "parameters")
+            if params.shape[0] != count:
+                raise ValueError(f"parameters must have {count} rows, got {params.shape[0]}")
+            p, stride = f.batch_arg(params), lay.n_parameters
+        if f.backend == "numpy":
+            flat = x.reshape(-1).tolist()
+            failed = f.rk4_batch(count, int(steps), float(dt), flat, f.batch_arg(tau), p, stride)
+            x.reshape(-1)[:] = flat
+            return failed
+        return f.rk4_batch(count, int(steps), float(dt), f.arg(x.reshape(-1)),
+                           f.batch_arg(tau), p, stride)
+
     def inverse_dynamics_generalized(self, q, u, udot, data: Data | None = None) -> np.ndarray:
         """The generalized forces an acceleration needs: M u-dot + C u + F."""
         f, lay = self._functions, self._layout
@@ -551,6 +594,7 @@ def compile_model(model, backend: str = "auto", cache_dir=None) -> CompiledModel
         model = derive(model)
     lay = codegen.layout(model)
     values = [par.value for par in model.parameters.values()]
+    values += [0.0] * (lay.n_parameters - len(values))     # sign smoothing: exact sign
     if backend in ("auto", "c"):
         try:
             functions = _load_c(model, cache_dir)

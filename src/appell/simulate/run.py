@@ -108,8 +108,11 @@ def simulate(compiled, q0, u0, torques, duration: float, *, method: str = "DOP85
     ``method``: a ``solve_ivp`` method ("DOP853", the default, "RK45", "Radau", ...) sampled
     every ``dt``, or "rk4" for fixed steps of ``dt``.  An adaptive run that
     needs more than ``max_evaluations`` right-hand sides stops with a
-    SimulationError instead of stalling (rolling resistance N f sign(w) chatters
-    at a wheel held near rest by a torque below N f).
+    SimulationError instead of stalling: rolling resistance N f sign(w) jumps where
+    a wheel speed w crosses zero and chatters where a torque below N f holds it
+    near rest.  ``compiled.with_parameters(sign_smoothing_speed=s)`` replaces
+    sign(w) by tanh(w / s) (s = 1e-4 rad/s changes the AmigoBot run of 10 s at
+    torques (0.05, 0.02) N m by 0.2 mm and lets DOP853 finish it in 0.1 s).
     """
     n, m = len(compiled.coordinate_names), len(compiled.speed_names)
     x0 = np.concatenate([np.asarray(q0, float).reshape(n), np.asarray(u0, float).reshape(m)])
@@ -143,8 +146,9 @@ def simulate(compiled, q0, u0, torques, duration: float, *, method: str = "DOP85
             if evaluations > max_evaluations:
                 raise SimulationError(
                     f"the integrator stalled at t = {t:.6g} s after {max_evaluations} "
-                    "evaluations (a wheel held near rest by a torque below its rolling "
-                    "resistance makes sign(speed) chatter); try method='rk4'")
+                    "evaluations (a wheel speed crossing zero or held near rest makes the "
+                    "rolling resistance's sign(speed) chatter); smooth it with "
+                    "compiled.with_parameters(sign_smoothing_speed=1e-4) or use method='rk4'")
             check(t, x)
             return rhs(t, x)
 

@@ -1,0 +1,22 @@
+"""Reference paths of a mobile robot's reference point, with exact derivatives."""
+from .planar import (
+    MIN_SPEED,
+    PATHS,
+    Circle,
+    FigureEight,
+    FlatOutputs,
+    Line,
+    PlanarPath,
+    SplinePath,
+    builtin_path,
+    circle,
+    figure_eight,
+    flat_outputs,
+    line,
+    load_waypoints,
+    waypoints,
+)
+
+__all__ = ["MIN_SPEED", "PATHS", "Circle", "FigureEight", "FlatOutputs", "Line", "PlanarPath",
+           "SplinePath", "builtin_path", "circle", "figure_eight", "flat_outputs", "line",
+           "load_waypoints", "waypoints"]

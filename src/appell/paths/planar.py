@@ -1,0 +1,389 @@
+"""Reference planar paths of a robot's reference point, with exact derivatives.
+
+A path is a function of time r(t) = (x(t), y(t)) in metres and seconds.
+``derivatives(t)`` returns r, r', r'' and r''' stacked in an array of shape
+(4, len(t), 2).  ``flat_outputs`` turns them into the flat outputs of a
+differential drive: heading beta = atan2(y', x'), speed v = |r'|, turn rate
+omega = (x'y'' - y'x'') / v**2 and its derivative, which needs the jerk r'''.
+"""
+from __future__ import annotations
+
+import csv
+import inspect
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import BSpline, make_interp_spline
+
+from ..errors import AppellError
+
+#: Below this speed (m/s) the heading of a differential drive is undefined.
+MIN_SPEED = 1e-6
+
+
+def _times(t) -> np.ndarray:
+    return np.atleast_1d(np.asarray(t, dtype=float))
+
+
+def _positive(name: str, value: float) -> float:
+    value = float(value)
+    if not np.isfinite(value) or value <= 0:
+        raise AppellError(f"{name} must be a positive number, got {value:g}")
+    return value
+
+
+class PlanarPath(ABC):
+    """A planar path r(t) of the reference point, defined for 0 <= t <= duration."""
+
+    duration: float
+
+    @abstractmethod
+    def derivatives(self, t) -> np.ndarray:
+        """Position, velocity, acceleration and jerk at times t: shape (4, len(t), 2)."""
+
+    def position(self, t) -> np.ndarray:
+        """Position (x, y) at times t: shape (len(t), 2)."""
+        return self.derivatives(t)[0]
+
+
+# ---------------------------------------------------------------- closed forms
+
+def _rotating(t, amplitude, rate, phase):
+    """k-th derivatives (k = 0..3) of amplitude * sin(rate t + phase): shape (4, len(t)).
+
+    d^k/dt^k sin(w t + p) = w^k sin(w t + p + k pi/2).
+    """
+    k = np.arange(4)[:, None]
+    return amplitude * rate**k * np.sin(rate * t + phase + k * np.pi / 2)
+
+
+@dataclass(frozen=True)
+class Line(PlanarPath):
+    """Straight line at constant speed: r(t) = start + speed t (cos heading, sin heading)."""
+
+    speed: float
+    heading: float
+    start: tuple[float, float]
+    duration: float
+
+    def derivatives(self, t) -> np.ndarray:
+        t = _times(t)
+        u = np.array([np.cos(self.heading), np.sin(self.heading)])
+        d = np.zeros((4, t.size, 2))
+        d[0] = np.asarray(self.start, float) + self.speed * t[:, None] * u
+        d[1] = self.speed * u
+        return d
+
+
+@dataclass(frozen=True)
+class Circle(PlanarPath):
+    """Counter-clockwise circle: r(t) = center + R (cos theta, sin theta), theta = -pi/2 + (v/R) t.
+
+    It starts directly below its centre, heading +x.
+    """
+
+    radius: float
+    speed: float
+    center: tuple[float, float]
+    duration: float
+
+    def derivatives(self, t) -> np.ndarray:
+        t = _times(t)
+        rate = self.speed / self.radius
+        x = _rotating(t, self.radius, rate, 0.0)           # R cos(theta) = R sin(theta + pi/2)
+        y = _rotating(t, self.radius, rate, -np.pi / 2)    # R sin(theta)
+        d = np.stack([x, y], axis=-1)
+        d[0] += np.asarray(self.center, float)
+        return d
+
+
+@dataclass(frozen=True)
+class FigureEight(PlanarPath):
+    """Lemniscate of Gerono: x = a sin(w t), y = (a/2) sin(2 w t), w = 2 pi / period.
+
+    It starts at the origin (its crossing point) heading pi/4 and is closed
+    after one period.  Its squared speed is (a w)**2 (cos**2 wt + cos**2 2wt),
+    and cos wt and cos 2wt never vanish together, so the speed never vanishes:
+    it lies between a w sqrt(7)/4 (at cos**2 wt = 3/8) and a w sqrt(2).  Its
+    smallest radius of curvature is about 0.2088 a (at |sin wt| = 0.7833,
+    the shoulders of the lobes); at the tips x = +-a it is a.
+    """
+
+    size: float
+    period: float
+
+    @property
+    def duration(self) -> float:
+        return self.period
+
+    @property
+    def rate(self) -> float:
+        return 2 * np.pi / self.period
+
+    @property
+    def min_speed(self) -> float:
+        return self.size * self.rate * np.sqrt(7) / 4
+
+    @property
+    def max_speed(self) -> float:
+        return self.size * self.rate * np.sqrt(2)
+
+    @property
+    def min_curvature_radius(self) -> float:
+        return 0.2087556544508869 * self.size
+
+    def derivatives(self, t) -> np.ndarray:
+        t = _times(t)
+        x = _rotating(t, self.size, self.rate, 0.0)
+        y = _rotating(t, self.size / 2, 2 * self.rate, 0.0)
+        return np.stack([x, y], axis=-1)
+
+
+def line(speed: float = 0.3, heading: float = 0.0, start=(0.0, 0.0),
+         duration: float = 10.0) -> Line:
+    """Straight line from ``start`` (m) at ``speed`` (m/s) along ``heading`` (rad)."""
+    return Line(_positive("line speed", speed), float(heading),
+                (float(start[0]), float(start[1])), _positive("line duration", duration))
+
+
+def circle(radius: float = 0.5, speed: float = 0.2, center=None,
+           duration: float | None = None) -> Circle:
+    """Counter-clockwise circle of ``radius`` (m) at ``speed`` (m/s).
+
+    Without ``center`` the circle is centred at (0, radius): it starts at the
+    origin heading +x.  With a ``center`` it starts directly below it, heading
+    +x.  ``duration`` defaults to one lap, 2 pi radius / speed.
+    """
+    radius = _positive("circle radius", radius)
+    speed = _positive("circle speed", speed)
+    center = (0.0, radius) if center is None else (float(center[0]), float(center[1]))
+    lap = 2 * np.pi * radius / speed
+    duration = lap if duration is None else _positive("circle duration", duration)
+    return Circle(radius, speed, center, duration)
+
+
+def figure_eight(size: float = 1.0, period: float = 20.0) -> FigureEight:
+    """Lemniscate of Gerono of half-width ``size`` (m) run once every ``period`` (s).
+
+    See FigureEight for its speed bounds and smallest radius of curvature.
+    """
+    return FigureEight(_positive("figure-eight size", size),
+                       _positive("figure-eight period", period))
+
+
+# ------------------------------------------------------------------ waypoints
+
+QUINTIC_POINTS = 6
+#: Zero 3rd and 4th derivatives at both ends: the "natural" quintic spline.
+_ENDS = ([(3, [0.0, 0.0]), (4, [0.0, 0.0])], [(3, [0.0, 0.0]), (4, [0.0, 0.0])])
+
+
+@dataclass(frozen=True)
+class SplinePath(PlanarPath):
+    """Quintic B-spline through timed waypoints; time 0 is the first waypoint."""
+
+    spline: BSpline
+    t0: float
+    duration: float
+
+    def derivatives(self, t) -> np.ndarray:
+        t = _times(t) + self.t0
+        return np.stack([self.spline(t, nu) for nu in range(4)])
+
+
+def _check_waypoints(t, x, y, where: str = "", label=lambda i: f"waypoint {i}"):
+    """Raise AppellError unless t, x, y are finite, t strictly increasing, >= 6 points."""
+    prefix = f"{where}: " if where else ""
+    for name, a in (("t", t), ("x", x), ("y", y)):
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            raise AppellError(f"{prefix}{label(bad[0])}, column {name!r}: "
+                              f"{a[bad[0]]} is not a finite number (NaN or infinity)")
+    if len(t) < QUINTIC_POINTS:
+        raise AppellError(f"{prefix}{len(t)} waypoints: a quintic spline needs "
+                          f"at least {QUINTIC_POINTS}")
+    back = np.flatnonzero(np.diff(t) <= 0)
+    if back.size:
+        i = back[0] + 1
+        raise AppellError(f"{prefix}{label(i)}, column 't': t = {t[i]:g} does not follow "
+                          f"t = {t[i - 1]:g}; times must be strictly increasing")
+
+
+def waypoints(t, x, y) -> SplinePath:
+    """Quintic spline through the timed waypoints (t[i], x[i], y[i]).
+
+    The end conditions are zero 3rd and 4th derivatives (zero jerk at both
+    ends), so position to jerk are continuous and so are the torques of the
+    inverse dynamics.  The path's time starts at 0 at the first waypoint:
+    waypoint i is reached at t[i] - t[0], and duration = t[-1] - t[0].
+    """
+    t, x, y = (np.asarray(a, dtype=float).reshape(-1) for a in (t, x, y))
+    if not len(t) == len(x) == len(y):
+        raise AppellError(f"waypoints: t, x, y have lengths {len(t)}, {len(x)}, {len(y)}")
+    _check_waypoints(t, x, y)
+    spline = make_interp_spline(t, np.column_stack([x, y]), k=5, bc_type=_ENDS)
+    return SplinePath(spline, float(t[0]), float(t[-1] - t[0]))
+
+
+def _number(text: str, where: str, line: int, column: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise AppellError(f"{where}: line {line}, column {column!r}: "
+                          f"{text.strip()!r} is not a number") from None
+    if not np.isfinite(value):
+        raise AppellError(f"{where}: line {line}, column {column!r}: "
+                          f"{text.strip()!r} is not a finite number (NaN or infinity)")
+    return value
+
+
+def load_waypoints(path) -> SplinePath:
+    """Quintic-spline path from a CSV file whose header names columns t, x, y.
+
+    Other columns are ignored; whitespace around names and values and blank
+    lines are tolerated.  Errors name the file, the line and the column.
+    """
+    where = str(path)
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            reader = csv.reader(f)
+            rows = [(reader.line_num, r) for r in reader if any(c.strip() for c in r)]
+    except OSError as exc:
+        raise AppellError(f"{where}: cannot read: {exc.strerror or exc}") from None
+    if not rows:
+        raise AppellError(f"{where}: empty file, expected a header with columns t, x, y")
+    head_line, header = rows[0]
+    names = [h.strip() for h in header]
+    missing = [c for c in "txy" if c not in names]
+    if missing:
+        raise AppellError(f"{where}: line {head_line} (header): missing column(s) "
+                          f"{', '.join(missing)} (found: {', '.join(names)})")
+    index = {c: names.index(c) for c in "txy"}
+    data, lines = [], []
+    for line_no, row in rows[1:]:
+        for c, j in index.items():
+            if j >= len(row):
+                raise AppellError(f"{where}: line {line_no}: column {c!r} is missing "
+                                  f"(the row has {len(row)} fields)")
+        data.append([_number(row[index[c]], where, line_no, c) for c in "txy"])
+        lines.append(line_no)
+    t, x, y = np.array(data, dtype=float).reshape(-1, 3).T
+    _check_waypoints(t, x, y, where, lambda i: f"line {lines[i]}")
+    return waypoints(t, x, y)
+
+
+# ------------------------------------------------------------------- registry
+
+PATHS = {"line": line, "circle": circle, "figure8": figure_eight,
+         "figure-eight": figure_eight}
+
+
+def builtin_path(name: str, **options) -> PlanarPath:
+    """A built-in path by name ("line", "circle", "figure8" or "figure-eight")."""
+    try:
+        make = PATHS[name]
+    except KeyError:
+        raise AppellError(f"unknown path {name!r}; built-in paths: "
+                          f"{', '.join(PATHS)}") from None
+    known = list(inspect.signature(make).parameters)
+    unknown = [k for k in options if k not in known]
+    if unknown:
+        raise AppellError(f"path {name!r} has no option {unknown[0]!r}; "
+                          f"options: {', '.join(known)}")
+    return make(**options)
+
+
+# --------------------------------------------------------------- flat outputs
+
+def heading(vel) -> np.ndarray:
+    """Heading beta = atan2(y', x'), unwrapped so that it is continuous in time."""
+    return np.unwrap(np.arctan2(vel[:, 1], vel[:, 0]))
+
+
+def speed(vel) -> np.ndarray:
+    """Speed v = |r'|."""
+    return np.hypot(vel[:, 0], vel[:, 1])
+
+
+def speed_rate(vel, acc) -> np.ndarray:
+    """Tangential acceleration v' = (x'x'' + y'y'') / v."""
+    return np.einsum("ij,ij->i", vel, acc) / speed(vel)
+
+
+def _cross(a, b) -> np.ndarray:
+    return a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+
+
+def turn_rate(vel, acc) -> np.ndarray:
+    """Turn rate omega = beta' = (x'y'' - y'x'') / v**2."""
+    return _cross(vel, acc) / speed(vel) ** 2
+
+
+def turn_acceleration(vel, acc, jerk) -> np.ndarray:
+    """omega' = (x'y''' - y'x''') / v**2 - 2 (x'y'' - y'x'')(x'x'' + y'y'') / v**4."""
+    v2 = speed(vel) ** 2
+    return _cross(vel, jerk) / v2 - 2 * _cross(vel, acc) * np.einsum("ij,ij->i", vel, acc) / v2**2
+
+
+@dataclass(frozen=True)
+class FlatOutputs:
+    """Flat outputs of a differential drive along a path, one entry per time."""
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    beta: np.ndarray
+    v: np.ndarray
+    v_dot: np.ndarray
+    omega: np.ndarray
+    omega_dot: np.ndarray
+    xdot: np.ndarray
+    ydot: np.ndarray
+    xddot: np.ndarray
+    yddot: np.ndarray
+
+    @property
+    def betadot(self) -> np.ndarray:
+        return self.omega
+
+    @property
+    def betaddot(self) -> np.ndarray:
+        return self.omega_dot
+
+    @property
+    def pose(self) -> np.ndarray:
+        """(x, y, beta): shape (len(t), 3)."""
+        return np.column_stack([self.x, self.y, self.beta])
+
+    @property
+    def pose_rate(self) -> np.ndarray:
+        """(x', y', beta'): shape (len(t), 3)."""
+        return np.column_stack([self.xdot, self.ydot, self.omega])
+
+    @property
+    def pose_acceleration(self) -> np.ndarray:
+        """(x'', y'', beta''): shape (len(t), 3)."""
+        return np.column_stack([self.xddot, self.yddot, self.omega_dot])
+
+
+def flat_outputs(path: PlanarPath, t, min_speed: float = MIN_SPEED) -> FlatOutputs:
+    """Flat outputs of a differential drive following ``path`` at the sorted times t.
+
+    beta is unwrapped along t, so t must sample the path finely enough that
+    the heading turns by less than pi between samples.  Raises AppellError at
+    the first time the speed is below ``min_speed`` (m/s): there the heading,
+    a flat output of the differential drive, is undefined.
+    """
+    t = _times(t)
+    pos, vel, acc, jerk = path.derivatives(t)
+    v = speed(vel)
+    slow = np.flatnonzero(v < min_speed)
+    if slow.size:
+        raise AppellError(f"path stops at t = {t[slow[0]]:.6g} s: the heading of a "
+                          "differential-drive robot is undefined where its speed is zero")
+    return FlatOutputs(t=t, x=pos[:, 0], y=pos[:, 1], beta=heading(vel), v=v,
+                       v_dot=speed_rate(vel, acc), omega=turn_rate(vel, acc),
+                       omega_dot=turn_acceleration(vel, acc, jerk),
+                       xdot=vel[:, 0], ydot=vel[:, 1], xddot=acc[:, 0], yddot=acc[:, 1])
