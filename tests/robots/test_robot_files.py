@@ -345,8 +345,10 @@ def test_parameter_names_that_cannot_be_symbols(tmp_path, name, reason):
      "must be positive"),
     ('rolling_resistance = "f1"', 'rolling_resistance = "-f1"', "wheel[0].rolling_resistance",
      "must not be negative"),
-    ('center_of_mass = ["-l2", 0]', 'center_of_mass = ["-l2", 0]\ncenter_of_mass_height = -0.1',
+    ('center_of_mass_height = "h3"', 'center_of_mass_height = -0.1',
      "chassis.center_of_mass_height", "must not be negative"),
+    ('friction_coefficient = "mu"', 'friction_coefficient = "-mu"',
+     "wheel[0].friction_coefficient", "must be positive"),
     # triangle inequality of a body of revolution: I_spin <= 2 I_diametral
     ('spin_inertia = "Iz1"', 'spin_inertia = "3*Ix1"', "wheel[0].spin_inertia",
      "triangle inequality"),

@@ -12,7 +12,6 @@ import csv
 import inspect
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from scipy.interpolate import BSpline, make_interp_spline

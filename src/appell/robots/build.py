@@ -14,7 +14,7 @@ from ..errors import RobotFileError
 from ..symbolic.kinematics import (Coordinates, Rotation, Translation, coordinates,
                                    orientation, position)
 from ..symbolic.system import (APPLIED, INPUT, Body, Force, MechanicalSystem, Parameter,
-                               RollingContact, Torque)
+                               RollingContact, Support, Torque)
 from ..errors import ModelError
 from .spec import RobotSpec, Wheel
 from .statics import evaluate, support_loads
@@ -69,7 +69,8 @@ def wheel_parts(spec: RobotSpec, wheel: Wheel, coords: Coordinates, base):
     if wheel.driven:
         loads.append(Torque(f"drive_{wheel.name}", f"wheel_{wheel.name}", axle,
                             sp.Symbol(wheel.torque, real=True), INPUT, reaction="chassis"))
-    return bodies, contact, loads
+    support = Support(contact.name, contact.point, N, contact.name, wheel.friction_coefficient)
+    return bodies, contact, loads, support
 
 
 def build_system(spec: RobotSpec) -> MechanicalSystem:
@@ -80,12 +81,16 @@ def build_system(spec: RobotSpec) -> MechanicalSystem:
     cx, cy = ch.center_of_mass
     bodies = [Body("chassis", (*base, Translation((cx, cy, ch.center_of_mass_height))),
                    ch.mass, sp.diag(0, 0, ch.yaw_inertia))]
-    contacts, loads = [], []
+    contacts, loads, supports = [], [], []
     for wheel in spec.wheels:
-        b, c, l = wheel_parts(spec, wheel, coords, base)
+        b, c, l, s = wheel_parts(spec, wheel, coords, base)
         bodies += b
         contacts.append(c)
         loads += l
+        supports.append(s)
+    for castor in spec.passive_castors:
+        supports.append(Support(f"castor_{castor.name}", position(base, (*castor.position, 0)),
+                                sp.Symbol(castor.normal_load, positive=True)))
     g = spec.gravity
     for body in bodies:
         loads.append(Force(f"gravity_{body.name}", body.name, position(body.chain),
@@ -93,7 +98,8 @@ def build_system(spec: RobotSpec) -> MechanicalSystem:
     inputs = tuple(sp.Symbol(w.torque, real=True) for w in spec.wheels if w.driven)
     parameters = (*spec.parameters.values(), *normal_load_parameters(spec))
     return MechanicalSystem(spec.name, coords, tuple(bodies), tuple(contacts), tuple(loads),
-                            spec.independent_speeds, inputs, parameters)
+                            spec.independent_speeds, inputs, parameters, tuple(supports),
+                            tuple(spec.pose), g)
 
 
 def normal_load_parameters(spec: RobotSpec) -> list[Parameter]:

@@ -75,6 +75,7 @@ class Wheel:
     swivel: str | None = None
     fork_mass: sp.Expr = sp.Integer(0)
     fork_yaw_inertia: sp.Expr = sp.Integer(0)
+    friction_coefficient: sp.Expr | None = None   # tyre-ground mu, for the slip check
 
 
 @dataclass(frozen=True)
@@ -357,7 +358,7 @@ def _chassis(rd: _Reader, raw: Any) -> Chassis:
 
 _WHEEL_COMMON = {"name", "type", "radius", "mass", "spin_inertia", "diametral_inertia", "angle",
                  "normal_load"}
-_WHEEL_OPTIONAL = {"driven", "torque", "rolling_resistance"}
+_WHEEL_OPTIONAL = {"driven", "torque", "rolling_resistance", "friction_coefficient"}
 _FIXED_KEYS = {"position"}, {"orientation"}
 _CASTOR_KEYS = {"pivot", "trail", "swivel"}, {"fork_mass", "fork_yaw_inertia"}
 
@@ -391,7 +392,10 @@ def _wheel(rd: _Reader, raw: Any, key: str) -> Wheel:
         rd.fail(f"{key}.torque", "only a driven wheel has a drive torque (set driven = true)")
     rr = e("rolling_resistance", 0)
     rd.nonnegative(rr, f"{key}.rolling_resistance", "rolling-resistance coefficient")
-    common = dict(name=name, kind=kind, radius=radius, mass=mass, spin_inertia=spin,
+    mu = e("friction_coefficient") if "friction_coefficient" in t else None
+    if mu is not None:
+        rd.positive(mu, f"{key}.friction_coefficient", "friction coefficient")
+    common = dict(friction_coefficient=mu, name=name, kind=kind, radius=radius, mass=mass, spin_inertia=spin,
                   diametral_inertia=diam, driven=driven,
                   angle=rd.identifier(t["angle"], f"{key}.angle"), torque=torque,
                   normal_load=rd.identifier(t["normal_load"], f"{key}.normal_load"),

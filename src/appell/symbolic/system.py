@@ -72,6 +72,22 @@ class Force:
 
 
 @dataclass(frozen=True)
+class Support:
+    """A point where the robot rests on the ground: a wheel's contact or a passive castor.
+
+    ``point`` is its world position (z = 0), ``normal_load`` the parameter the
+    model uses for its static normal force; ``contact`` names the rolling
+    contact whose friction forces it carries (None for a passive castor), and
+    ``friction_coefficient`` is mu for the slip check (None: not given).
+    """
+    name: str
+    point: sp.Matrix
+    normal_load: sp.Symbol
+    contact: str | None = None
+    friction_coefficient: sp.Expr | None = None
+
+
+@dataclass(frozen=True)
 class MechanicalSystem:
     name: str
     coords: Coordinates
@@ -81,6 +97,9 @@ class MechanicalSystem:
     independent: tuple[str, ...]             # coordinates whose speeds are q-dot_M
     inputs: tuple[sp.Symbol, ...] = ()       # drive torques
     parameters: tuple[Parameter, ...] = ()
+    supports: tuple[Support, ...] = ()       # where it rests (for normal loads and slip)
+    pose: tuple[str, ...] = ()               # planar pose coordinates (x, y, heading)
+    gravity: sp.Expr | None = None
 
     @property
     def values(self) -> dict[sp.Symbol, float]:
