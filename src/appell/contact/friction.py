@@ -1,0 +1,90 @@
+"""The dry-friction forces Maggi's equations eliminated, recovered along a motion.
+
+In all coordinates the Appell equations read (eqs. 11, 14)
+
+    M_q q-ddot + h_q = Pi_0(q, q-dot, tau) + A(q) lambda,
+
+where lambda are the unknown friction forces (each wheel's longitudinal T and
+lateral T0) and A = d Pi / d lambda.  Maggi's projection D^T A = 0 removes
+them; along a known motion (q, q-dot, q-ddot, tau) the remaining equations give
+them back:  A lambda = M_q q-ddot + h_q - Pi_0.
+
+A has full column rank only when every friction force is determined.  For a
+differential drive it has not: the two lateral forces act along the same line
+(the axle), so only their sum is fixed, the split being statically
+indeterminate.  The recovered lambda is then the solution closest to the
+friction forces being proportional to the normal loads (minimum of
+sum lambda_j^2 / N_j), i.e. equal use of friction at every wheel; the
+undetermined combinations are reported (:func:`indeterminate_combinations`).
+"""
+from __future__ import annotations
+
+import numpy as np
+import sympy as sp
+
+from ..symbolic.model import DynamicModel
+from .lambdas import rows_function
+
+
+class FrictionEquations:
+    """A(q) and b(q, q-dot, q-ddot, tau) of A lambda = b, as NumPy functions."""
+
+    def __init__(self, model: DynamicModel, values: dict, sign_speed: float = 0.0):
+        c = model.system.coords
+        Pi, Pf = model.Pi, model.Pi_friction
+        self.names = tuple(s.name for s in model.friction)
+        A = Pf.jacobian(model.friction)
+        b = model.M_q * sp.Matrix(c.qdd) + model.h_q - Pi.xreplace({T: 0 for T in model.friction})
+        args = (c.q, c.qd, c.qdd, model.inputs)
+        self._A = rows_function(A, args[:1], values, sign_speed)
+        self._b = rows_function(b, args, values, sign_speed)
+        self.n, self.k = len(c.q), len(self.names)
+
+    def matrix(self, q) -> np.ndarray:
+        return self._A(q).reshape(len(q), self.n, self.k)
+
+    def rhs(self, q, qd, qdd, tau) -> np.ndarray:
+        return self._b(q, qd, qdd, tau).reshape(len(q), self.n)
+
+    def solve(self, q, qd, qdd, tau, weights) -> tuple[np.ndarray, np.ndarray]:
+        """(lambda (N, k), relative residual (N,)): weighted minimum-norm solutions.
+
+        ``weights`` (N, k) > 0: lambda minimizes sum lambda_j^2 / w_j among the
+        solutions (w = the normal load of force j's wheel).
+        """
+        A, b = self.matrix(q), self.rhs(q, qd, qdd, tau)
+        s = np.sqrt(weights)
+        lam = s * np.einsum("nij,nj->ni", np.linalg.pinv(A * s[:, None, :], rcond=1e-10), b)
+        res = np.einsum("nij,nj->ni", A, lam) - b
+        scale = np.maximum(np.linalg.norm(b, axis=1), 1e-12)
+        return lam, np.linalg.norm(res, axis=1) / scale
+
+
+def indeterminate_combinations(A: np.ndarray, names, tol: float = 1e-9) -> list[str]:
+    """The combinations of friction forces A leaves free (its null space), in words.
+
+    >>> indeterminate_combinations(A_amigobot, ("T1", "T01", "T2", "T02"))
+    ['T01 - T02']
+    """
+    _, sv, Vt = np.linalg.svd(A)
+    rank = int(np.sum(sv > tol * max(sv.max(initial=0.0), 1e-300)))
+    out = []
+    for v in Vt[rank:]:
+        v = v / np.max(np.abs(v))
+        v = v * np.sign(v[np.flatnonzero(np.abs(v) > 1e-9)[0]])   # first term positive
+        terms = [(c, n) for c, n in zip(v, names) if abs(c) > 1e-9]
+        text = ""
+        for c, n in terms:
+            mag = "" if np.isclose(abs(c), 1) else f"{abs(c):.4g} "
+            sign = ("-" if c < 0 else "") if not text else (" - " if c < 0 else " + ")
+            text += f"{sign}{mag}{n}"
+        out.append(text)
+    return out
+
+
+def determined(A: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Which friction forces A determines (no component in its null space)."""
+    _, sv, Vt = np.linalg.svd(A)
+    rank = int(np.sum(sv > tol * max(sv.max(initial=0.0), 1e-300)))
+    null = Vt[rank:]
+    return np.all(np.abs(null) < 1e-9, axis=0) if len(null) else np.ones(A.shape[1], bool)

@@ -1,0 +1,171 @@
+"""Contact forces along a motion, the friction-cone check, and the slip report in words.
+
+    >>> forces = contact_forces(model, compiled, run)          # run: a SimulationResult
+    >>> print(slip_report(forces))
+
+Per wheel: longitudinal force T (along its rolling direction), lateral force
+T0 (along its axle), normal load N, and the friction use |T| / (mu N) with
+|T| = sqrt(T^2 + T0^2).  Where it exceeds 1 the no-slip assumption of the model
+breaks: the real wheel would slide there.
+"""
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import AppellError
+from .friction import FrictionEquations, determined, indeterminate_combinations
+from .loads import NormalLoads
+
+
+@dataclass(frozen=True, eq=False)
+class ContactForces:
+    t: np.ndarray                  # (N,)
+    wheels: tuple[str, ...]        # wheels with rolling contacts
+    longitudinal: np.ndarray       # (N, wheels) T, N
+    lateral: np.ndarray            # (N, wheels) T0, N
+    supports: tuple[str, ...]      # every support (wheels and passive castors)
+    normal: np.ndarray             # (N, supports), N
+    mu: np.ndarray                 # (wheels,) NaN where not given
+    load_transfer: bool
+    indeterminate: tuple[str, ...]   # undetermined combinations of friction forces
+    determined: tuple[bool, ...]     # per friction force (T, T0 of each wheel, in order)
+    friction_names: tuple[str, ...]
+    residual: float                  # max relative residual of A lambda = b
+
+    @property
+    def wheel_normal(self) -> np.ndarray:
+        """(N, wheels) normal loads of the wheels alone."""
+        return self.normal[:, [self.supports.index(w) for w in self.wheels]]
+
+    @property
+    def friction_use(self) -> np.ndarray:
+        """(N, wheels) |T| / (mu N); NaN where mu is not given, inf where N <= 0."""
+        mag = np.hypot(self.longitudinal, self.lateral)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            use = mag / (self.mu * self.wheel_normal)
+        return np.where(self.wheel_normal > 0, use, np.inf)
+
+    def to_csv(self, path) -> None:
+        cols = ["t"] + [f"{k}_{w}" for w in self.wheels for k in ("T", "T0")]
+        cols += [f"N_{s}" for s in self.supports] + [f"use_{w}" for w in self.wheels]
+        use = self.friction_use
+        table = [self.t]
+        for j in range(len(self.wheels)):
+            table += [self.longitudinal[:, j], self.lateral[:, j]]
+        table += list(self.normal.T) + list(use.T)
+        with open(path, "w", newline="", encoding="utf-8") as f:
+            w = csv.writer(f)
+            w.writerow(cols)
+            w.writerows(np.column_stack(table).tolist())
+
+
+@dataclass(frozen=True)
+class SlipEvent:
+    wheel: str
+    start: float          # s
+    end: float            # s
+    peak: float           # largest |T| / (mu N) in the interval
+    at: float             # when
+
+
+def contact_forces(model, compiled, motion, load_transfer: bool = True) -> ContactForces:
+    """Recover friction forces and normal loads along ``motion`` (t, q, u, tau).
+
+    ``motion`` is a :class:`~appell.simulate.SimulationResult` (from ``simulate``
+    or the inverse dynamics).  ``load_transfer=False`` uses the model's static
+    normal loads; True computes them from Newton-Euler along the motion (the
+    model's rolling resistance uses the static loads either way).
+    """
+    system = model.system
+    values = {p.symbol: compiled.parameters[p.name] for p in model.parameters.values()}
+    sign_speed = compiled.parameters.get("sign_smoothing_speed", 0.0)
+    t, q, u, tau = motion.t, motion.q, motion.u, motion.tau
+    count = len(t)
+    qd = np.empty_like(q)
+    qdd = np.empty_like(q)
+    for i in range(count):
+        qd[i], udot = compiled.forward_dynamics(q[i], u[i], tau[i])
+        qdd[i] = compiled.qddot(q[i], u[i], udot)
+    loads = NormalLoads(system, values)
+    normal = loads(q, qd, qdd) if load_transfer else np.tile(loads.static, (count, 1))
+    eqs = FrictionEquations(model, values, sign_speed)
+    wheels = tuple(c.name for c in system.contacts)
+    support_of = {s.contact: i for i, s in enumerate(system.supports) if s.contact}
+    per_force = [support_of[c.name] for c in system.contacts for _ in c.forces]
+    weights = np.maximum(np.abs(normal[:, per_force]), 1e-9)
+    lam, residual = eqs.solve(q, qd, qdd, tau.reshape(count, -1), weights)
+    A0 = eqs.matrix(q[:1])[0]
+    mu = np.array([_value(s.friction_coefficient, values) for s in system.supports if s.contact])
+    if not all(len(c.forces) == 2 for c in system.contacts):
+        raise AppellError(f"{model.name}: every contact needs a longitudinal and a lateral force")
+    return ContactForces(
+        t=np.asarray(t), wheels=wheels, longitudinal=lam[:, 0::2], lateral=lam[:, 1::2],
+        supports=loads.names, normal=normal, mu=mu, load_transfer=load_transfer,
+        indeterminate=tuple(indeterminate_combinations(A0, eqs.names)),
+        determined=tuple(bool(d) for d in determined(A0)), friction_names=eqs.names,
+        residual=float(residual.max(initial=0.0)))
+
+
+def _value(expr, values) -> float:
+    if expr is None:
+        return float("nan")
+    return float(expr.xreplace(values)) if hasattr(expr, "xreplace") else float(expr)
+
+
+def slip_events(forces: ContactForces) -> list[SlipEvent]:
+    """Intervals where a wheel's friction use |T| / (mu N) exceeds 1 (or its load vanishes)."""
+    use, t, events = forces.friction_use, forces.t, []
+    for j, wheel in enumerate(forces.wheels):
+        bad = np.nan_to_num(use[:, j], nan=0.0) > 1.0
+        edges = np.flatnonzero(np.diff(np.r_[False, bad, False].astype(int)))
+        for a, b in zip(edges[::2], edges[1::2]):
+            k = a + int(np.argmax(use[a:b, j]))
+            events.append(SlipEvent(wheel, float(t[a]), float(t[b - 1]), float(use[k, j]),
+                                    float(t[k])))
+    return sorted(events, key=lambda e: e.start)
+
+
+def slip_report(forces: ContactForces) -> str:
+    """The friction check in words: where and when the no-slip assumption breaks."""
+    lines = []
+    how = ("with load transfer (Newton-Euler along the motion)" if forces.load_transfer
+           else "static normal loads")
+    lines.append(f"Contact forces at {len(forces.t)} samples, {how}; the full Appell "
+                 f"equations close to a relative residual of {forces.residual:.1e}.")
+    for combo in forces.indeterminate:
+        lines.append(f"Statically indeterminate: {combo} (the split of these forces is not "
+                     "fixed by the rigid model; shown in proportion to the normal loads).")
+    normal = forces.normal
+    for s, name in enumerate(forces.supports):
+        lo, hi = normal[:, s].min(), normal[:, s].max()
+        lines.append(f"  normal load on {name}: {lo:.3f} to {hi:.3f} N")
+        if lo <= 0:
+            k = int(np.argmin(normal[:, s]))
+            lines.append(f"  {name} lifts off (normal load {lo:.3f} N at t = {forces.t[k]:.3f} s)")
+    if np.all(np.isnan(forces.mu)):
+        lines.append("No friction coefficient in the robot file: the slip check is skipped "
+                     "(add friction_coefficient to the wheels).")
+        return "\n".join(lines) + "\n"
+    use = forces.friction_use
+    for j, wheel in enumerate(forces.wheels):
+        if np.isnan(forces.mu[j]):
+            lines.append(f"  {wheel}: no friction coefficient, not checked")
+            continue
+        k = int(np.nanargmax(use[:, j]))
+        lines.append(f"  {wheel}: mu = {forces.mu[j]:g}, largest |T|/(mu N) = {use[k, j]:.3f} "
+                     f"at t = {forces.t[k]:.3f} s (T = {forces.longitudinal[k, j]:.4g} N, "
+                     f"T0 = {forces.lateral[k, j]:.4g} N)")
+    events = slip_events(forces)
+    if not events:
+        lines.append("No slip: every wheel stays inside its friction cone; the model's "
+                     "rolling-without-slipping assumption holds along this motion.")
+    else:
+        lines.append(f"SLIP: the no-slip assumption breaks in {len(events)} interval(s); "
+                     "the real robot would slide there and the model is not valid:")
+        for e in events:
+            lines.append(f"  {e.wheel}: t = {e.start:.3f} to {e.end:.3f} s, |T|/(mu N) up to "
+                         f"{e.peak:.3f} at t = {e.at:.3f} s")
+    return "\n".join(lines) + "\n"
