@@ -88,6 +88,7 @@ class Layout:
     parameters: tuple[str, ...]
     affine_inputs: bool          # Q = B(q) tau + Q0(q)
     square_inputs: bool          # affine and k == m: the inverse gives tau
+    pose: tuple[str, ...] = ()   # the planar pose among the coordinates (x, y, heading)
 
     @property
     def n(self) -> int:
@@ -185,7 +186,8 @@ def _expressions_cached(model) -> _Expressions:
         inputs=tuple(s.name for s in model.inputs),
         parameters=tuple(par.name for par in params) + ((SIGN_SMOOTHING,) if smoothing else ()),
         affine_inputs=bool(affine),
-        square_inputs=bool(affine and k == m and k > 0))
+        square_inputs=bool(affine and k == m and k > 0),
+        pose=tuple(getattr(model.system, "pose", ())))
     return _Expressions(lay, tuple(qdot), tuple(M), tuple(h), tuple(Q),
                         tuple(Bm) if affine else (), tuple(Q0m) if affine else (),
                         tuple(udb[j] for j in range(m)), tuple(qddot))

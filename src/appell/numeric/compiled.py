@@ -352,6 +352,11 @@ class CompiledModel:
         return self._layout.inputs
 
     @property
+    def pose_names(self) -> tuple[str, ...]:
+        """The planar pose (x, y, heading) among the coordinates; () if the robot has none."""
+        return self._layout.pose
+
+    @property
     def parameter_names(self) -> tuple[str, ...]:
         return self._layout.parameters
 

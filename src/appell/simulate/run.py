@@ -35,6 +35,7 @@ class SimulationResult:
     q_names: tuple[str, ...]
     u_names: tuple[str, ...]
     input_names: tuple[str, ...]
+    udot: np.ndarray | None = None   # (N, m), when the motion was prescribed (inverse dynamics)
 
     @property
     def columns(self) -> list[str]:

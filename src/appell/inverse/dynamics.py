@@ -1,0 +1,162 @@
+"""Inverse dynamics: the drive torques that produce a prescribed motion.
+
+Two ways to prescribe it:
+
+* wheel-angle trajectories (the independent coordinates q_M(t)): q-dot_M and
+  q-ddot_M follow by differentiation, the rest of q from q-dot = D(q) q-dot_M;
+* a planar path (x(t), y(t)) of the reference point, through the flat outputs
+  of the differential drive: heading beta = atan2(y', x') and its rates
+  (:func:`appell.paths.flat_outputs`) give the pose rate p-dot and acceleration
+  p-ddot; the independent speeds solve D_p(q) q-dot_M = p-dot (D_p: the pose rows
+  of D; a path the constraints forbid is an error), their rates
+  D_p q-ddot_M = p-ddot - (D-dot q-dot_M)_p, and the remaining coordinates
+  (wheel angles, castor swivels) are integrated from q-dot = D q-dot_M.
+
+Then tau from M q-ddot_M + C q-dot_M + F = Q(tau) (eq. 17).  Results are
+:class:`~appell.simulate.SimulationResult` rows (t, q, u, tau) with ``udot``.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.interpolate import make_interp_spline
+
+from ..errors import AppellError
+from ..paths import flat_outputs
+from ..paths.planar import heading
+from ..simulate.run import SimulationResult
+
+FEASIBLE = 1e-8          # relative residual of D_p u = p-dot a feasible path keeps
+
+
+def speed_matrix(compiled, q) -> np.ndarray:
+    """D(q), n x m, column j = q-dot for the unit independent speed j."""
+    return np.column_stack([compiled.qdot(q, e) for e in np.eye(compiled.m)])
+
+
+def _pose_index(compiled) -> tuple[list[int], list[int]]:
+    pose = compiled.pose_names
+    if len(pose) != 3:
+        raise AppellError(f"{compiled.name}: inverse dynamics from a planar path needs a "
+                          "robot with a planar pose (x, y, heading)")
+    names = compiled.coordinate_names
+    idx = [names.index(n) for n in pose]
+    return idx, [i for i in range(len(names)) if i not in idx]
+
+
+def _speeds_for(compiled, q, pose_idx, pose_rate, t) -> np.ndarray:
+    """u solving D_p(q) u = p-dot; an error where no u does (the path breaks a constraint)."""
+    Dp = speed_matrix(compiled, q)[pose_idx]
+    u, *_ = np.linalg.lstsq(Dp, pose_rate, rcond=None)
+    miss = np.linalg.norm(Dp @ u - pose_rate)
+    if miss > FEASIBLE * max(np.linalg.norm(pose_rate), 1e-9):
+        raise AppellError(f"{compiled.name}: the path is not feasible at t = {t:.4g} s: no "
+                          f"wheel speeds give pose rate {np.round(pose_rate, 6).tolist()} "
+                          f"(mismatch {miss:.3g}); the rolling constraints forbid it")
+    return u
+
+
+def _torques(compiled, q, u, udot) -> np.ndarray:
+    if not compiled.layout.square_inputs:
+        raise AppellError(f"{compiled.name}: its inputs do not determine the generalized "
+                          "forces one to one, so no unique torques exist")
+    return np.array([compiled.inverse_dynamics(a, b, c) for a, b, c in zip(q, u, udot)])
+
+
+def _time_grid(duration: float, dt: float) -> np.ndarray:
+    if not (duration > 0 and dt > 0):
+        raise AppellError(f"duration and dt must be positive, got {duration:g} and {dt:g}")
+    steps = max(1, int(round(duration / dt)))
+    return np.linspace(0.0, steps * dt, steps + 1)
+
+
+def _result(compiled, t, q, u, udot) -> SimulationResult:
+    tau = _torques(compiled, q, u, udot)
+    return SimulationResult(t, q, u, tau, compiled.coordinate_names, compiled.speed_names,
+                            compiled.input_names, udot=udot)
+
+
+def inverse_path(compiled, path, duration: float | None = None, dt: float = 0.01,
+                 initial: dict | None = None) -> SimulationResult:
+    """Torques that make the robot's reference point follow ``path`` (a PlanarPath).
+
+    ``initial`` gives start values of the coordinates that are not the pose
+    (wheel angles, castor swivels; default 0).  Samples every ``dt`` over
+    ``duration`` (default: the path's own).
+    """
+    pose_idx, rest_idx = _pose_index(compiled)
+    t = _time_grid(path.duration if duration is None else duration, dt)
+    flat = flat_outputs(path, t)
+    names = compiled.coordinate_names
+    initial = dict(initial or {})
+    unknown = sorted(set(initial) - {names[i] for i in rest_idx})
+    if unknown:
+        raise AppellError(f"initial: {', '.join(unknown)} is not among the coordinates that "
+                          f"the path leaves free ({', '.join(names[i] for i in rest_idx)})")
+    r0 = np.array([float(initial.get(names[i], 0.0)) for i in rest_idx])
+
+    def assemble(pose, rest):
+        q = np.empty(len(names))
+        q[pose_idx], q[rest_idx] = pose, rest
+        return q
+
+    def rest_rate(ti, rest):
+        d = path.derivatives([ti])[:, 0, :]
+        pose = [d[0, 0], d[0, 1], heading(d[1][None, :])[0]]
+        vel = d[1]
+        omega = (vel[0] * d[2, 1] - vel[1] * d[2, 0]) / (vel @ vel)
+        q = assemble(pose, rest)
+        u = _speeds_for(compiled, q, pose_idx, np.array([vel[0], vel[1], omega]), ti)
+        return compiled.qdot(q, u)[rest_idx]
+
+    if rest_idx:
+        sol = solve_ivp(rest_rate, (t[0], t[-1]), r0, method="DOP853", t_eval=t,
+                        rtol=1e-12, atol=1e-12)
+        if not sol.success:
+            raise AppellError(f"inverse dynamics: integrating the free coordinates failed: "
+                              f"{sol.message}")
+        rest = sol.y.T
+    else:
+        rest = np.zeros((len(t), 0))
+    q = np.array([assemble(p, r) for p, r in zip(flat.pose, rest)])
+    u = np.array([_speeds_for(compiled, qi, pose_idx, pr, ti)
+                  for qi, pr, ti in zip(q, flat.pose_rate, t)])
+    udot = np.empty_like(u)
+    for i, (qi, ui) in enumerate(zip(q, u)):
+        Dp = speed_matrix(compiled, qi)[pose_idx]
+        bias = compiled.qddot(qi, ui, np.zeros(compiled.m))[pose_idx]     # D-dot u
+        udot[i], *_ = np.linalg.lstsq(Dp, flat.pose_acceleration[i] - bias, rcond=None)
+    return _result(compiled, t, q, u, udot)
+
+
+def inverse_wheels(compiled, t, angles, q0=None) -> SimulationResult:
+    """Torques for sampled trajectories of the independent coordinates (wheel angles).
+
+    ``t`` (N,) increasing, ``angles`` (N, m) in the order of ``compiled.speed_names``
+    (without ``_dot``); a quintic spline through them gives speeds and
+    accelerations with continuous jerk.  ``q0``: the other coordinates at t[0]
+    (default 0); they follow from q-dot = D q-dot_M.
+    """
+    t = np.asarray(t, dtype=float)
+    angles = np.asarray(angles, dtype=float).reshape(len(t), -1)
+    m, n = compiled.m, compiled.n
+    if angles.shape[1] != m:
+        raise AppellError(f"wheel trajectories: expected {m} columns "
+                          f"({', '.join(compiled.speed_names)}), got {angles.shape[1]}")
+    if len(t) < 6 or np.any(np.diff(t) <= 0):
+        raise AppellError("wheel trajectories: need at least 6 samples with strictly "
+                          "increasing t")
+    spline = make_interp_spline(t, angles, k=5, bc_type=([(3, 0.0), (4, 0.0)],
+                                                         [(3, 0.0), (4, 0.0)]))
+    speed, accel = spline.derivative(1), spline.derivative(2)
+    names = compiled.coordinate_names
+    own = [names.index(s[:-4]) for s in compiled.speed_names]   # alpha1_dot -> alpha1
+    q0 = np.zeros(n) if q0 is None else np.asarray(q0, dtype=float).reshape(n).copy()
+    q0[own] = angles[0]
+    sol = solve_ivp(lambda ti, q: compiled.qdot(q, speed(ti)), (t[0], t[-1]), q0,
+                    method="DOP853", t_eval=t, rtol=1e-12, atol=1e-12)
+    if not sol.success:
+        raise AppellError(f"inverse dynamics: integrating q-dot = D u failed: {sol.message}")
+    q = sol.y.T
+    q[:, own] = spline(t)
+    return _result(compiled, t - t[0], q, speed(t), accel(t))
