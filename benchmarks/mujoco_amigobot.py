@@ -151,7 +151,7 @@ def drift(P: dict, dt: float, tau, duration: float, sample: float = 0.01, **kw) 
             slip_lat = max(slip_lat, abs(s @ ey))
             slip_dist += np.hypot(s[0], s[1]) * dt
         if first_loss is None:
-            touching = {int(g) for c in d.contact[:d.ncon] for g in c.geom}
+            touching = set(d.contact.geom[:d.ncon].ravel().tolist())
             if not geoms <= touching:
                 first_loss = float(d.time)
         if (i + 1) % every == 0:
@@ -198,6 +198,7 @@ class Bench:
         self.spec = spec
         self.tau0 = np.asarray(T[0], float)
         self.threads = threads
+        self.models1, self.models = [self.m], [self.m] * count
         self.datas = [mujoco.MjData(self.m) for _ in range(threads)]
         self.pool0 = rollout.Rollout(nthread=0)
         self.pooln = rollout.Rollout(nthread=threads)
@@ -211,15 +212,15 @@ class Bench:
             step(m, d)
 
     def rollout_single(self):
-        self.pool0.rollout(self.m, self.d, self.init[:1], self.ctrl1, nstep=self.single_steps,
+        self.pool0.rollout(self.models1, [self.d], self.init[:1], self.ctrl1, nstep=self.single_steps,
                            state=self.state1, skip_checks=True)
 
     def rollout_batch_1thread(self):
-        self.pool0.rollout(self.m, self.d, self.init, self.ctrl, nstep=self.steps,
+        self.pool0.rollout(self.models, [self.d], self.init, self.ctrl, nstep=self.steps,
                            state=self.state, skip_checks=True)
 
     def rollout_batch_nthread(self):
-        self.pooln.rollout(self.m, self.datas, self.init, self.ctrl, nstep=self.steps,
+        self.pooln.rollout(self.models, self.datas, self.init, self.ctrl, nstep=self.steps,
                            state=self.state, skip_checks=True)
 
     def close(self):

@@ -47,6 +47,7 @@ import mujoco_amigobot as mja  # noqa: E402
 
 FLOOR_PARAMETERS = ("r", "l1", "l2", "m1", "m3", "Iz1", "Ix1", "Iz3", "N1", "N2", "f1", "f2")
 TAU = (0.05, 0.04)             # N m, the drift and accuracy torques (wheel 1 right, 2 left)
+GENTLE_TAU = (0.025, 0.022)    # N m: the exact path stays below 1.4 m/s² lateral acceleration
 
 
 # ----------------------------------------------------------------------------
@@ -231,7 +232,7 @@ def section_mujoco_dt(P, out, horizon, tol_mm):
                f"contacts (MuJoCo {mujoco.__version__}, Euler)\n")
     out.append(table(["dt (s)", "finite", "max penetration (mm)",
                       "3 contacts throughout, penetration < 1 mm",
-                      "max |A − A(dt/10)| (mm)", "max |A − A exact| (mm)",
+                      "max ΔA from dt/10 (mm)", "max ΔA from exact rolling (mm)",
                       f"accepted (≤ {tol_mm:g} mm)"], rows))
     out.append("")
     if chosen is None:
@@ -296,17 +297,20 @@ def section_throughput(cm, floor, batch, batch_label, args, mj_dt, out):
     mj_ref1 = rate.get("mj_rollout_batch_1")
 
     rows = []
+    mj_same = {"single": rate.get("mj_rollout_1"), "batch": mj_ref}
 
     def row(label, key, step, kind, threads=1):
         if key not in rate:
             return
         r = rate[key]
         sim = r * step
+        ours = not key.startswith("mj_")
         cells = [label, f"{step:g}", str(threads), fmt(r), fmt(sim),
-                 f"{r / floor_rate[kind]:.2f}" if key.startswith(("appell", "numpy")) else "—"]
+                 fmt(r / floor_rate[kind], 2) if key.startswith(("appell", "numpy")) else "—"]
         if mj_ref:
-            cells += [f"{r / mj_ref:.1f}×" if kind == "batch" else "—",
-                      f"{sim / (mj_ref * mj_dt):.0f}×" if kind == "batch" else "—"]
+            ref = mj_same[kind]
+            cells += [f"{fmt(r / ref, 2)}×" if ours else "—",
+                      f"{fmt(sim / (ref * mj_dt), 2)}×" if ours else "—"]
         rows.append(cells)
 
     row("appell single robot: `simulate(method='rk4')` (Python loop over C)", "appell_single_sim",
@@ -329,8 +333,8 @@ def section_throughput(cm, floor, batch, batch_label, args, mj_dt, out):
     header = ["simulation", "dt (s)", "threads", "robot-steps/s",
               "simulated robot-s per wall s", "fraction of the C floor"]
     if mj_ref:
-        header += [f"× MuJoCo rollout ({args.threads} threads), per step",
-                   "× MuJoCo rollout, per simulated second"]
+        header += [f"× MuJoCo `rollout` (single: 1 robot; batched: {B} robots, "
+                   f"{args.threads} threads), per step", "× the same, per simulated second"]
     out.append(f"### Throughput: {B} robots × {N} steps (MuJoCo {args.mj_steps} steps), "
                f"best of {R}\n")
     out.append(table(header, rows))
@@ -347,38 +351,52 @@ def section_throughput(cm, floor, batch, batch_label, args, mj_dt, out):
 
 
 def section_drift(cm, P, mj_dt, duration, out):
-    ref = simulate(cm, np.zeros(5), np.zeros(2), TAU, duration, method="DOP853", dt=0.01,
-                   rtol=1e-12, atol=1e-14)
     settings = [
         ("default contacts (pyramidal cone, condim 3, μ = 1)", mj_dt, {}),
         ("tuned: elliptic cone, impratio 10, noslip_iterations 10", mj_dt,
          dict(cone="elliptic", impratio=10, noslip_iterations=10)),
-        ("stiff, for validation: tuned + solref 0.002, μ = 2", 2e-4,
+        ("stiff, for validation: tuned + solref (0.002, 1), μ = 2", 2e-4,
          dict(cone="elliptic", impratio=10, noslip_iterations=20, friction=2.0,
               solref=(0.002, 1.0))),
     ]
-    rows = []
     marks = [t for t in (1.0, 5.0) if t < duration]
-    for label, dt, kw in settings:
-        d = mja.drift(P, dt, TAU, duration, **kw)
-        A, beta = d["A"], d["beta"]
-        err = np.hypot(A[:, 0] - ref.q[:, 0], A[:, 1] - ref.q[:, 1])
-        at = [f"{err[int(round(t / 0.01))] * 1e3:.1f}" for t in marks]
-        lost = f"{d['first_contact_loss']:.2f}" if d["first_contact_loss"] is not None else "never"
-        rows.append([label, f"{dt:g}", *at, f"{err[-1] * 1e3:.0f}", f"{err.max() * 1e3:.0f}",
-                     f"{beta[-1] - ref.q[-1, 2]:+.2f}",
-                     f"{d['slip_max_long'] * 1e3:.1f} / {d['slip_max_lat'] * 1e3:.1f}",
-                     f"{d['slip_distance'] * 1e3:.0f}", lost])
-    travelled = np.sum(np.hypot(*np.diff(ref.q[:, :2], axis=0).T))
-    out.append(f"### Drift from exact rolling: torques {TAU} N m from rest, {duration:g} s "
-               f"(appell DOP853: A travels {travelled:.2f} m, heading turns "
-               f"{ref.q[-1, 2]:.1f} rad)\n")
-    out.append(table(["MuJoCo contact setting", "dt (s)",
-                      *[f"|ΔA| at {t:g} s (mm)" for t in marks],
-                      f"|ΔA| at {duration:g} s (mm)", "max |ΔA| (mm)", "Δheading at end (rad)",
-                      "max slip speed, longitudinal / lateral (mm/s)",
+    rows = []
+    captions = []
+    for tau in (TAU, GENTLE_TAU):
+        ref = simulate(cm, np.zeros(5), np.zeros(2), tau, duration, method="DOP853", dt=0.01,
+                       rtol=1e-12, atol=1e-14)
+        v = P["r"] * (ref.u[:, 0] + ref.u[:, 1]) / 2
+        omega = P["r"] * (ref.u[:, 0] - ref.u[:, 1]) / (2 * P["l1"])
+        a_lat = np.abs(v * omega)
+        travelled = np.sum(np.hypot(*np.diff(ref.q[:, :2], axis=0).T))
+        over = np.flatnonzero(a_lat > 3.0)
+        captions.append(
+            f"- torques {tau} N m: on the exact path A travels {travelled:.2f} m, the heading "
+            f"turns {ref.q[-1, 2]:.1f} rad, the lateral acceleration v β̇ of A peaks at "
+            f"{a_lat.max():.1f} m/s² (t = {ref.t[np.argmax(a_lat)]:.1f} s)"
+            + (f", above 3 m/s² from t = {ref.t[over[0]]:.1f} s" if over.size else ""))
+        for label, dt, kw in settings:
+            d = mja.drift(P, dt, tau, duration, **kw)
+            A, beta = d["A"], d["beta"]
+            err = np.hypot(A[:, 0] - ref.q[:, 0], A[:, 1] - ref.q[:, 1])
+            at = [f"{err[int(round(t / 0.01))] * 1e3:.1f}" for t in marks]
+            lost = (f"{d['first_contact_loss']:.2f}" if d["first_contact_loss"] is not None
+                    else "never")
+            rows.append([f"{tau}", label, f"{dt:g}", *at, f"{err[-1] * 1e3:.1f}",
+                         f"{err.max() * 1e3:.1f}", f"{beta[-1] - ref.q[-1, 2]:+.3f}",
+                         f"{d['slip_max_long'] * 1e3:.1f} / {d['slip_max_lat'] * 1e3:.1f}",
+                         f"{d['slip_distance'] * 1e3:.0f}", lost])
+    out.append(f"### Drift from exact rolling: MuJoCo against appell (DOP853), from rest, "
+               f"{duration:g} s\n")
+    out.append("\n".join(captions) + "\n")
+    out.append(table(["torques (N m)", "MuJoCo contact setting", "dt (s)",
+                      *[f"ΔA at {t:g} s (mm)" for t in marks],
+                      f"ΔA at {duration:g} s (mm)", "max ΔA (mm)", "Δheading at end (rad)",
+                      "max slip speed, along / across the heading (mm/s)",
                       "slip distance, both wheels (mm)", "a contact first lost at (s)"], rows))
     out.append("")
+    out.append("ΔA: distance between MuJoCo's point A (axle midpoint, on the ground) and "
+               "appell's. Slip: velocity of each wheel's material point at its contact.\n")
 
 
 # ----------------------------------------------------------------------------

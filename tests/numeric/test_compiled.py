@@ -433,8 +433,13 @@ def test_rk4_batch_reports_rows_that_diverge(models, backend):
     cm = models["amigobot"][backend]
     x = np.zeros((3, cm.n + cm.m))
     tau = np.array([[0.05, 0.04], [np.inf, 0.0], [0.0, 0.0]])
-    assert cm.rk4_batch(x, tau, 0.01, 10) == 1
+    status = np.zeros(3, dtype=np.int32)
+    assert cm.rk4_batch(x, tau, 0.01, 10, status=status) == 1
+    assert status.tolist() == [0, 1, 0]
     assert np.all(np.isfinite(x)) and np.all(x[1] == 0)       # the bad row kept its start
+    moved = x.copy()
+    assert cm.rk4_batch(x, tau, 0.01, 10, status=status) == 1   # skipped, not retried
+    assert np.array_equal(x[1], moved[1]) and not np.array_equal(x[0], moved[0])
     with pytest.raises(ValueError, match="C-contiguous float64"):
         cm.rk4_batch(np.zeros((3, 2)), tau, 0.01, 10)
 

@@ -109,3 +109,45 @@ def test_a_chattering_run_stops_instead_of_stalling(amigo):
     """Wheel 2 held near rest by a torque below N2 f2: sign(speed) chatters."""
     with pytest.raises(SimulationError, match="stalled"):
         simulate(amigo, np.zeros(5), np.zeros(2), [0.0, 0.01], 1.0, max_evaluations=20_000)
+
+
+# --------------------------------------------------------------------------- batch
+
+
+@pytest.mark.parametrize("backend", ["c", "numpy"])
+def test_batch_equals_one_at_a_time(amigobot, backend):
+    """Every robot of a batch (own torques, own parameters) is bit for bit the robot
+    simulated alone with simulate(method='rk4')."""
+    from appell.simulate import simulate_batch
+    try:
+        cm = compile_model(amigobot, backend=backend)
+    except appell.AppellError:
+        pytest.skip("no C compiler")
+    rng = np.random.default_rng(3)
+    count = 6
+    names = cm.parameter_names
+    P = np.tile(cm.parameter_vector, (count, 1))
+    for name in ("m3", "Iz3", "l2"):
+        P[:, names.index(name)] *= rng.uniform(0.8, 1.2, count)
+    tau = rng.uniform(0.03, 0.08, (count, 2))
+    u0 = rng.uniform(-1, 1, (count, 2))
+    runs = simulate_batch(cm, np.zeros(cm.n), u0, tau, 1.0, dt=0.01, parameters=P,
+                          samples=11, progress=False)
+    assert runs.q.shape == (count, 11, cm.n) and np.allclose(runs.t, np.linspace(0, 1, 11))
+    for i in range(count):
+        alone = cm.with_parameters(**dict(zip(names, P[i])))
+        one = simulate(alone, np.zeros(cm.n), u0[i], tau[i], 1.0, method="rk4", dt=0.01)
+        assert np.array_equal(runs.q[i], one.q[::10]) and np.array_equal(runs.u[i], one.u[::10])
+    assert not runs.failed.any()
+    assert len(set(np.round(runs.q[:, -1, 0], 9))) == count        # they differ
+
+
+def test_batch_flags_failed_rows_and_shows_progress(amigobot, capsys):
+    from appell.simulate import simulate_batch
+    cm = compile_model(amigobot)
+    tau = np.array([[0.05, 0.04], [np.nan, 0.0]])
+    runs = simulate_batch(cm, np.zeros(cm.n), np.zeros(2), tau, 0.5, dt=0.01, progress=True)
+    assert runs.failed.tolist() == [False, True]
+    assert "simulating" in capsys.readouterr().err
+    with pytest.raises(appell.AppellError, match="torques: expected 2 values"):
+        simulate_batch(cm, np.zeros(cm.n), np.zeros(2), [1.0, 2.0, 3.0], 0.5)

@@ -46,11 +46,13 @@ Functions (the same names, arguments and meaning in both languages; the C
   them, B tau = M u-dot + C u + F - Q0; 1 when B is singular, 2 when the
   model has no square affine input map (k != m or Q not affine in tau).
 * ``appell_qddot(q, u, udot, p, qddot)``: q-ddot = D u-dot + D-dot u (n).
-* ``appell_rk4_batch(count, steps, dt, x, tau, p, p_stride) -> int``: ``steps``
-  classical RK4 steps of ``dt`` for each of ``count`` states x = (q, u) (rows of
-  n + m, in place), tau held; row i uses the parameters at ``p + i * p_stride``
-  (stride 0: one shared set).  Returns the number of rows stopped early by a
-  singular M or a non-finite state (those keep their last finite state).
+* ``appell_rk4_batch(count, steps, dt, x, tau, p, p_stride, status) -> int``:
+  ``steps`` classical RK4 steps of ``dt`` for each of ``count`` states x = (q, u)
+  (rows of n + m, in place), tau held; row i uses the parameters at
+  ``p + i * p_stride`` (stride 0: one shared set).  ``status`` (count ints):
+  rows with a nonzero status are skipped; a row stopped by a singular M or a
+  non-finite state gets status 1 and keeps its last finite state.  Returns the
+  number of rows with a nonzero status.
 * C only: ``appell_dims(int *dims)`` writes n, m, k, np.
 
 ``sign(x)`` (dry friction, e.g. rolling resistance N f sign(w)) is exact,
@@ -352,15 +354,18 @@ def _rk4(steps, dt, x, tau, p):
     return 0
 
 
-def appell_rk4_batch(count, steps, dt, x, tau, p, p_stride):
-    """RK4 of count states (rows of x, n + m each) in place; the number of rows that failed."""
-    failed, S = 0, {n} + {m}
+def appell_rk4_batch(count, steps, dt, x, tau, p, p_stride, status):
+    """RK4 of count states (rows of x, n + m each) in place, skipping rows whose status is
+    set; sets it for rows that fail; the number of failed rows."""
+    S = {n} + {m}
     for i in range(count):
+        if status[i]:
+            continue
         row = x[i * S:(i + 1) * S]
-        failed += _rk4(steps, dt, row, tau[i * {k}:(i + 1) * {k}],
-                       p[i * p_stride:i * p_stride + NP] if p_stride else p)
+        status[i] = _rk4(steps, dt, row, tau[i * {k}:(i + 1) * {k}],
+                         p[i * p_stride:i * p_stride + NP] if p_stride else p)
         x[i * S:(i + 1) * S] = row
-    return failed
+    return sum(1 for v in status if v)
 '''
 
 
@@ -535,12 +540,15 @@ static int appell_rk4_(int steps, double dt, double *x, const double *tau, const
 }
 
 int appell_rk4_batch(int count, int steps, double dt, double *x, const double *tau,
-                     const double *p, int p_stride)
+                     const double *p, int p_stride, int *status)
 {
     int failed = 0;
-    for (int i = 0; i < count; ++i)
-        failed += appell_rk4_(steps, dt, x + (long)i * (APPELL_N + APPELL_M),
-                              tau + (long)i * APPELL_K, p + (long)i * p_stride);
+    for (int i = 0; i < count; ++i) {
+        if (!status[i])
+            status[i] = appell_rk4_(steps, dt, x + (long)i * (APPELL_N + APPELL_M),
+                                    tau + (long)i * APPELL_K, p + (long)i * p_stride);
+        failed += status[i] != 0;
+    }
     return failed;
 }
 '''
@@ -563,7 +571,7 @@ int appell_inverse_inputs(const double *q, const double *u, const double *udot,
 void appell_qddot(const double *q, const double *u, const double *udot, const double *p,
                   double *qddot);
 int appell_rk4_batch(int count, int steps, double dt, double *x, const double *tau,
-                     const double *p, int p_stride);
+                     const double *p, int p_stride, int *status);
 """
 
 

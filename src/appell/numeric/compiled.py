@@ -525,14 +525,16 @@ class CompiledModel:
                 f.arg(_vec(udot, lay.m, "udot")), self._p, f.handle(out))
         return out
 
-    def rk4_batch(self, x, tau, dt: float, steps: int, parameters=None) -> int:
+    def rk4_batch(self, x, tau, dt: float, steps: int, parameters=None, status=None) -> int:
         """Advance many robots ``steps`` RK4 steps of ``dt`` in place, the loop in C.
 
         ``x``: (count, n + m) float64, C-contiguous, rows (q, u), overwritten;
         ``tau``: (count, k), held over the steps; ``parameters``: None (this
         model's values for every row) or (count, n_parameters), one set per row
-        (see :attr:`parameter_names`).  Returns how many rows stopped early
-        (singular M or a non-finite state; such a row keeps its last finite state).
+        (see :attr:`parameter_names`).  ``status``: None or an int32 array (count,)
+        kept across calls: rows with a nonzero entry are skipped, and a row that
+        stops early (singular M or a non-finite state; it keeps its last finite
+        state) gets 1.  Returns the number of rows with a nonzero status.
         Each row is stepped exactly as :func:`appell.simulate.rk4_step` would.
         """
         f, lay = self._functions, self._layout
@@ -550,13 +552,20 @@ class CompiledModel:
             if params.shape[0] != count:
                 raise ValueError(f"parameters must have {count} rows, got {params.shape[0]}")
             p, stride = f.batch_arg(params), lay.n_parameters
+        if status is None:
+            status = np.zeros(count, dtype=np.int32)
+        elif not (isinstance(status, np.ndarray) and status.dtype == np.int32
+                  and status.shape == (count,) and status.flags.c_contiguous):
+            raise ValueError(f"status: expected a C-contiguous int32 array ({count},)")
         if f.backend == "numpy":
-            flat = x.reshape(-1).tolist()
-            failed = f.rk4_batch(count, int(steps), float(dt), flat, f.batch_arg(tau), p, stride)
+            flat, flags = x.reshape(-1).tolist(), status.tolist()
+            failed = f.rk4_batch(count, int(steps), float(dt), flat, f.batch_arg(tau), p, stride,
+                                 flags)
             x.reshape(-1)[:] = flat
+            status[:] = flags
             return failed
         return f.rk4_batch(count, int(steps), float(dt), f.arg(x.reshape(-1)),
-                           f.batch_arg(tau), p, stride)
+                           f.batch_arg(tau), p, stride, f.ffi.from_buffer("int[]", status))
 
     def inverse_dynamics_generalized(self, q, u, udot, data: Data | None = None) -> np.ndarray:
         """The generalized forces an acceleration needs: M u-dot + C u + F."""

@@ -1,0 +1,111 @@
+"""Many robots at once: fixed-step RK4 over a batch, the loop in the generated C.
+
+    >>> runs = simulate_batch(compiled, q0, u0, torques, duration=10.0, dt=1e-3,
+    ...                       parameters=P)          # P: (count, n_parameters) or None
+    >>> runs.q[:, -1]                                # every robot's final coordinates
+
+Each robot is stepped exactly as ``simulate(..., method="rk4")`` steps it alone
+(the same operations in the same order: equal to the last bit).  The steps go
+to :meth:`CompiledModel.rk4_batch` in chunks between recorded samples, and a
+progress bar (tqdm) follows the chunks on long runs.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import AppellError
+
+PROGRESS_WORK = 2e7          # robot-steps above which the progress bar shows by default
+
+
+@dataclass(frozen=True, eq=False)
+class BatchResult:
+    t: np.ndarray          # (S,) recorded times
+    q: np.ndarray          # (count, S, n)
+    u: np.ndarray          # (count, S, m)
+    tau: np.ndarray        # (count, k) held torques
+    failed: np.ndarray     # (count,) bool: stopped early (singular M or non-finite state)
+    q_names: tuple[str, ...]
+    u_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+
+    def final_table(self) -> tuple[list[str], np.ndarray]:
+        """(columns, rows): each robot's final state and torques, for a CSV."""
+        cols = ["robot", *self.q_names, *self.u_names, *self.input_names, "failed"]
+        rows = np.column_stack([np.arange(len(self.failed)), self.q[:, -1], self.u[:, -1],
+                                self.tau, self.failed.astype(float)])
+        return cols, rows
+
+
+def _per_robot(x, count: int, size: int, what: str) -> np.ndarray:
+    a = np.asarray(x, dtype=np.float64)
+    if a.ndim == 1:
+        a = np.broadcast_to(a, (count, a.shape[0]))
+    if a.shape != (count, size):
+        raise AppellError(f"{what}: expected {size} values or ({count}, {size}) rows, "
+                          f"got shape {a.shape}")
+    return a
+
+
+def simulate_batch(compiled, q0, u0, torques, duration: float, dt: float = 1e-3, *,
+                   parameters=None, samples: int = 101, progress: bool | None = None
+                   ) -> BatchResult:
+    """RK4 of ``count`` robots for ``duration`` s in steps of ``dt``, torques held.
+
+    ``q0`` (count, n), ``u0`` (count, m) and ``torques`` (count, k) (a single row
+    is used for every robot; count is the largest number of rows given); ``parameters`` None or (count, n_parameters) (see
+    ``compiled.parameter_names``); ``samples`` recorded times, evenly spread
+    (they must fall on steps).  ``progress``: True, False, or None to show a bar
+    when the run is long.  Rows that fail keep their last finite state and are
+    flagged in ``failed``.
+    """
+    given = [np.asarray(a, dtype=np.float64) for a in (q0, u0, torques)
+             + ((parameters,) if parameters is not None else ())]
+    count = max(a.shape[0] if a.ndim == 2 else 1 for a in given)
+    n, m, k = compiled.n, compiled.m, compiled.k
+    x = np.ascontiguousarray(np.column_stack([_per_robot(q0, count, n, "q0"),
+                                              _per_robot(u0, count, m, "u0")]))
+    tau = np.ascontiguousarray(_per_robot(torques, count, k, "torques"))
+    params = None
+    if parameters is not None:
+        params = np.ascontiguousarray(_per_robot(parameters, count, compiled.layout.n_parameters,
+                                                 "parameters"))
+    steps = int(round(duration / dt))
+    if steps < 1 or not np.isclose(steps * dt, duration, rtol=0, atol=1e-9 * max(1, duration)):
+        raise AppellError(f"the duration {duration} s is not a whole number of steps of {dt} s")
+    samples = max(2, min(int(samples), steps + 1))
+    marks = np.unique(np.round(np.linspace(0, steps, samples)).astype(int))
+    Q = np.empty((count, len(marks), n))
+    U = np.empty((count, len(marks), m))
+    Q[:, 0], U[:, 0] = x[:, :n], x[:, n:]
+    status = np.zeros(count, dtype=np.int32)
+    show = progress if progress is not None else count * steps >= PROGRESS_WORK
+    bar = _bar(count * steps, show)
+    try:
+        for i in range(1, len(marks)):
+            chunk = int(marks[i] - marks[i - 1])
+            compiled.rk4_batch(x, tau, dt, chunk, params, status)
+            Q[:, i], U[:, i] = x[:, :n], x[:, n:]
+            bar.update(count * chunk)
+    finally:
+        bar.close()
+    return BatchResult(marks * dt, Q, U, tau, status != 0, tuple(compiled.coordinate_names),
+                       tuple(compiled.speed_names), tuple(compiled.input_names))
+
+
+def _bar(total: int, show: bool):
+    if not show:
+        return _NoBar()
+    from tqdm import tqdm
+    return tqdm(total=total, unit=" robot-steps", unit_scale=True, desc="simulating",
+                leave=False)
+
+
+class _NoBar:
+    def update(self, _):
+        pass
+
+    def close(self):
+        pass
