@@ -3,8 +3,9 @@ that ``benchmarks/throughput.py`` uses.
 
 The robot (body frame at A, the axle midpoint, at the height r of the axle):
 
-* chassis: free joint, mass m3 at (-l2, 0, 0) (the centre of mass at axle height, an
-  estimate), yaw inertia Iz3, roll and pitch inertias of a uniform 330 × 279 × 100 mm box;
+* chassis: free joint, mass m3 at (-l2, 0, h3 - r) (h3: the robot file's centre-of-mass
+  height above the ground; r when the file has none), yaw inertia Iz3, roll and pitch
+  inertias of a uniform 330 × 279 × 100 mm box;
 * wheels 1 (right, y = -l1) and 2 (left, y = +l1): hinges about +y (positive = forward,
   as alpha1, alpha2 in appell), mass m1, spin inertia Iz1, diametral inertia Ix1; the
   rolling resistance N_i f_i of appell's F as the hinge's ``frictionloss`` (a dry-friction
@@ -15,7 +16,8 @@ The robot (body frame at A, the axle midpoint, at the height r of the axle):
 * castor: a frictionless sphere (condim 1, priority 1 so the floor's friction does not
   apply) of radius 20 mm at (xc, 0), carrying its share of the load, massless like
   appell's passive castor;
-* motors M1, M2 on the hinges, gear 1; a ground plane with friction μ (default 1).
+* motors M1, M2 on the hinges, gear 1; a ground plane; friction μ of the robot file's
+  ``mu`` (1 when it has none) unless ``friction`` is given.
 """
 from __future__ import annotations
 
@@ -24,13 +26,17 @@ import numpy as np
 CASTOR_RADIUS = 0.02
 CHASSIS_BOX = (0.33, 0.279, 0.10)     # m: ARIA RobotLength, RobotWidth, a height estimate
 SETTLE = 0.5                          # s at rest with zero torque before every run
+LOSS = 0.01                           # s: a contact missing this long counts as lost
 
 
 def mjcf(P: dict, dt: float, *, cone: str = "pyramidal", impratio: float = 1.0,
-         noslip_iterations: int = 0, friction: float = 1.0, solref=None,
+         noslip_iterations: int = 0, friction: float | None = None, solref=None,
          integrator: str = "Euler") -> str:
     r, l1, l2, m1, m3 = P["r"], P["l1"], P["l2"], P["m1"], P["m3"]
     Iz1, Ix1, Iz3, xc = P["Iz1"], P["Ix1"], P["Iz3"], P["xc"]
+    zs = P.get("h3", r) - r                 # centre of mass above the axle
+    if friction is None:
+        friction = P.get("mu", 1.0)
     L, W, H = CHASSIS_BOX
     Ixx, Iyy = m3 * (W * W + H * H) / 12, m3 * (L * L + H * H) / 12
     rc = CASTOR_RADIUS
@@ -55,7 +61,7 @@ def mjcf(P: dict, dt: float, *, cone: str = "pyramidal", impratio: float = 1.0,
     <geom name="floor" type="plane" size="0 0 1" friction="{fr}"/>
     <body name="chassis" pos="0 0 {r!r}">
       <freejoint name="root"/>
-      <inertial pos="{-l2!r} 0 0" mass="{m3!r}" diaginertia="{Ixx!r} {Iyy!r} {Iz3!r}"/>
+      <inertial pos="{-l2!r} 0 {zs!r}" mass="{m3!r}" diaginertia="{Ixx!r} {Iyy!r} {Iz3!r}"/>
       <geom name="castor" type="sphere" size="{rc}" pos="{xc!r} 0 {-r + rc!r}" condim="1"
             priority="1" friction="0 0 0"/>{wheel(1, -l1)}{wheel(2, l1)}
     </body>
@@ -73,7 +79,7 @@ def build(P: dict, dt: float, **kw):
     import mujoco
     m = mujoco.MjModel.from_xml_string(mjcf(P, dt, **kw))
     d = mujoco.MjData(m)
-    for _ in range(int(round(SETTLE / dt))):
+    for _ in range(round(SETTLE / dt)):
         mujoco.mj_step(m, d)
     d.time = 0.0
     return m, d
@@ -102,10 +108,10 @@ def path(P: dict, dt: float, tau, duration: float, sample: float, **kw) -> dict:
     m, d = build(P, dt, **kw)
     A0, b0 = _frame(d)
     d.ctrl[:] = tau
-    every = int(round(sample / dt))
+    every = round(sample / dt)
     A, beta = [d.qpos[:2].copy()], [yaw(d.qpos[3:7])]
     min_contacts, pen = 3, 0.0
-    for i in range(int(round(duration / dt))):
+    for i in range(round(duration / dt)):
         mujoco.mj_step(m, d)
         if not np.all(np.isfinite(d.qpos)) or np.max(np.abs(d.qpos)) > 1e6:
             return {"A": np.full((1, 2), np.nan), "min_contacts": 0, "max_penetration": np.inf}
@@ -120,9 +126,10 @@ def path(P: dict, dt: float, tau, duration: float, sample: float, **kw) -> dict:
 
 
 def drift(P: dict, dt: float, tau, duration: float, sample: float = 0.01, **kw) -> dict:
-    """A and the heading every ``sample`` s, and the wheels' slip: the velocity of the
+    """A and the heading every ``sample`` s; the wheels' slip: the velocity of the
     material point of each wheel at its contact (centre − r z), split along and across
-    the chassis heading."""
+    the chassis heading; the first time one of the three contacts stays open for LOSS s,
+    and the share of steps with one open (a light, stiff castor contact flickers)."""
     import mujoco
     m, d = build(P, dt, **kw)
     A0, b0 = _frame(d)
@@ -133,11 +140,12 @@ def drift(P: dict, dt: float, tau, duration: float, sample: float = 0.01, **kw) 
                                                                       "wheel2")}
     v6 = np.zeros(6)
     down = np.array([0.0, 0.0, -r])
-    every = int(round(sample / dt))
+    every = round(sample / dt)
     A, beta = [d.qpos[:2].copy()], [yaw(d.qpos[3:7])]
     slip_long = slip_lat = slip_dist = 0.0
-    first_loss = None
-    for i in range(int(round(duration / dt))):
+    first_loss, gap_start, missing = None, None, 0
+    steps = round(duration / dt)
+    for i in range(steps):
         mujoco.mj_step(m, d)        # afterwards, the kinematics of d are those of the step's start
         R = d.xmat[1].reshape(3, 3)
         ex, ey = R[:, 0].copy(), R[:, 1].copy()
@@ -150,16 +158,21 @@ def drift(P: dict, dt: float, tau, duration: float, sample: float = 0.01, **kw) 
             slip_long = max(slip_long, abs(s @ ex))
             slip_lat = max(slip_lat, abs(s @ ey))
             slip_dist += np.hypot(s[0], s[1]) * dt
-        if first_loss is None:
-            touching = set(d.contact.geom[:d.ncon].ravel().tolist())
-            if not geoms <= touching:
-                first_loss = float(d.time)
+        if geoms <= set(d.contact.geom[:d.ncon].ravel().tolist()):
+            gap_start = None
+        else:
+            missing += 1
+            if gap_start is None:
+                gap_start = float(d.time) - dt
+            if first_loss is None and d.time - gap_start >= LOSS - 1e-12:
+                first_loss = gap_start
         if (i + 1) % every == 0:
             A.append(d.qpos[:2].copy())
             beta.append(yaw(d.qpos[3:7]))
     A, beta = _relative(np.array(A), beta, A0, b0)
     return {"A": A, "beta": beta, "slip_max_long": slip_long, "slip_max_lat": slip_lat,
-            "slip_distance": slip_dist, "first_contact_loss": first_loss}
+            "slip_distance": slip_dist, "first_contact_loss": first_loss,
+            "contact_missing": missing / steps}
 
 
 class Bench:

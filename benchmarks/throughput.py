@@ -27,6 +27,7 @@ The MuJoCo model (``mujoco_amigobot.py``) is built from ``cm.parameters``. Witho
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import platform
 import subprocess
@@ -43,7 +44,7 @@ from appell.simulate import simulate
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-import mujoco_amigobot as mja  # noqa: E402
+import mujoco_amigobot as mja
 
 FLOOR_PARAMETERS = ("r", "l1", "l2", "m1", "m3", "Iz1", "Ix1", "Iz3", "N1", "N2", "f1", "f2")
 TAU = (0.05, 0.04)             # N m, the drift and accuracy torques (wheel 1 right, 2 left)
@@ -66,7 +67,7 @@ def best_of(repeats: int, variants: dict) -> dict:
 
 
 def fmt(v: float, digits: int = 3) -> str:
-    if v != v:
+    if math.isnan(v):
         return "—"
     if v == 0:
         return "0"
@@ -114,7 +115,7 @@ class Floor:
         so = Path(build_dir) / "floor_rk4.so"
         cmd = ["cc", "-O2", "-shared", "-fPIC", "-o", str(so), str(HERE / "floor_rk4.c"), "-lm"]
         subprocess.run(cmd, check=True)
-        self.command = " ".join(["cc", "-O2", "-shared", "-fPIC", "floor_rk4.c", "-lm"])
+        self.command = "cc -O2 -shared -fPIC floor_rk4.c -lm"
         self.ffi = cffi.FFI()
         self.ffi.cdef("void floor_rk4_batch(int count, int steps, double dt, double *x, "
                       "const double *tau, const double *p);")
@@ -193,7 +194,7 @@ def section_accuracy(cm, dts, duration, out):
     rows = []
     for dt in dts:
         res = simulate(cm, np.zeros(5), np.zeros(2), TAU, duration, method="rk4", dt=dt)
-        every = int(round(0.01 / dt))
+        every = round(0.01 / dt)
         q = res.q[::every]
         d = np.hypot(q[:, 0] - ref.q[:, 0], q[:, 1] - ref.q[:, 1])
         rows.append([f"{dt:g}", f"{d[-1] * 1e3:.2g}", f"{d.max() * 1e3:.2g}",
@@ -333,8 +334,8 @@ def section_throughput(cm, floor, batch, batch_label, args, mj_dt, out):
     header = ["simulation", "dt (s)", "threads", "robot-steps/s",
               "simulated robot-s per wall s", "fraction of the C floor"]
     if mj_ref:
-        header += [f"× MuJoCo `rollout` (single: 1 robot; batched: {B} robots, "
-                   f"{args.threads} threads), per step", "× the same, per simulated second"]
+        header += [(f"× MuJoCo `rollout` (single: 1 robot; batched: {B} robots, "
+                    f"{args.threads} threads), per step"), "× the same, per simulated second"]
     out.append(f"### Throughput: {B} robots × {N} steps (MuJoCo {args.mj_steps} steps), "
                f"best of {R}\n")
     out.append(table(header, rows))
@@ -351,13 +352,14 @@ def section_throughput(cm, floor, batch, batch_label, args, mj_dt, out):
 
 
 def section_drift(cm, P, mj_dt, duration, out):
+    mu = P.get("mu", 1.0)
     settings = [
-        ("default contacts (pyramidal cone, condim 3, μ = 1)", mj_dt, {}),
-        ("tuned: elliptic cone, impratio 10, noslip_iterations 10", mj_dt,
-         dict(cone="elliptic", impratio=10, noslip_iterations=10)),
+        (f"default solver settings (pyramidal cone, condim 3), μ = {mu:g}", mj_dt, {}),
+        (f"tuned: elliptic cone, impratio 10, noslip_iterations 10, μ = {mu:g}", mj_dt,
+         {"cone": "elliptic", "impratio": 10, "noslip_iterations": 10}),
         ("stiff, for validation: tuned + solref (0.002, 1), μ = 2", 2e-4,
-         dict(cone="elliptic", impratio=10, noslip_iterations=20, friction=2.0,
-              solref=(0.002, 1.0))),
+         {"cone": "elliptic", "impratio": 10, "noslip_iterations": 20, "friction": 2.0,
+          "solref": (0.002, 1.0)}),
     ]
     marks = [t for t in (1.0, 5.0) if t < duration]
     rows = []
@@ -379,13 +381,14 @@ def section_drift(cm, P, mj_dt, duration, out):
             d = mja.drift(P, dt, tau, duration, **kw)
             A, beta = d["A"], d["beta"]
             err = np.hypot(A[:, 0] - ref.q[:, 0], A[:, 1] - ref.q[:, 1])
-            at = [f"{err[int(round(t / 0.01))] * 1e3:.1f}" for t in marks]
+            at = [f"{err[round(t / 0.01)] * 1e3:.1f}" for t in marks]
             lost = (f"{d['first_contact_loss']:.2f}" if d["first_contact_loss"] is not None
                     else "never")
             rows.append([f"{tau}", label, f"{dt:g}", *at, f"{err[-1] * 1e3:.1f}",
                          f"{err.max() * 1e3:.1f}", f"{beta[-1] - ref.q[-1, 2]:+.3f}",
                          f"{d['slip_max_long'] * 1e3:.1f} / {d['slip_max_lat'] * 1e3:.1f}",
-                         f"{d['slip_distance'] * 1e3:.0f}", lost])
+                         f"{d['slip_distance'] * 1e3:.0f}", lost,
+                         f"{d['contact_missing'] * 100:.2g}"])
     out.append(f"### Drift from exact rolling: MuJoCo against appell (DOP853), from rest, "
                f"{duration:g} s\n")
     out.append("\n".join(captions) + "\n")
@@ -393,7 +396,8 @@ def section_drift(cm, P, mj_dt, duration, out):
                       *[f"ΔA at {t:g} s (mm)" for t in marks],
                       f"ΔA at {duration:g} s (mm)", "max ΔA (mm)", "Δheading at end (rad)",
                       "max slip speed, along / across the heading (mm/s)",
-                      "slip distance, both wheels (mm)", "a contact first lost at (s)"], rows))
+                      "slip distance, both wheels (mm)", "a contact first open ≥ 10 ms at (s)",
+                      "steps with a contact open (%)"], rows))
     out.append("")
     out.append("ΔA: distance between MuJoCo's point A (axle midpoint, on the ground) and "
                "appell's. Slip: velocity of each wheel's material point at its contact.\n")

@@ -2,17 +2,18 @@
 
     appell derive [ROBOT] [--format text|latex|json] [--output FILE]
     appell verify [ROBOT] [--numeric]
+    appell simulate [ROBOT] --torques M1,M2|FILE.csv [--duration S] [--output CSV] [--plot PNG]
+    appell inverse [ROBOT] --trajectory figure8|circle|line|FILE.csv [--output CSV] [--plot PNG]
     appell robots
 """
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 from .errors import AppellError
+from .files import write_text
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -28,32 +29,57 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("robot", nargs="?", default="amigobot")
     v.add_argument("--numeric", action="store_true",
                    help="compare at 20 random points with 50 digits instead of simplifying")
+    _motion_parsers(sub)
     sub.add_parser("robots", help="list the built-in robots")
     return p
 
 
+def _motion_options(p, what: str) -> None:
+    p.add_argument("robot", nargs="?", default="amigobot",
+                   help="built-in robot name or path to a robot file (default: amigobot)")
+    p.add_argument("--output", "-o", type=Path, help=f"write the {what} (CSV, SI units) to FILE")
+    p.add_argument("--plot", type=Path, help="draw path, speeds, torques and friction use "
+                   "(.png, .pdf or .svg)")
+    p.add_argument("--contacts", type=Path, help="write the recovered contact forces, normal "
+                   "loads and friction use to a CSV")
+    p.add_argument("--no-load-transfer", action="store_true",
+                   help="use the static normal loads instead of Newton-Euler along the motion")
+    p.add_argument("--backend", choices=["auto", "c", "numpy"], default="auto")
+
+
+def _motion_parsers(sub) -> None:
+    s = sub.add_parser("simulate", help="forward dynamics: the motion that given torques make")
+    _motion_options(s, "motion t, q, u, torques")
+    s.add_argument("--torques", required=True,
+                   help="constant drive torques 'M1,M2' in N m, or a CSV table with columns "
+                   "t and one per input (interpolated linearly)")
+    s.add_argument("--duration", type=float, default=10.0, help="seconds (default 10)")
+    s.add_argument("--dt", type=float, default=0.01,
+                   help="output sampling, and the step of --method rk4 (default 0.01 s)")
+    s.add_argument("--method", default="DOP853",
+                   help="DOP853 (default), RK45, Radau, ... (scipy solve_ivp) or rk4")
+    s.add_argument("--initial", default="",
+                   help="start values NAME=VALUE,... of coordinates and speeds (default 0)")
+    s.add_argument("--sign-smoothing", type=float, default=1e-4, metavar="SPEED",
+                   help="rolling resistance sign(w) -> tanh(w/SPEED), in rad/s, so that the "
+                   "integrator steps over w = 0 (default 1e-4; 0 = the exact sign)")
+    i = sub.add_parser("inverse", help="inverse dynamics: the torques a prescribed motion needs")
+    _motion_options(i, "motion t, q, u and the torques")
+    i.add_argument("--trajectory", default="figure8",
+                   help="figure8 (default), circle, line, or a CSV: timed waypoints t,x,y "
+                   "(a path), or t and the wheel angles (e.g. t,alpha1,alpha2)")
+    i.add_argument("--duration", type=float, help="seconds (default: the path's own)")
+    i.add_argument("--dt", type=float, default=0.01, help="sampling (default 0.01 s)")
+    i.add_argument("--size", type=float, help="figure8: half-width a in m (default 1)")
+    i.add_argument("--period", type=float, help="figure8: period in s (default 20)")
+    i.add_argument("--radius", type=float, help="circle: radius in m (default 0.5)")
+    i.add_argument("--speed", type=float, help="circle, line: speed in m/s")
+    i.add_argument("--heading", type=float, help="line: heading in rad (default 0)")
+
+
 def write_output(text: str, path: Path | None) -> None:
     """Write atomically: a failed run never leaves a half-written or emptied file."""
-    if path is None:
-        sys.stdout.write(text)
-        return
-    directory = path.parent if str(path.parent) else Path(".")
-    tmp = None
-    try:
-        fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)    # as an ordinary open() would, not mkstemp's 0600
-        os.replace(tmp, path)
-    except OSError as exc:
-        if tmp is not None:              # e.g. FILE is a directory: leave no temporary behind
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-        raise AppellError(f"cannot write {path}: {exc.strerror or exc}") from None
+    write_text(text, path)
 
 
 def _derive(args) -> int:
@@ -72,6 +98,18 @@ def _verify(args) -> int:
     return 0 if report.ok else 1
 
 
+def _simulate(args) -> int:
+    from .motion import run_simulate
+    sys.stdout.write(run_simulate(args))
+    return 0
+
+
+def _inverse(args) -> int:
+    from .motion import run_inverse
+    sys.stdout.write(run_inverse(args))
+    return 0
+
+
 def _robots(args) -> int:
     from .robots import builtin_robots, load_robot
     for name in builtin_robots():
@@ -82,7 +120,9 @@ def _robots(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        return {"derive": _derive, "verify": _verify, "robots": _robots}[args.command](args)
+        commands = {"derive": _derive, "verify": _verify, "simulate": _simulate,
+                    "inverse": _inverse, "robots": _robots}
+        return commands[args.command](args)
     except AppellError as exc:
         print(f"appell: error: {exc}", file=sys.stderr)
         return 2

@@ -10,12 +10,12 @@ breaks: the real wheel would slide there.
 """
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import AppellError
+from ..files import write_csv
 from .friction import FrictionEquations, determined, indeterminate_combinations
 from .loads import NormalLoads
 
@@ -56,10 +56,7 @@ class ContactForces:
         for j in range(len(self.wheels)):
             table += [self.longitudinal[:, j], self.lateral[:, j]]
         table += list(self.normal.T) + list(use.T)
-        with open(path, "w", newline="", encoding="utf-8") as f:
-            w = csv.writer(f)
-            w.writerow(cols)
-            w.writerows(np.column_stack(table).tolist())
+        write_csv(cols, np.column_stack(table), path)
 
 
 @dataclass(frozen=True)

@@ -45,10 +45,9 @@ class SimulationResult:
         return np.column_stack([self.t, self.q, self.u, self.tau])
 
     def to_csv(self, path: str | Path) -> None:
-        with open(path, "w", newline="", encoding="utf-8") as f:
-            w = csv.writer(f)
-            w.writerow(self.columns)
-            w.writerows(self.table().tolist())
+        """Columns :attr:`columns` (SI units, radians); written atomically."""
+        from ..files import write_csv
+        write_csv(self.columns, self.table(), path)
 
 
 def torque_input(torques, input_names) -> Controller:

@@ -1,0 +1,86 @@
+"""``appell simulate`` and ``appell inverse`` as separate processes: files, words, errors."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from test_cli import appell, assert_clean_error
+
+COLUMNS = "t,x_A,y_A,beta,alpha1,alpha2,alpha1_dot,alpha2_dot,M1,M2"
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def test_simulate_writes_the_issue_columns_and_a_plot(tmp_path):
+    result = appell("simulate", "amigobot", "--torques", "0.05,0.02", "--duration", "10",
+                    "--output", "run.csv", "--plot", "run.png", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    lines = (tmp_path / "run.csv").read_text().splitlines()
+    assert lines[0] == COLUMNS and len(lines) == 1002
+    table = np.loadtxt(tmp_path / "run.csv", delimiter=",", skiprows=1)
+    assert np.allclose(table[:, 8:], [0.05, 0.02]) and table[-1, 0] == 10.0
+    assert (tmp_path / "run.png").read_bytes().startswith(PNG)
+    out = result.stdout
+    # turning in place ever faster: the centripetal force outgrows the friction
+    assert "SLIP" in out and "wheel_1" in out and "Statically indeterminate: T01 - T02" in out
+    assert "energy: drive work" in out
+
+
+def test_inverse_torques_drive_the_robot_along_the_figure_eight(tmp_path):
+    """inverse -> torques.csv -> simulate --torques torques.csv retraces the path."""
+    result = appell("inverse", "amigobot", "--trajectory", "figure8", "--output", "torques.csv",
+                    "--plot", "torques.png", "--contacts", "contacts.csv", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "No slip" in result.stdout
+    assert (tmp_path / "torques.png").read_bytes().startswith(PNG)
+    ref = np.loadtxt(tmp_path / "torques.csv", delimiter=",", skiprows=1)
+    header = (tmp_path / "torques.csv").read_text().splitlines()[0]
+    assert header == COLUMNS and ref[-1, 0] == pytest.approx(20.0)
+    assert (tmp_path / "contacts.csv").read_text().startswith("t,T_wheel_1,T0_wheel_1")
+    start = f"beta={ref[0, 3]:.17g},alpha1_dot={ref[0, 6]:.17g},alpha2_dot={ref[0, 7]:.17g}"
+    replay = appell("simulate", "--torques", "torques.csv", "--duration", "20", "--initial",
+                    start, "--sign-smoothing", "0", "--output", "replay.csv", cwd=tmp_path)
+    assert replay.returncode == 0, replay.stderr
+    run = np.loadtxt(tmp_path / "replay.csv", delimiter=",", skiprows=1)
+    # torques interpolated linearly between 10 ms samples: millimetres after 20 s open loop
+    assert np.max(np.hypot(run[:, 1] - ref[:, 1], run[:, 2] - ref[:, 2])) < 5e-3
+
+
+def test_inverse_of_waypoints_and_of_wheel_angles(tmp_path):
+    t = np.linspace(0, 8, 9)
+    (tmp_path / "route.csv").write_text("t,x,y\n" + "\n".join(
+        f"{a},{0.3 * a},{0.2 * np.sin(a / 2)}" for a in t))
+    result = appell("inverse", "--trajectory", "route.csv", "--output", "w.csv", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    table = np.loadtxt(tmp_path / "w.csv", delimiter=",", skiprows=1)
+    assert np.allclose(table[::100, 1], 0.3 * t, atol=1e-9)          # through the waypoints
+    ts = np.linspace(0, 2, 21)
+    (tmp_path / "wheels.csv").write_text("t,alpha1,alpha2\n" + "\n".join(
+        f"{a},{3 * a * a},{3 * a * a}" for a in ts))
+    result = appell("inverse", "--trajectory", "wheels.csv", "--output", "k.csv", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    k = np.loadtxt(tmp_path / "k.csv", delimiter=",", skiprows=1)
+    assert np.allclose(k[:, 6], 6 * k[:, 0], rtol=1e-8) and np.allclose(k[1:, 8], k[1, 8])
+
+
+@pytest.mark.parametrize("args, fragments", [
+    (["simulate", "--torques", "0.05"], ["--torques", "expected 2 values", "M1, M2"]),
+    (["simulate", "--torques", "nosuch.csv"], ["--torques", "nosuch.csv", "neither numbers"]),
+    (["simulate", "--torques", "0.1,0.1", "--initial", "gamma=1"], ["--initial", "gamma"]),
+    (["simulate", "--torques", "0.1,0.1", "--initial", "beta=x"], ["--initial", "beta"]),
+    (["simulate", "--torques", "0.1,0.1", "--duration", "-1"], ["--duration"]),
+    (["inverse", "--trajectory", "spiral"], ["--trajectory", "spiral"]),
+    (["inverse", "--trajectory", "circle", "--size", "2"], ["circle", "size"]),
+])
+def test_bad_motion_arguments_are_clean_errors(tmp_path, args, fragments):
+    (tmp_path / "run.csv").write_text("kept")
+    assert_clean_error(appell(*args, "--output", "run.csv", cwd=tmp_path), *fragments)
+    assert (tmp_path / "run.csv").read_text() == "kept"
+
+
+def test_bad_trajectory_file_names_file_and_line(tmp_path):
+    (tmp_path / "route.csv").write_text("t,x,y\n0,0,0\n1,oops,0\n")
+    assert_clean_error(appell("inverse", "--trajectory", "route.csv", cwd=tmp_path),
+                       "route.csv", "line 3")
+    (tmp_path / "odd.csv").write_text("time,a,b\n0,0,0\n")
+    assert_clean_error(appell("inverse", "--trajectory", "odd.csv", cwd=tmp_path),
+                       "odd.csv", "t,x,y")
