@@ -55,15 +55,19 @@ GENTLE_TAU = (0.025, 0.022)    # N m: the exact path stays below 1.4 m/s² later
 # helpers
 
 
-def best_of(repeats: int, variants: dict) -> dict:
-    """Wall time of each callable, best of ``repeats`` rounds, the variants interleaved."""
+def best_of(repeats: int, variants: dict) -> tuple[dict, dict]:
+    """Wall time of each callable, best of ``repeats`` rounds, the variants interleaved;
+    and the process CPU time over the wall time of that best run (cores in use)."""
     best = dict.fromkeys(variants, float("inf"))
+    cores = dict.fromkeys(variants, float("nan"))
     for _ in range(repeats):
         for name, fn in variants.items():
-            t = time.perf_counter()
+            c, t = time.process_time(), time.perf_counter()
             fn()
-            best[name] = min(best[name], time.perf_counter() - t)
-    return best
+            wall, cpu = time.perf_counter() - t, time.process_time() - c
+            if wall < best[name]:
+                best[name], cores[name] = wall, cpu / wall
+    return best, cores
 
 
 def fmt(v: float, digits: int = 3) -> str:
@@ -291,7 +295,7 @@ def section_throughput(cm, floor, batch, batch_label, args, mj_dt, out):
                      "mj_rollout_batch_n": B * args.mj_steps})
     for fn in variants.values():          # warm-up
         fn()
-    best = best_of(R, variants)
+    best, cores = best_of(R, variants)
     rate = {k: work[k] / best[k] for k in variants}
     floor_rate = {"single": rate["floor_single"], "batch": rate["floor_batch"]}
     mj_ref = rate.get("mj_rollout_batch_n")
@@ -306,7 +310,7 @@ def section_throughput(cm, floor, batch, batch_label, args, mj_dt, out):
         r = rate[key]
         sim = r * step
         ours = not key.startswith("mj_")
-        cells = [label, f"{step:g}", str(threads), fmt(r), fmt(sim),
+        cells = [label, f"{step:g}", f"{threads} ({cores[key]:.2f})", fmt(r), fmt(sim),
                  fmt(r / floor_rate[kind], 2) if key.startswith(("appell", "numpy")) else "—"]
         if mj_ref:
             ref = mj_same[kind]
@@ -331,7 +335,7 @@ def section_throughput(cm, floor, batch, batch_label, args, mj_dt, out):
         row(f"MuJoCo batched `rollout`, {B} robots, {args.threads} threads",
             "mj_rollout_batch_n", mj_dt, "batch", threads=args.threads)
         mj.close()
-    header = ["simulation", "dt (s)", "threads", "robot-steps/s",
+    header = ["simulation", "dt (s)", "threads (CPU s / wall s)", "robot-steps/s",
               "simulated robot-s per wall s", "fraction of the C floor"]
     if mj_ref:
         header += [(f"× MuJoCo `rollout` (single: 1 robot; batched: {B} robots, "
@@ -348,6 +352,10 @@ def section_throughput(cm, floor, batch, batch_label, args, mj_dt, out):
                    f"dt = {dt:g} s and MuJoCo at dt = {mj_dt:g} s, **{a * dt / (mj_ref * mj_dt):.0f}×**"
                    f" ({a * dt / (mj_ref1 * mj_dt):.0f}× against one thread). Goal: ≥ 50×.")
         out.append("")
+        if cores["mj_rollout_batch_n"] < 0.75 * args.threads:
+            out.append(f"> MuJoCo's {args.threads}-thread rollout kept only "
+                       f"{cores['mj_rollout_batch_n']:.2f} cores busy in its best run: other work "
+                       "shared the machine, and its row understates MuJoCo on an idle machine.\n")
     return rate
 
 

@@ -67,7 +67,8 @@ def plot_motion(motion, forces=None, reference=None, title: str = "", path=None)
               ylim=(0, max(1.2, float(np.nanmax(np.where(np.isfinite(use), use, 0))) * 1.1)))
         a.legend(fontsize=8)
     if title:
-        fig.suptitle(title)
+        import textwrap
+        fig.suptitle("\n".join(textwrap.wrap(title, 110)))
     if path is not None:
         save(fig, path)
     return fig
