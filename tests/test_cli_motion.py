@@ -84,3 +84,27 @@ def test_bad_trajectory_file_names_file_and_line(tmp_path):
     (tmp_path / "odd.csv").write_text("time,a,b\n0,0,0\n")
     assert_clean_error(appell("inverse", "--trajectory", "odd.csv", cwd=tmp_path),
                        "odd.csv", "t,x,y")
+
+
+def test_simulate_batch_matches_single_runs(tmp_path):
+    """--batch with drawn parameters: each row is the single rk4 run of its parameters."""
+    result = appell("simulate", "--torques", "0.05,0.04", "--batch", "20", "--vary", "0.2",
+                    "--seed", "4", "--duration", "1", "--dt", "0.001", "--output", "b.csv",
+                    cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "20 robots" in result.stdout and "m3" in result.stdout
+    lines = (tmp_path / "b.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    assert header[:3] == ["robot", "x_A", "y_A"] and header[-5:] == ["m1", "m3", "Iz1", "Ix1",
+                                                                     "Iz3"]
+    row = dict(zip(header, lines[7].split(",")))
+    assert row["robot"] == "6" and row["failed"] == "0"
+    import appell as api
+    from appell.numeric import compile_model
+    from appell.simulate import simulate
+    cm = compile_model(api.derive("amigobot")).with_parameters(
+        sign_smoothing_speed=1e-4, **{n: float(row[n]) for n in ("m1", "m3", "Iz1", "Ix1", "Iz3")})
+    one = simulate(cm, np.zeros(5), np.zeros(2), [0.05, 0.04], 1.0, method="rk4", dt=0.001)
+    assert float(row["x_A"]) == pytest.approx(one.q[-1, 0], rel=1e-13)
+    masses = np.array([float(line.split(",")[header.index("m3")]) for line in lines[1:]])
+    assert masses.min() >= 3.4 * 0.8 and masses.max() <= 3.4 * 1.2 and masses.std() > 0.1

@@ -63,6 +63,12 @@ def _motion_parsers(sub) -> None:
     s.add_argument("--sign-smoothing", type=float, default=1e-4, metavar="SPEED",
                    help="rolling resistance sign(w) -> tanh(w/SPEED), in rad/s, so that the "
                    "integrator steps over w = 0 (default 1e-4; 0 = the exact sign)")
+    s.add_argument("--batch", type=int, metavar="N",
+                   help="simulate N robots at once (RK4 steps of --dt, constant torques); "
+                   "--output gets each robot's final state and parameters")
+    s.add_argument("--vary", type=float, default=0.0, metavar="FRACTION",
+                   help="with --batch: draw each mass and inertia within +-FRACTION")
+    s.add_argument("--seed", type=int, default=0, help="with --batch --vary: random seed")
     i = sub.add_parser("inverse", help="inverse dynamics: the torques a prescribed motion needs")
     _motion_options(i, "motion t, q, u and the torques")
     i.add_argument("--trajectory", default="figure8",

@@ -121,6 +121,8 @@ def run_simulate(args) -> str:
     q0, u0 = parse_initial(args.initial, compiled)
     if "sign_smoothing_speed" in compiled.parameter_names:
         compiled = compiled.with_parameters(sign_smoothing_speed=args.sign_smoothing)
+    if args.batch is not None:
+        return _simulate_batch(args, model, compiled, torques, q0, u0)
     motion = simulate(compiled, q0, u0, torques, args.duration, method=args.method,
                       dt=args.dt)
     what = (f"torques from {torques}" if isinstance(torques, Path) else "torques " +
@@ -131,6 +133,49 @@ def run_simulate(args) -> str:
     head = [f"appell simulate {compiled.name}: {args.duration:g} s by {args.method}, {what}"
             f" ({compiled.backend} backend{smooth})"]
     return _finish(args, model, compiled, motion, head)
+
+
+def _simulate_batch(args, model, compiled, torques, q0, u0) -> str:
+    import time
+
+    from .files import write_csv
+    from .simulate import draw_parameters, inertial_parameters, simulate_batch
+    if args.batch < 1:
+        raise AppellError("--batch must be at least 1")
+    if isinstance(torques, Path):
+        raise AppellError("--batch takes constant --torques, not a table")
+    varied = inertial_parameters(model) if args.vary else ()
+    P = draw_parameters(compiled, varied, args.vary, args.batch, args.seed)
+    clock = time.perf_counter()
+    runs = simulate_batch(compiled, q0, u0, torques, args.duration, args.dt, parameters=P,
+                          samples=2)
+    wall = time.perf_counter() - clock
+    steps = args.batch * int(round(args.duration / args.dt))
+    lines = [f"appell simulate {compiled.name}: {args.batch} robots, {args.duration:g} s in "
+             f"RK4 steps of {args.dt:g} s ({compiled.backend} backend): {steps:.3g} "
+             f"robot-steps in {wall:.3g} s ({steps / wall:.3g} robot-steps/s)"]
+    if varied:
+        lines.append(f"each of {', '.join(varied)} drawn within +-{args.vary:g} "
+                     f"(seed {args.seed}); normal loads kept at their nominal values")
+    ok = ~runs.failed
+    for name in (compiled.pose_names or compiled.coordinate_names[:3]):
+        j = compiled.coordinate_names.index(name)
+        final = runs.q[ok, -1, j]
+        if final.size:
+            lines.append(f"final {name}: mean {final.mean():.6g}, std {final.std():.3g}, "
+                         f"from {final.min():.6g} to {final.max():.6g}")
+    if runs.failed.any():
+        lines.append(f"{int(runs.failed.sum())} robot(s) stopped early (non-finite state or "
+                     f"singular M): rows {np.flatnonzero(runs.failed)[:10].tolist()}")
+    lines.append("(contact forces and slip are checked for single runs, not batches)")
+    if args.output:
+        cols, rows = runs.final_table(
+            {n: P[:, compiled.parameter_names.index(n)] for n in varied})
+        write_csv(cols, rows, args.output)
+        lines.append(f"wrote {args.output} ({args.batch} rows: {','.join(cols)})")
+    if args.plot:
+        raise AppellError("--plot is for single runs; use --output with --batch")
+    return "\n".join(lines) + "\n"
 
 
 def _trajectory(args, compiled):

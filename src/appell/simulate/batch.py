@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import sympy as sp
 
 from ..errors import AppellError
 
@@ -31,11 +32,14 @@ class BatchResult:
     u_names: tuple[str, ...]
     input_names: tuple[str, ...]
 
-    def final_table(self) -> tuple[list[str], np.ndarray]:
-        """(columns, rows): each robot's final state and torques, for a CSV."""
-        cols = ["robot", *self.q_names, *self.u_names, *self.input_names, "failed"]
-        rows = np.column_stack([np.arange(len(self.failed)), self.q[:, -1], self.u[:, -1],
-                                self.tau, self.failed.astype(float)])
+    def final_table(self, extra=None) -> tuple[list[str], list[list]]:
+        """(columns, rows): each robot's index, final state, torques, failed flag (0/1),
+        then the columns of ``extra`` ({name: (count,) values}), for a CSV."""
+        extra = extra or {}
+        cols = ["robot", *self.q_names, *self.u_names, *self.input_names, "failed", *extra]
+        values = np.column_stack([self.q[:, -1], self.u[:, -1], self.tau])
+        rows = [[i, *v, int(f), *(float(e[i]) for e in extra.values())]
+                for i, (v, f) in enumerate(zip(values.tolist(), self.failed))]
         return cols, rows
 
 
@@ -109,3 +113,30 @@ class _NoBar:
 
     def close(self):
         pass
+
+
+def inertial_parameters(model) -> tuple[str, ...]:
+    """Names of the parameters the bodies' masses and inertias are made of (m1, Iz3, ...)."""
+    symbols = set()
+    for body in model.system.bodies:
+        symbols |= sp.sympify(body.mass).free_symbols | body.inertia.free_symbols
+    return tuple(p.name for p in model.parameters.values() if p.symbol in symbols)
+
+
+def draw_parameters(compiled, names, spread: float, count: int, seed: int = 0) -> np.ndarray:
+    """(count, n_parameters) rows: each named parameter scaled by a factor drawn uniformly
+    in [1 - spread, 1 + spread] (seeded, reproducible); the others at their values.
+
+    Normal loads are parameters of their own and stay at their nominal values.
+    """
+    if not 0 <= spread < 1:
+        raise AppellError(f"the spread must be in [0, 1), got {spread:g}")
+    unknown = sorted(set(names) - set(compiled.parameter_names))
+    if unknown:
+        raise AppellError(f"{compiled.name}: no parameter {', '.join(unknown)}")
+    rng = np.random.default_rng(seed)
+    rows = np.tile(compiled.parameter_vector, (count, 1))
+    for name in names:
+        rows[:, compiled.parameter_names.index(name)] *= rng.uniform(1 - spread, 1 + spread,
+                                                                     count)
+    return rows
