@@ -1,0 +1,1 @@
+"""Control with the derived model: references, controllers, closed loops, studies."""
