@@ -271,18 +271,31 @@ def section_throughput(cm, floor, batch, batch_label, args, mj_dt, out):
         bufs[name] = X0[:rows].copy()
         return bufs[name]
 
+    all_threads = cm.threads() if hasattr(cm, "threads") else 1
+
+    def one_thread(fn):
+        if hasattr(cm, "threads"):
+            cm.threads(1)
+        try:
+            fn()
+        finally:
+            if hasattr(cm, "threads"):
+                cm.threads(all_threads)
+
     variants = {
         "appell_single_sim": lambda: simulate(cm, X0[0, :5], X0[0, 5:], T[0], single_steps * dt,
                                               method="rk4", dt=dt),
         "floor_single": lambda: floor.run(fresh("fs", 1), T[:1], dt, single_steps),
         "floor_batch": lambda: floor.run(fresh("fb", B), T, dt, N),
         "appell_batch": lambda: batch(fresh("ab", B), T, dt, N),
+        "appell_batch_1": lambda: one_thread(lambda: batch(fresh("a1", B), T, dt, N)),
         "numpy_batch": lambda: numpy_rk4(cm, fresh("nb", B), T, dt, N),
     }
     if hasattr(cm, "rk4_batch"):
         variants["appell_single_c"] = lambda: batch(fresh("as", 1), T[:1], dt, single_steps)
     work = {"appell_single_sim": single_steps, "floor_single": single_steps,
             "appell_single_c": single_steps, "floor_batch": B * N, "appell_batch": B * N,
+            "appell_batch_1": B * N,
             "numpy_batch": B * N}
     mj = None
     if mj_dt is not None:
@@ -302,7 +315,7 @@ def section_throughput(cm, floor, batch, batch_label, args, mj_dt, out):
     mj_ref1 = rate.get("mj_rollout_batch_1")
 
     rows = []
-    mj_same = {"single": rate.get("mj_rollout_1"), "batch": mj_ref}
+    mj_same = {"single": rate.get("mj_rollout_1"), "batch": mj_ref, "batch1": mj_ref1}
 
     def row(label, key, step, kind, threads=1):
         if key not in rate:
@@ -310,8 +323,10 @@ def section_throughput(cm, floor, batch, batch_label, args, mj_dt, out):
         r = rate[key]
         sim = r * step
         ours = not key.startswith("mj_")
+        floor_kind = "batch" if kind == "batch1" else kind
         cells = [label, f"{step:g}", f"{threads} ({cores[key]:.2f})", fmt(r), fmt(sim),
-                 fmt(r / floor_rate[kind], 2) if key.startswith(("appell", "numpy")) else "—"]
+                 fmt(r / floor_rate[floor_kind], 2)
+                 if key.startswith(("appell", "numpy")) and threads == 1 else "—"]
         if mj_ref:
             ref = mj_same[kind]
             cells += [f"{fmt(r / ref, 2)}×" if ours else "—",
@@ -322,7 +337,9 @@ def section_throughput(cm, floor, batch, batch_label, args, mj_dt, out):
         dt, "single")
     row("appell single robot: `rk4_batch` with 1 row", "appell_single_c", dt, "single")
     row("C floor single robot (floor_rk4.c, 1 row)", "floor_single", dt, "single")
-    row(f"appell batched, {B} robots: {batch_label}", "appell_batch", dt, "batch")
+    row(f"appell batched, {B} robots: {batch_label}, 1 thread", "appell_batch_1", dt, "batch1")
+    row(f"appell batched, {B} robots: {batch_label}, {all_threads} threads (OpenMP)",
+        "appell_batch", dt, "batch", threads=all_threads)
     if batch_label.startswith("`CompiledModel"):
         row(f"appell batched, {B} robots: NumPy RK4 over `forward_dynamics_batch`",
             "numpy_batch", dt, "batch")
@@ -338,19 +355,20 @@ def section_throughput(cm, floor, batch, batch_label, args, mj_dt, out):
     header = ["simulation", "dt (s)", "threads (CPU s / wall s)", "robot-steps/s",
               "simulated robot-s per wall s", "fraction of the C floor"]
     if mj_ref:
-        header += [(f"× MuJoCo `rollout` (single: 1 robot; batched: {B} robots, "
-                    f"{args.threads} threads), per step"), "× the same, per simulated second"]
+        header += [(f"× MuJoCo `rollout` with as many threads (single: 1 robot; batched: {B} "
+                    "robots), per step"), "× the same, per simulated second"]
     out.append(f"### Throughput: {B} robots × {N} steps (MuJoCo {args.mj_steps} steps), "
                f"best of {R}\n")
     out.append(table(header, rows))
     out.append("")
     if mj_ref:
-        a = rate["appell_batch"]
-        out.append(f"Batched appell against batched MuJoCo `rollout`: **{a / mj_ref:.1f}×** per "
-                   f"step ({a / mj_ref1:.1f}× against one MuJoCo thread, the same core count as "
-                   f"appell's single-threaded loop); per simulated second, with appell's RK4 at "
-                   f"dt = {dt:g} s and MuJoCo at dt = {mj_dt:g} s, **{a * dt / (mj_ref * mj_dt):.0f}×**"
-                   f" ({a * dt / (mj_ref1 * mj_dt):.0f}× against one thread). Goal: ≥ 50×.")
+        a, a1 = rate["appell_batch"], rate["appell_batch_1"]
+        out.append(f"Batched appell against batched MuJoCo `rollout`, both on {args.threads} "
+                   f"threads: **{a / mj_ref:.1f}×** per step (one thread each: "
+                   f"{a1 / mj_ref1:.1f}×); per simulated second, with appell's RK4 at "
+                   f"dt = {dt:g} s and MuJoCo at dt = {mj_dt:g} s, "
+                   f"**{a * dt / (mj_ref * mj_dt):.0f}×** (one thread each: "
+                   f"{a1 * dt / (mj_ref1 * mj_dt):.0f}×). Goal: ≥ 50×.")
         out.append("")
         if cores["mj_rollout_batch_n"] < 0.75 * args.threads:
             out.append(f"> MuJoCo's {args.threads}-thread rollout kept only "

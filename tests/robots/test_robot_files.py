@@ -606,3 +606,18 @@ normal_load = "N4"
 '''
     with pytest.raises(appell.ModelError, match="leave no motion"):
         appell.derive(appell.load_robot(write(tmp_path, text)))
+
+
+def test_limits_are_read_and_checked(tmp_path):
+    from appell import RobotFileError, load_robot
+    assert load_robot("amigobot").limits["max_speed"] == 0.75
+    for bad, key, reason in [('max_speed = -1', "limits.max_speed", "must be positive"),
+                             ('top_speed = 1', "limits.top_speed", "unknown limit"),
+                             ('max_speed = "2*r"\nmax_wheel_torque = "x9"',
+                              "limits.max_wheel_torque", "x9")]:
+        text = AMIGOBOT.split("[limits]")[0] + "[limits]\n" + bad + "\n"
+        path = tmp_path / "robot.toml"
+        path.write_text(text, encoding="utf-8")
+        with pytest.raises(RobotFileError) as info:
+            load_robot(path)
+        assert key in str(info.value) and reason in str(info.value) and "robot.toml" in str(info.value)

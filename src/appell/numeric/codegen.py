@@ -53,7 +53,8 @@ Functions (the same names, arguments and meaning in both languages; the C
   rows with a nonzero status are skipped; a row stopped by a singular M or a
   non-finite state gets status 1 and keeps its last finite state.  Returns the
   number of rows with a nonzero status.
-* C only: ``appell_dims(int *dims)`` writes n, m, k, np.
+* C only: ``appell_dims(int *dims)`` writes n, m, k, np; ``appell_threads(n)`` sets
+  the OpenMP threads of ``appell_rk4_batch`` (n > 0) and returns the number in use.
 
 ``sign(x)`` (dry friction, e.g. rolling resistance N f sign(w)) is exact,
 ``(x > 0) - (x < 0)`` with sign(0) = 0, while the extra last parameter
@@ -75,7 +76,7 @@ from ..errors import AppellError
 
 __all__ = ["Layout", "c_declarations", "c_source", "layout", "numpy_source"]
 
-GENERATOR_VERSION = 2
+GENERATOR_VERSION = 4
 SINGULAR_PIVOT = 1e-14
 SIGN_SMOOTHING = "sign_smoothing_speed"
 
@@ -226,6 +227,16 @@ class _PythonPrinter(PythonCodePrinter):
 
 
 class _CPrinter(C99CodePrinter):
+    """C99; small integer powers as products (pow() costs a libm call each time)."""
+
+    def _print_Pow(self, expr):
+        base, exp = expr.args
+        if exp.is_Integer and 2 <= abs(int(exp)) <= 6:
+            b = self.parenthesize(base, 1000)          # atoms bare, sums in parentheses
+            product = "*".join([b] * abs(int(exp)))
+            return f"({product})" if exp > 0 else f"(1.0/({product}))"
+        return super()._print_Pow(expr)
+
     def _print_sign(self, expr):
         return f"appell_sign_({self._print(expr.args[0])}, 0.0)"
 
@@ -269,6 +280,43 @@ def _inverse_rhs(ex: _Expressions) -> list[sp.Expr]:
     """M u-dot + h, the generalized forces an acceleration needs."""
     m = ex.layout.m
     return [a + b for a, b in zip(_matvec(ex.M, ex.udot, m, m), ex.h)]
+
+
+def _hoist_constants(exprs, p_base: sp.IndexedBase, k_base: sp.IndexedBase):
+    """Pull the parameter-only parts out of ``exprs``: (constants, exprs in k[j]).
+
+    A maximal subexpression of parameters alone (a node, or the parameter-only
+    factors of a product / terms of a sum) becomes k[j]; the constants are then
+    computed once per parameter set instead of at every evaluation (M of
+    AmigoBot entirely, r^3 l2 m3 / l1^2 in its C).
+    """
+    table: dict[sp.Expr, sp.Indexed] = {}
+
+    def const(e):
+        if e.is_Atom or (isinstance(e, sp.Indexed) and e.base.label == p_base.label):
+            return e
+        if e not in table:
+            table[e] = k_base[len(table)]
+        return table[e]
+
+    def fixed(e) -> bool:
+        return all(i.base.label == p_base.label for i in e.atoms(sp.Indexed))
+
+    def hoist(e):
+        if e.is_Atom or isinstance(e, sp.Indexed):
+            return e
+        if fixed(e):
+            return const(e)
+        if isinstance(e, (sp.Mul, sp.Add)):
+            same = [a for a in e.args if fixed(a)]
+            other = [hoist(a) for a in e.args if not fixed(a)]
+            if len(same) > 1 or (same and not same[0].is_Number):
+                same = [const(e.func(*same))]
+            return e.func(*same, *other)
+        return e.func(*(hoist(a) for a in e.args))
+
+    out = [hoist(sp.sympify(e)) for e in exprs]
+    return list(table), out
 
 
 # ----------------------------------------------------------------------------
@@ -519,16 +567,17 @@ _C_RK4 = r'''
 static int appell_rk4_(int steps, double dt, double *x, const double *tau, const double *p)
 {
     enum { S = APPELL_N + APPELL_M };
-    double k1[S], k2[S], k3[S], k4[S], y[S], next[S];
+    double k1[S], k2[S], k3[S], k4[S], y[S], next[S], k[APPELL_NK];
     const double half = dt / 2, sixth = dt / 6;
+    appell_constants_(p, k);
     for (int step = 0; step < steps; ++step) {
-        int bad = appell_forward(x, x + APPELL_N, tau, p, k1, k1 + APPELL_N);
+        int bad = appell_forward_k_(x, x + APPELL_N, tau, p, k, k1, k1 + APPELL_N);
         for (int j = 0; j < S; ++j) y[j] = x[j] + half * k1[j];
-        bad |= appell_forward(y, y + APPELL_N, tau, p, k2, k2 + APPELL_N);
+        bad |= appell_forward_k_(y, y + APPELL_N, tau, p, k, k2, k2 + APPELL_N);
         for (int j = 0; j < S; ++j) y[j] = x[j] + half * k2[j];
-        bad |= appell_forward(y, y + APPELL_N, tau, p, k3, k3 + APPELL_N);
+        bad |= appell_forward_k_(y, y + APPELL_N, tau, p, k, k3, k3 + APPELL_N);
         for (int j = 0; j < S; ++j) y[j] = x[j] + dt * k3[j];
-        bad |= appell_forward(y, y + APPELL_N, tau, p, k4, k4 + APPELL_N);
+        bad |= appell_forward_k_(y, y + APPELL_N, tau, p, k, k4, k4 + APPELL_N);
         for (int j = 0; j < S; ++j) {
             next[j] = x[j] + sixth * (k1[j] + 2 * k2[j] + 2 * k3[j] + k4[j]);
             if (!isfinite(next[j])) bad = 1;
@@ -539,10 +588,27 @@ static int appell_rk4_(int steps, double dt, double *x, const double *tau, const
     return 0;
 }
 
+/* Threads for appell_rk4_batch: set to n when n > 0; returns the number in use
+   (1 without OpenMP). */
+int appell_threads(int n)
+{
+#ifdef _OPENMP
+    if (n > 0) omp_set_num_threads(n);
+    return omp_get_max_threads();
+#else
+    (void)n;
+    return 1;
+#endif
+}
+
 int appell_rk4_batch(int count, int steps, double dt, double *x, const double *tau,
                      const double *p, int p_stride, int *status)
 {
     int failed = 0;
+#ifdef _OPENMP
+    /* rows are independent: each is stepped alone, so results do not depend on threads */
+#pragma omp parallel for schedule(static) reduction(+:failed) if(count >= 64)
+#endif
     for (int i = 0; i < count; ++i) {
         if (!status[i])
             status[i] = appell_rk4_(steps, dt, x + (long)i * (APPELL_N + APPELL_M),
@@ -572,6 +638,7 @@ void appell_qddot(const double *q, const double *u, const double *udot, const do
                   double *qddot);
 int appell_rk4_batch(int count, int steps, double dt, double *x, const double *tau,
                      const double *p, int p_stride, int *status);
+int appell_threads(int n);
 """
 
 
@@ -604,6 +671,9 @@ def c_source(model) -> str:
         layout_comment,
         " */",
         "#include <math.h>",
+        "#ifdef _OPENMP",
+        "#include <omp.h>",
+        "#endif",
         "",
         f"#define APPELL_N {n}",
         f"#define APPELL_M {m}",
@@ -628,10 +698,18 @@ def c_source(model) -> str:
     out += function("void appell_input_map(const double *q, const double *p, double *B, "
                     "double *Q0)", _assign("B", ex.B) + _assign("Q0", ex.Q0))
     rhs = [a - b for a, b in zip(ex.Q, ex.h)]
+    forward = [*ex.qdot, *ex.M, *rhs]
+    kb = sp.IndexedBase("k", shape=(len(forward) + 1,))
+    constants, forward = _hoist_constants(forward, sp.IndexedBase("p"), kb)
+    nk = max(len(constants), 1)
+    out += [f"#define APPELL_NK {nk}", ""]
+    out += function("static void appell_constants_(const double *p, double *k)",
+                    _assign("k", constants))
     out += function(
-        "int appell_forward(const double *q, const double *u, const double *tau, "
-        "const double *p, double *qdot, double *udot)",
-        _assign("qdot", ex.qdot) + _assign("A", ex.M) + _assign("b", rhs),
+        "static int appell_forward_k_(const double *q, const double *u, const double *tau, "
+        "const double *p, const double *k, double *qdot, double *udot)",
+        _assign("qdot", forward[:n]) + _assign("A", forward[n:n + m * m])
+        + _assign("b", forward[n + m * m:]),
         head=[f"    double A[{m * m}], b[{m}];"],
         tail=["    if (appell_solve_(APPELL_M, A, b)) {",
               "        for (int i = 0; i < APPELL_M; ++i) udot[i] = NAN;",
@@ -640,14 +718,25 @@ def c_source(model) -> str:
               "    for (int i = 0; i < APPELL_M; ++i) udot[i] = b[i];",
               "    return 0;"])
     out += [
+        ("int appell_forward(const double *q, const double *u, const double *tau, "
+         "const double *p, double *qdot, double *udot)"),
+        "{",
+        "    double k[APPELL_NK];",
+        "    appell_constants_(p, k);",
+        "    return appell_forward_k_(q, u, tau, p, k, qdot, udot);",
+        "}",
+        "",
         ("int appell_forward_batch(int count, const double *q, const double *u, "
          "const double *tau, const double *p, double *qdot, double *udot)"),
         "{",
         "    int failed = 0;",
+        "    double k[APPELL_NK];",
+        "    appell_constants_(p, k);",
         "    for (int i = 0; i < count; ++i)",
-        "        failed += appell_forward(q + (long)i * APPELL_N, u + (long)i * APPELL_M,",
-        "                                 tau + (long)i * APPELL_K, p,",
-        "                                 qdot + (long)i * APPELL_N, udot + (long)i * APPELL_M);",
+        "        failed += appell_forward_k_(q + (long)i * APPELL_N, u + (long)i * APPELL_M,",
+        "                                    tau + (long)i * APPELL_K, p, k,",
+        "                                    qdot + (long)i * APPELL_N,",
+        "                                    udot + (long)i * APPELL_M);",
         "    return failed;",
         "}",
         "",

@@ -12,7 +12,8 @@ arrays.  Results returned with a ``data`` are its buffers, overwritten by the
 next call; without one, fresh arrays are returned.
 
 The C library is built once per distinct C source: ``cc`` (or ``$CC``) with
-``-O2 -shared -fPIC -std=c99 ... -lm`` into ``<cache>/appell_<robot>_<sha256>.so``,
+``-O2 -shared -fPIC -std=c99 -fopenmp ... -lm`` (without ``-fopenmp`` where the
+compiler refuses it; OpenMP only spreads the rows of ``rk4_batch`` over the cores) into ``<cache>/appell_<robot>_<sha256>.so``,
 where ``<cache>`` is ``cache_dir``, else ``$APPELL_CACHE_DIR``, else
 ``~/.cache/appell``, and ``<sha256>`` hashes the C source; later calls (and
 later processes) load the cached file without running the compiler.  It is
@@ -41,6 +42,7 @@ from . import codegen
 __all__ = ["CompiledModel", "CompilerWarning", "Data", "cache_directory", "compile_model"]
 
 CFLAGS = ("-O2", "-shared", "-fPIC", "-std=c99")
+OPENMP = ("-fopenmp",)     # tried first: rk4_batch then uses every core (OMP_NUM_THREADS)
 LIBS = ("-lm",)
 BACKENDS = ("auto", "c", "numpy")
 _SUFFIX = ".dll" if sys.platform == "win32" else (".dylib" if sys.platform == "darwin" else ".so")
@@ -110,10 +112,13 @@ def _build(source: str, lib_path: Path) -> None:
         c_tmp.write_text(source)
     except OSError as e:
         raise _NoCompiler(f"cannot write to the cache directory {lib_path.parent} ({e})") from None
-    cmd = [*cc, *CFLAGS, "-o", str(so_tmp), str(c_tmp), *LIBS]
+    cmd = [*cc, *CFLAGS, *OPENMP, "-o", str(so_tmp), str(c_tmp), *LIBS]
     try:
         try:
             proc = _run_compiler(cmd)
+            if proc.returncode != 0:                  # no OpenMP here: one thread
+                cmd = [*cc, *CFLAGS, "-o", str(so_tmp), str(c_tmp), *LIBS]
+                proc = _run_compiler(cmd)
         except (OSError, subprocess.SubprocessError) as e:
             raise _NoCompiler(f"the C compiler could not be run ({shlex.join(cmd)}: {e})") from None
         if proc.returncode != 0 or not so_tmp.exists():
@@ -205,6 +210,7 @@ class _CFunctions:
         self.forward, self.forward_batch = lib.appell_forward, lib.appell_forward_batch
         self.inverse, self.inverse_inputs = lib.appell_inverse, lib.appell_inverse_inputs
         self.qddot, self.rk4_batch = lib.appell_qddot, lib.appell_rk4_batch
+        self.threads = lib.appell_threads
 
     def batch_arg(self, a):
         return self.arg(a)
@@ -222,6 +228,7 @@ class _PyFunctions:
         self.forward, self.forward_batch = ns["appell_forward"], ns["appell_forward_batch"]
         self.inverse, self.inverse_inputs = ns["appell_inverse"], ns["appell_inverse_inputs"]
         self.qddot, self.rk4_batch = ns["appell_qddot"], ns["appell_rk4_batch"]
+        self.threads = lambda n: 1
 
     @staticmethod
     def arg(a):
@@ -524,6 +531,12 @@ class CompiledModel:
         f.qddot(f.arg(_vec(q, lay.n, "q")), f.arg(_vec(u, lay.m, "u")),
                 f.arg(_vec(udot, lay.m, "udot")), self._p, f.handle(out))
         return out
+
+    def threads(self, n: int = 0) -> int:
+        """Threads of :meth:`rk4_batch` (OpenMP in the C library): set n when n > 0;
+        returns the number in use (1 for the NumPy backend or without OpenMP).
+        Results do not depend on it: every row is stepped alone."""
+        return int(self._functions.threads(int(n)))
 
     def rk4_batch(self, x, tau, dt: float, steps: int, parameters=None, status=None) -> int:
         """Advance many robots ``steps`` RK4 steps of ``dt`` in place, the loop in C.

@@ -98,6 +98,7 @@ class RobotSpec:
     pose: tuple[str, str, str]
     independent_speeds: tuple[str, ...]
     gravity: sp.Expr = field(default=sp.Symbol("g", positive=True))
+    limits: dict = field(default_factory=dict)   # name -> SI value, see LIMITS
 
     @property
     def coordinate_names(self) -> tuple[str, ...]:
@@ -264,7 +265,7 @@ def _join(key: str, sub: str) -> str:
 def parse_robot(raw: dict, file: str = "<robot>") -> RobotSpec:
     """Validate a parsed TOML document and build a :class:`RobotSpec`."""
     rd = _Reader(file)
-    rd.table(raw, "", {"robot", "parameters", "chassis", "wheel"}, {"passive_castor"})
+    rd.table(raw, "", {"robot", "parameters", "chassis", "wheel"}, {"passive_castor", "limits"})
     robot = rd.table(raw["robot"], "robot", {"name"},
                      {"description", "pose", "independent_speeds"})
     name = rd.string(robot["name"], "robot.name")
@@ -308,12 +309,36 @@ def parse_robot(raw: dict, file: str = "<robot>") -> RobotSpec:
     if "g" not in parameters:
         parameters["g"] = Parameter("g", gravity, STANDARD_GRAVITY, "m/s^2",
                                     "gravitational acceleration", "standard gravity (CGPM 1901)")
+    values = {p.symbol: p.value for p in parameters.values()}
+    limits = _limits(rd, raw.get("limits", {}), values)
     spec = RobotSpec(name, description, file, parameters, chassis, wheels, castors, pose,
-                     speeds, gravity)
+                     speeds, gravity, limits)
     # The robot must stand: the normal loads follow from its statics (RobotFileError if not).
     from .build import normal_load_parameters  # build imports this module
     normal_load_parameters(spec)
     return spec
+
+
+#: The [limits] a robot file may give (all optional, SI units): what a feasible reference
+#: and a controller must respect.
+LIMITS = {
+    "max_speed": "largest forward speed of the reference point, m/s",
+    "max_acceleration": "largest forward acceleration (and deceleration), m/s^2",
+    "max_turn_rate": "largest turn rate, rad/s",
+    "max_wheel_torque": "largest drive torque of a motor at its wheel, N m",
+}
+
+
+def _limits(rd: _Reader, raw: Any, values) -> dict[str, float]:
+    if not isinstance(raw, dict):
+        rd.fail("limits", f"must be a table, got {_kind(raw)}")
+    out = {}
+    for name, entry in raw.items():
+        if name not in LIMITS:
+            rd.fail(f"limits.{name}", f"unknown limit; the limits are {', '.join(LIMITS)}")
+        expr = rd.expr(entry, f"limits.{name}")
+        out[name] = rd.positive(expr, f"limits.{name}", name.replace("_", " "))
+    return out
 
 
 def _parameters(rd: _Reader, raw: Any) -> dict[str, Parameter]:
