@@ -1,0 +1,111 @@
+"""One tracking experiment from names: robot, path, controller, mismatch -> result and metrics.
+
+    >>> exp = tracking_experiment("amigobot", "figure8", "computed-torque", mismatch=0.2)
+    >>> exp.metrics["rms_position_error_m"]
+
+The plant is the robot's compiled model with each inertial parameter drawn within
++-mismatch (seeded); the controller keeps the nominal model.  The reference is
+made feasible for the robot's limits first.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import AppellError
+from .controllers import Gains, make_controller
+from .loop import Sensing, TrackingResult, run_closed_loop
+from .metrics import tracking_metrics
+from .references import Reference, feasible_reference
+
+DEFAULT_OFFSET = (0.05, -0.03, 0.1)     # m, m, rad: a visible initial transient
+
+
+@dataclass(frozen=True, eq=False)
+class Experiment:
+    result: TrackingResult
+    metrics: dict
+    reference: Reference
+    plant_parameters: dict
+    model: object            # DynamicModel
+    notes: tuple[str, ...]
+
+
+def plant_with_mismatch(model, compiled, mismatch: float, seed: int):
+    """(plant CompiledModel, {name: value} of the drawn parameters)."""
+    from ..simulate import draw_parameters, inertial_parameters
+    names = inertial_parameters(model)
+    row = draw_parameters(compiled, names, mismatch, 1, seed)[0]
+    drawn = {n: float(row[compiled.parameter_names.index(n)]) for n in names}
+    return compiled.with_parameters(**drawn), drawn
+
+
+def tracking_experiment(robot, trajectory, controller: str, *, mismatch: float = 0.0,
+                        seed: int = 0, period: float = 0.01, duration: float | None = None,
+                        gains: Gains | None = None, sensing: Sensing | None = None,
+                        start_offset=DEFAULT_OFFSET, transient: float = 5.0,
+                        check_slip: bool = True, compiled=None, reference=None,
+                        model=None, path_options=None) -> Experiment:
+    """Build everything from names and run it (see the module docstring)."""
+    from .. import derive, load_robot
+    from ..numeric import compile_model
+    spec = load_robot(robot) if isinstance(robot, str) or hasattr(robot, "__fspath__") else robot
+    model = model or derive(spec)
+    compiled = compiled or compile_model(model)
+    limits = dict(getattr(spec, "limits", {}))
+    if reference is None:
+        path = _path(trajectory, path_options or {})
+        reference = feasible_reference(compiled, path, limits, period=period, duration=duration)
+    plant, drawn = plant_with_mismatch(model, compiled, mismatch, seed) if mismatch else \
+        (compiled, {})
+    ctrl = make_controller(controller, compiled, model, gains)
+    result = run_closed_loop(plant, ctrl, reference, torque_limit=limits.get("max_wheel_torque"),
+                             sensing=sensing, start_offset=start_offset,
+                             plant_parameters=plant.parameters)
+    metrics = tracking_metrics(result, model if check_slip else None,
+                               transient=min(transient, reference.t[-1] / 2))
+    metrics["mismatch"] = mismatch
+    metrics["seed"] = seed
+    notes = list(reference.notes)
+    if result.saturated.any():
+        notes.append(f"{controller} saturates: a torque was clipped at "
+                     f"{result.torque_limit:g} N m at {result.saturated.mean():.1%} of the "
+                     "control instants")
+    return Experiment(result, metrics, reference, drawn, model, tuple(notes))
+
+
+def _path(trajectory, options):
+    from pathlib import Path
+
+    from ..paths import builtin_path, load_waypoints
+    from ..paths.planar import PlanarPath
+    if isinstance(trajectory, PlanarPath):
+        return trajectory
+    if trajectory in ("figure8", "figure-eight", "circle", "line"):
+        return builtin_path(trajectory, **options)
+    if Path(trajectory).is_file():
+        return load_waypoints(trajectory)
+    raise AppellError(f"--trajectory: {trajectory!r} is not figure8, circle, line or an "
+                      "existing waypoint CSV (t,x,y)")
+
+
+def summary(exp: Experiment) -> str:
+    m = exp.metrics
+    lines = [f"appell track: {m['controller']} on {exp.model.name}, mismatch "
+             f"{m['mismatch']:g} (seed {m['seed']}), {exp.reference.t[-1]:g} s at "
+             f"{exp.reference.period * 1e3:g} ms"]
+    lines += [f"  {n}" for n in exp.notes]
+    if exp.plant_parameters:
+        lines.append("  plant: " + ", ".join(f"{k} = {v:.4g}" for k, v in
+                                             exp.plant_parameters.items()))
+    lines.append(f"  position error after {m['transient_s']:g} s: RMS "
+                 f"{m['rms_position_error_m'] * 1e3:.4g} mm, max "
+                 f"{m['max_position_error_m'] * 1e3:.4g} mm; heading RMS "
+                 f"{m['rms_heading_error_rad']:.3g} rad")
+    lines.append(f"  torque RMS {m['rms_torque_Nm']:.4g} N m, peak {m['peak_torque_Nm']:.4g} "
+                 f"N m; energy {m['energy_J']:.4g} J")
+    if m.get("slip_events") is not None:
+        lines.append(f"  slip events: {m['slip_events']} (peak friction use "
+                     f"{m['peak_friction_use']:.3f})")
+    return "\n".join(lines) + "\n"
