@@ -27,29 +27,35 @@ def wobbly_run(cm, duration=3.0):
     return simulate(cm, q0, np.array([2.0, 1.0]), torques, duration, dt=0.05)
 
 
+def parameters(model, cm):
+    """(symbols, values) of the model's parameters at the compiled model's values."""
+    return ([p.symbol for p in model.parameters.values()],
+            [cm.parameters[name] for name in model.parameters])
+
+
 def momentum_rate(model, cm, run):
     """Sum of m_b a_b of every body (world frame), sampled along the run: (N, 3)."""
     system = model.system
     c = system.coords
-    values = {p.symbol: cm.parameters[p.name] for p in model.parameters.values()}
+    symbols, values = parameters(model, cm)
     rate = sum((b.mass * acceleration(position(b.chain), c) for b in system.bodies),
                sp.zeros(3, 1))
-    f = rows_function(rate, (c.q, c.qd, c.qdd), values)
+    f = rows_function(rate, (c.q, c.qd, c.qdd), symbols)
     qd, qdd = [], []
     for q, u, tau in zip(run.q, run.u, run.tau):
         a, udot = cm.forward_dynamics(q, u, tau)
         qd.append(a.copy())
         qdd.append(cm.qddot(q, u, udot))
-    return f(run.q, np.array(qd), np.array(qdd))
+    return f(run.q, np.array(qd), np.array(qdd), values=values)
 
 
 def friction_resultant(model, cm, run, forces):
     """Sum over wheels of T e_rolling + T0 e_lateral, world frame: (N, 2)."""
     c = model.system.coords
-    values = {p.symbol: cm.parameters[p.name] for p in model.parameters.values()}
+    symbols, values = parameters(model, cm)
     dirs = sp.Matrix([[*ct.directions[0][:2], *ct.directions[1][:2]]
                       for ct in model.system.contacts])
-    E = rows_function(dirs, (c.q,), values)(run.q).reshape(len(run.t), -1, 2, 2)
+    E = rows_function(dirs, (c.q,), symbols)(run.q, values=values).reshape(len(run.t), -1, 2, 2)
     return (np.einsum("nw,nwk->nk", forces.longitudinal, E[:, :, 0])
             + np.einsum("nw,nwk->nk", forces.lateral, E[:, :, 1]))
 

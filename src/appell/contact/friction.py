@@ -27,32 +27,36 @@ from .lambdas import rows_function
 
 
 class FrictionEquations:
-    """A(q) and b(q, q-dot, q-ddot, tau) of A lambda = b, as NumPy functions."""
+    """A(q) and b(q, q-dot, q-ddot, tau) of A lambda = b, as NumPy functions of the
+    samples and of the parameter values (in the order of ``model.parameters``)."""
 
-    def __init__(self, model: DynamicModel, values: dict, sign_speed: float = 0.0):
+    def __init__(self, model: DynamicModel):
         c = model.system.coords
+        symbols = [p.symbol for p in model.parameters.values()]
         Pi, Pf = model.Pi, model.Pi_friction
         self.names = tuple(s.name for s in model.friction)
         A = Pf.jacobian(model.friction)
         b = model.M_q * sp.Matrix(c.qdd) + model.h_q - Pi.xreplace({T: 0 for T in model.friction})
         args = (c.q, c.qd, c.qdd, model.inputs)
-        self._A = rows_function(A, args[:1], values, sign_speed)
-        self._b = rows_function(b, args, values, sign_speed)
+        self._A = rows_function(A, args[:1], symbols)
+        self._b = rows_function(b, args, symbols)
         self.n, self.k = len(c.q), len(self.names)
 
-    def matrix(self, q) -> np.ndarray:
-        return self._A(q).reshape(len(q), self.n, self.k)
+    def matrix(self, q, values) -> np.ndarray:
+        return self._A(q, values=values).reshape(len(q), self.n, self.k)
 
-    def rhs(self, q, qd, qdd, tau) -> np.ndarray:
-        return self._b(q, qd, qdd, tau).reshape(len(q), self.n)
+    def rhs(self, q, qd, qdd, tau, values, sign_speed=0.0) -> np.ndarray:
+        return self._b(q, qd, qdd, tau, values=values,
+                       sign_speed=sign_speed).reshape(len(q), self.n)
 
-    def solve(self, q, qd, qdd, tau, weights) -> tuple[np.ndarray, np.ndarray]:
+    def solve(self, q, qd, qdd, tau, weights, values, sign_speed=0.0
+              ) -> tuple[np.ndarray, np.ndarray]:
         """(lambda (N, k), relative residual (N,)): weighted minimum-norm solutions.
 
         ``weights`` (N, k) > 0: lambda minimizes sum lambda_j^2 / w_j among the
         solutions (w = the normal load of force j's wheel).
         """
-        A, b = self.matrix(q), self.rhs(q, qd, qdd, tau)
+        A, b = self.matrix(q, values), self.rhs(q, qd, qdd, tau, values, sign_speed)
         s = np.sqrt(weights)
         lam = s * np.einsum("nij,nj->ni", np.linalg.pinv(A * s[:, None, :], rcond=1e-10), b)
         res = np.einsum("nij,nj->ni", A, lam) - b

@@ -49,23 +49,29 @@ def load_transfer_terms(system: MechanicalSystem) -> sp.Matrix:
 
 
 class NormalLoads:
-    """Numeric normal loads of a system's supports, static or with load transfer."""
+    """Numeric normal loads of a system's supports, static or with load transfer, as
+    functions of the samples and of the parameter values (in the order of ``symbols``)."""
 
-    def __init__(self, system: MechanicalSystem, values: dict):
+    def __init__(self, system: MechanicalSystem, symbols):
         c = system.coords
         self.names = tuple(s.name for s in system.supports)
         if len(self.names) < 3:
             raise AppellError(f"{system.name}: needs three supports for normal loads")
-        self.static = np.array([float(values[s.normal_load]) for s in system.supports])
+        symbols = list(symbols)
+        self._static = [symbols.index(s.normal_load) for s in system.supports]
         points = sp.Matrix([[s.point[0], s.point[1]] for s in system.supports])
         args = (c.q, c.qd, c.qdd)
-        self._points = rows_function(points, args, values)
-        self._terms = rows_function(load_transfer_terms(system), args, values)
+        self._points = rows_function(points, args, symbols)
+        self._terms = rows_function(load_transfer_terms(system), args, symbols)
 
-    def __call__(self, q, qd, qdd) -> np.ndarray:
+    def static(self, values) -> np.ndarray:
+        """The model's static normal loads (its parameters N1, N2, ...)."""
+        return np.asarray(values, dtype=float)[self._static]
+
+    def __call__(self, q, qd, qdd, values) -> np.ndarray:
         """(N, supports) loads along N samples of (q, q-dot, q-ddot); negative: lift-off."""
-        P = self._points(q, qd, qdd).reshape(len(q), -1, 2)          # (N, s, 2)
-        rhs = self._terms(q, qd, qdd).reshape(len(q), 3)
+        P = self._points(q, qd, qdd, values=values).reshape(len(q), -1, 2)   # (N, s, 2)
+        rhs = self._terms(q, qd, qdd, values=values).reshape(len(q), 3)
         centre = P.mean(axis=1)                                        # (N, 2)
         P = P - centre[:, None, :]
         w = rhs[:, 0]

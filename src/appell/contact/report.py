@@ -11,6 +11,7 @@ breaks: the real wheel would slide there.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -77,7 +78,7 @@ def contact_forces(model, compiled, motion, load_transfer: bool = True) -> Conta
     model's rolling resistance uses the static loads either way).
     """
     system = model.system
-    values = {p.symbol: compiled.parameters[p.name] for p in model.parameters.values()}
+    values = np.array([compiled.parameters[name] for name in model.parameters])
     sign_speed = compiled.parameters.get("sign_smoothing_speed", 0.0)
     t, q, u, tau = motion.t, motion.q, motion.u, motion.tau
     count = len(t)
@@ -86,16 +87,18 @@ def contact_forces(model, compiled, motion, load_transfer: bool = True) -> Conta
     for i in range(count):
         qd[i], udot = compiled.forward_dynamics(q[i], u[i], tau[i])
         qdd[i] = compiled.qddot(q[i], u[i], udot)
-    loads = NormalLoads(system, values)
-    normal = loads(q, qd, qdd) if load_transfer else np.tile(loads.static, (count, 1))
-    eqs = FrictionEquations(model, values, sign_speed)
+    eqs, loads = _functions(model)
+    normal = (loads(q, qd, qdd, values) if load_transfer
+              else np.tile(loads.static(values), (count, 1)))
     wheels = tuple(c.name for c in system.contacts)
     support_of = {s.contact: i for i, s in enumerate(system.supports) if s.contact}
     per_force = [support_of[c.name] for c in system.contacts for _ in c.forces]
     weights = np.maximum(np.abs(normal[:, per_force]), 1e-9)
-    lam, residual = eqs.solve(q, qd, qdd, tau.reshape(count, -1), weights)
-    A0 = eqs.matrix(q[:1])[0]
-    mu = np.array([_value(s.friction_coefficient, values) for s in system.supports if s.contact])
+    lam, residual = eqs.solve(q, qd, qdd, tau.reshape(count, -1), weights, values, sign_speed)
+    A0 = eqs.matrix(q[:1], values)[0]
+    by_symbol = dict(zip((p.symbol for p in model.parameters.values()), values))
+    mu = np.array([_value(s.friction_coefficient, by_symbol)
+                   for s in system.supports if s.contact])
     if not all(len(c.forces) == 2 for c in system.contacts):
         raise AppellError(f"{model.name}: every contact needs a longitudinal and a lateral force")
     return ContactForces(
@@ -104,6 +107,13 @@ def contact_forces(model, compiled, motion, load_transfer: bool = True) -> Conta
         indeterminate=tuple(indeterminate_combinations(A0, eqs.names)),
         determined=tuple(bool(d) for d in determined(A0)), friction_names=eqs.names,
         residual=float(residual.max(initial=0.0)))
+
+
+@lru_cache(maxsize=16)
+def _functions(model) -> tuple[FrictionEquations, NormalLoads]:
+    """The model's friction equations and normal loads, made once per model."""
+    symbols = [p.symbol for p in model.parameters.values()]
+    return FrictionEquations(model), NormalLoads(model.system, symbols)
 
 
 def _value(expr, values) -> float:

@@ -25,6 +25,7 @@ Gains are in 1/s and 1/s^2 of the wheel loop, so the three share one budget.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -70,8 +71,8 @@ class Kanayama:
         v = vd * np.cos(eb) + g.k_x * ex
         w = wd + vd * (g.k_y * ey + g.k_beta * np.sin(eb))
         Dp = speed_matrix(self.cm, q)[self.pose]
-        u, *_ = np.linalg.lstsq(Dp, np.array([v * c, v * s, w]), rcond=None)
-        return u
+        # least squares by the normal equations: D_p has full column rank, m is small
+        return np.linalg.solve(Dp.T @ Dp, Dp.T @ np.array([v * c, v * s, w]))
 
 
 @dataclass
@@ -142,9 +143,7 @@ class AdaptiveSlotineLi(_Tracking):
 
     def __init__(self, model, dynamic_model, gains: Gains | None = None):
         super().__init__(model, gains)
-        from .regressor import regressor, regressor_function
-        self.reg = regressor(dynamic_model)
-        self.Y = regressor_function(self.reg, dynamic_model, model.parameters)
+        self.reg, self.Y = _regressor(dynamic_model, tuple(sorted(model.parameters.items())))
         self.theta0 = self.reg.theta_values(model.parameters)
 
     def reset(self, ref) -> None:
@@ -165,6 +164,14 @@ class AdaptiveSlotineLi(_Tracking):
         self.theta = self.theta - self.ref.period * self.gamma * (Y.T @ s)
         self.history.append(self.theta.copy())
         return tau
+
+
+@lru_cache(maxsize=16)
+def _regressor(dynamic_model, values: tuple):
+    """The regressor of a model and its numeric function at the known parameters' values."""
+    from .regressor import regressor, regressor_function
+    reg = regressor(dynamic_model)
+    return reg, regressor_function(reg, dynamic_model, dict(values))
 
 
 def make_controller(name: str, model, dynamic_model=None, gains: Gains | None = None):

@@ -13,13 +13,14 @@ def energy_used(motion) -> float:
 
 
 def tracking_metrics(result, model=None, transient: float = 0.0,
-                     load_transfer: bool = True) -> dict:
+                     load_transfer: bool = True, plant=None) -> dict:
     """The metrics of a TrackingResult (keys of ``appell track --format json``).
 
     Errors are taken after ``transient`` seconds (0: the whole run).  With the
     plant's DynamicModel ``model`` the friction forces are recovered along the
     motion and ``slip_events`` counts the intervals where a wheel leaves its
-    friction cone (None without a model).
+    friction cone (None without a model); ``plant`` is its CompiledModel (else
+    compiled here with the plant's parameters).
     """
     t = result.motion.t
     keep = t >= transient
@@ -39,7 +40,7 @@ def tracking_metrics(result, model=None, transient: float = 0.0,
     }
     if model is not None:
         from ..contact import contact_forces, slip_events
-        forces = contact_forces(model, _plant(result, model), result.motion,
+        forces = contact_forces(model, plant or _plant(result, model), result.motion,
                                 load_transfer=load_transfer)
         out["slip_events"] = len(slip_events(forces))
         out["peak_friction_use"] = float(np.nanmax(forces.friction_use))

@@ -10,6 +10,7 @@ made feasible for the robot's limits first.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -48,9 +49,12 @@ def tracking_experiment(robot, trajectory, controller: str, *, mismatch: float =
                         check_slip: bool = True, compiled=None, reference=None,
                         model=None, path_options=None) -> Experiment:
     """Build everything from names and run it (see the module docstring)."""
-    from .. import derive, load_robot
+    from .. import derive
     from ..numeric import compile_model
-    spec = load_robot(robot) if isinstance(robot, str) or hasattr(robot, "__fspath__") else robot
+    spec = _spec(robot) if isinstance(robot, str) else robot
+    if hasattr(spec, "__fspath__"):
+        from .. import load_robot
+        spec = load_robot(spec)
     model = model or derive(spec)
     compiled = compiled or compile_model(model)
     limits = dict(getattr(spec, "limits", {}))
@@ -64,7 +68,7 @@ def tracking_experiment(robot, trajectory, controller: str, *, mismatch: float =
                              sensing=sensing, start_offset=start_offset,
                              plant_parameters=plant.parameters)
     metrics = tracking_metrics(result, model if check_slip else None,
-                               transient=min(transient, reference.t[-1] / 2))
+                               transient=min(transient, reference.t[-1] / 2), plant=plant)
     metrics["mismatch"] = mismatch
     metrics["seed"] = seed
     notes = list(reference.notes)
@@ -73,6 +77,12 @@ def tracking_experiment(robot, trajectory, controller: str, *, mismatch: float =
                      f"{result.torque_limit:g} N m at {result.saturated.mean():.1%} of the "
                      "control instants")
     return Experiment(result, metrics, reference, drawn, model, tuple(notes))
+
+
+@lru_cache(maxsize=8)
+def _spec(name: str):
+    from .. import load_robot
+    return load_robot(name)
 
 
 def _path(trajectory, options):

@@ -1,0 +1,319 @@
+"""Pictures of a tracking experiment: a summary figure and an animated GIF.
+
+    >>> from appell.control.tracking import tracking_experiment
+    >>> exp = tracking_experiment("amigobot", "figure8", "adaptive", mismatch=0.3, seed=1)
+    >>> plot_tracking(exp, "tracking.png")
+    >>> animate(exp, "tracking.gif")
+
+:func:`plot_tracking` shows the path against the reference, the errors, the
+torques against the motor limit, the friction-cone use and, for the adaptive
+controller, the parameter estimates relative to the plant's true values.
+:func:`animate` draws the robot (chassis outline and wheels, from the model's
+contact points) following the reference.  matplotlib with the Agg backend.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import AppellError
+from ..plotting import _pyplot, save
+
+MAX_FRAMES = 200          # frames of a GIF when its length is not given (about 1-2 MB)
+GIF_DPI = 80
+GIF_SIZE = (4.8, 4.8)     # inches: 384 x 384 pixels at GIF_DPI
+
+
+# ----------------------------------------------------------------------------
+# The summary figure
+
+def plot_tracking(exp, path=None, forces=None):
+    """A figure of one tracking experiment (an ``Experiment``); saved to ``path`` if given.
+
+    Panels: path, position error (log scale), heading error, torques (applied and
+    commanded, the motor limit, clipped instants marked), friction-cone use
+    |T| / (mu N) per wheel and, for the adaptive controller, the parameter
+    estimates divided by the plant's true base parameters.  ``forces``:
+    ContactForces of the run (computed from the plant's parameters when None).
+    Returns the matplotlib Figure (closed once saved).
+    """
+    plt = _pyplot()
+    result = exp.result
+    adaptive = result.estimates is not None
+    layout = [["path", "position"], ["path", "heading"], ["torque", "friction"]]
+    if adaptive:
+        layout.append(["estimates", "estimates"])
+    fig, ax = plt.subplot_mosaic(layout, figsize=(11, 3.2 * len(layout)),
+                                 constrained_layout=True)
+    _path_panel(ax["path"], result)
+    _error_panels(ax["position"], ax["heading"], result, exp.metrics)
+    _torque_panel(ax["torque"], result)
+    _friction_panel(ax["friction"], forces if forces is not None else _forces(exp))
+    if adaptive:
+        _estimates_panel(ax["estimates"], exp)
+    m = exp.metrics
+    fig.suptitle(f"{result.controller} on {exp.model.name}: mismatch {m['mismatch']:.0%} "
+                 f"(seed {m['seed']}), RMS position error "
+                 f"{m['rms_position_error_m'] * 1e3:.3g} mm after {m['transient_s']:g} s")
+    if path is not None:
+        save(fig, path)
+    return fig
+
+
+def _pose_columns(result):
+    names = result.motion.q_names
+    return [names.index(p) for p in result.reference_pose]
+
+
+def _path_panel(a, result):
+    ix, iy, _ = _pose_columns(result)
+    q, ref = result.motion.q, result.reference.q
+    a.plot(ref[:, ix], ref[:, iy], color="0.7", lw=4, label="reference")
+    a.plot(q[:, ix], q[:, iy], color="C0", lw=1.2, label="robot")
+    a.plot(ref[0, ix], ref[0, iy], "s", color="0.5", label="reference start")
+    a.plot(q[0, ix], q[0, iy], "o", color="C2", label="robot start")
+    a.set(xlabel=f"{result.reference_pose[0]} [m]", ylabel=f"{result.reference_pose[1]} [m]",
+          title="path", aspect="equal")
+    a.legend(loc="best", fontsize=8)
+
+
+def _error_panels(a, b, result, metrics):
+    t = result.motion.t
+    transient = metrics["transient_s"]
+    a.semilogy(t, result.position_error, color="C0")
+    a.axhline(metrics["rms_position_error_m"], color="C1", ls="--", lw=1,
+              label=f"RMS after {transient:g} s")
+    a.axvline(transient, color="0.6", ls=":", lw=1)
+    a.set(xlabel="t [s]", ylabel="|p - p_ref| [m]", title="position error")
+    a.legend(fontsize=8)
+    b.plot(t, result.heading_error, color="C0")
+    b.axhline(0.0, color="0.6", lw=0.8)
+    b.axvline(transient, color="0.6", ls=":", lw=1)
+    b.set(xlabel="t [s]", ylabel="beta_ref - beta [rad]", title="heading error")
+
+
+def _torque_panel(a, result):
+    motion, t = result.motion, result.motion.t
+    for j, name in enumerate(motion.input_names):
+        a.plot(t, motion.tau[:, j], color=f"C{j}", lw=1.2, label=f"{name} applied")
+        a.plot(t, result.commanded[:, j], color=f"C{j}", lw=0.8, ls="--", alpha=0.7,
+               label=f"{name} commanded")
+    if result.torque_limit is not None:
+        for sign in (1, -1):
+            a.axhline(sign * result.torque_limit, color="red", ls=":", lw=1,
+                      label="motor limit" if sign > 0 else None)
+        clipped = result.commanded != motion.tau
+        rows, cols = np.nonzero(clipped)
+        a.plot(t[rows], motion.tau[rows, cols], "x", color="red", ms=4,
+               label=f"saturated ({int(result.saturated.sum())} instants)")
+    a.set(xlabel="t [s]", ylabel="[N m]", title="wheel torques")
+    a.legend(fontsize=7, ncol=2)
+
+
+def _forces(exp):
+    from ..contact import contact_forces
+    from ..numeric import compile_model
+    plant = compile_model(exp.model).with_parameters(**exp.result.plant_parameters)
+    return contact_forces(exp.model, plant, exp.result.motion)
+
+
+def _friction_panel(a, forces):
+    from ..contact import slip_events
+    a.set_title("friction-cone use")
+    if forces is None or np.all(np.isnan(forces.mu)):
+        a.text(0.5, 0.5, "no friction coefficient:\nslip not checked", ha="center",
+               va="center", transform=a.transAxes)
+        a.set_axis_off()
+        return
+    use = forces.friction_use
+    for j, wheel in enumerate(forces.wheels):
+        a.plot(forces.t, use[:, j], label=wheel)
+    a.axhline(1.0, color="red", ls="--", lw=1, label="friction limit")
+    for e in slip_events(forces):
+        a.axvspan(e.start, max(e.end, e.start + 1e-9), color="red", alpha=0.15)
+    top = float(np.nanmax(np.where(np.isfinite(use), use, 0.0), initial=0.0))
+    a.set(xlabel="t [s]", ylabel="|T| / (mu N)", ylim=(0, max(1.2, 1.1 * top)))
+    a.legend(fontsize=8)
+
+
+def normalised_estimates(exp) -> tuple[np.ndarray, tuple[str, ...]]:
+    """The adaptive estimates divided by the plant's base parameters ((N, p), names).
+
+    1 is the true value; a parameter whose true value is 0 is left as NaN.
+    """
+    from .regressor import regressor
+    reg = regressor(exp.model)
+    values = {n: p.value for n, p in exp.model.parameters.items()}
+    true = reg.theta_values(values | exp.result.plant_parameters)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(true != 0, exp.result.estimates / true, np.nan)
+    return ratio, reg.names
+
+
+def _estimates_panel(a, exp):
+    ratio, names = normalised_estimates(exp)
+    t = exp.result.motion.t
+    for j, name in enumerate(names):
+        a.plot(t, ratio[:, j], color=f"C{j}",
+               label=f"{name}: {ratio[0, j]:.3g} -> {ratio[-1, j]:.3g}")
+        a.plot(t[0], ratio[0, j], "o", color=f"C{j}", ms=5)
+    a.plot([], [], "o", color="0.4", ms=5, label="initial (nominal model)")
+    a.axhline(1.0, color="k", ls="--", lw=1, label="plant's true value")
+    a.set(xlabel="t [s]", ylabel="theta_hat / theta", title="parameter estimates")
+    a.legend(fontsize=8, ncol=3)
+
+
+# ----------------------------------------------------------------------------
+# The animation
+
+@dataclass(frozen=True)
+class Frame:
+    """What one GIF frame shows (world coordinates, metres)."""
+    index: int                 # sample of the run
+    t: float
+    trail: np.ndarray          # (k, 2) the pose point's travelled path up to t
+    chassis: np.ndarray        # (P, 2) chassis outline
+    wheels: tuple[np.ndarray, ...]   # (4, 2) rectangle of each wheel
+    reference: np.ndarray      # (2,) the reference point at t
+
+
+class RobotShape:
+    """The robot's outline from its model: wheels at their contact points, along their
+    rolling directions (castors included), and a chassis rectangle around the supports."""
+
+    def __init__(self, model, parameters: dict):
+        import sympy as sp
+
+        from ..symbolic.kinematics import pose
+        system = model.system
+        values = {p.symbol: p.value for p in model.parameters.values()}
+        values |= {model.parameters[n].symbol: v for n, v in parameters.items()
+                   if n in model.parameters}
+        q = list(system.coords.q)
+        self.pose = [system.coords.index(p) for p in system.pose]
+        plane = lambda v: sp.Matrix(v[:2]).xreplace(values)
+        bodies = {b.name: b for b in system.bodies}
+        self._contacts = [sp.lambdify([q], [plane(c.point), plane(c.directions[0])], "numpy")
+                          for c in system.contacts]
+        self.radii = [float(pose(bodies[c.body].chain)[2, 3].xreplace(values))
+                      for c in system.contacts]
+        # support points in the robot frame (pose at the origin, every other angle 0)
+        home = [sp.lambdify([q], plane(s.point), "numpy") for s in system.supports]
+        pts = np.array([np.ravel(f(np.zeros(len(q)))) for f in home]) if home else np.zeros((1, 2))
+        half = max(float(np.max(np.abs(pts[:, 1]))), 0.05)
+        back = min(float(pts[:, 0].min()) - 0.25 * half, -half)
+        front = max(float(pts[:, 0].max()) + 0.25 * half, half)
+        self.chassis = np.array([[front, -half], [front, half], [back, half], [back, -half]])
+
+    def outline(self, q) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """(chassis (4, 2), wheel rectangles) in the world at the coordinates q."""
+        x, y, beta = (float(q[i]) for i in self.pose)
+        c, s = np.cos(beta), np.sin(beta)
+        chassis = self.chassis @ np.array([[c, s], [-s, c]]) + [x, y]
+        wheels = []
+        for f, r in zip(self._contacts, self.radii):
+            point, along = (np.ravel(np.asarray(v, dtype=float)) for v in f(q))
+            across = np.array([-along[1], along[0]]) * 0.35 * r
+            along = along * r
+            wheels.append(point + np.array([along + across, along - across,
+                                            -along - across, -along + across]))
+        return chassis, tuple(wheels)
+
+
+def frame_indices(t, fps: float = 20, seconds: float | None = None) -> np.ndarray:
+    """Samples of a run at times ``t`` shown by a GIF of ``seconds`` at ``fps``.
+
+    The whole run is always shown, the first and last samples included; ``seconds``
+    is the GIF's length (default: real time, shortened to MAX_FRAMES frames).
+    """
+    if fps <= 0 or (seconds is not None and seconds <= 0):
+        raise AppellError(f"animation: fps ({fps:g}) and seconds must be positive")
+    duration = float(t[-1] - t[0])
+    if seconds is None:
+        seconds = min(duration, MAX_FRAMES / fps)
+    count = max(2, int(round(seconds * fps)) + 1)
+    return np.unique(np.round(np.linspace(0, len(t) - 1, count)).astype(int))
+
+
+def frame_data(exp, indices, shape: RobotShape | None = None) -> list[Frame]:
+    """What each frame at the samples ``indices`` of the run shows."""
+    result = exp.result
+    shape = shape or RobotShape(exp.model, result.plant_parameters)
+    ix, iy, _ = _pose_columns(result)
+    q, t, ref = result.motion.q, result.motion.t, result.reference.q
+    frames = []
+    for i in indices:
+        chassis, wheels = shape.outline(q[i])
+        frames.append(Frame(int(i), float(t[i]), q[: i + 1][:, [ix, iy]], chassis, wheels,
+                            ref[i, [ix, iy]]))
+    return frames
+
+
+def animate(exp, path, fps: float = 20, seconds: float | None = None) -> Path:
+    """Write a GIF of the robot following its reference; returns the path written.
+
+    ``seconds``: length of the GIF (the whole run is shown, sped up or slowed down);
+    default real time, at most MAX_FRAMES frames (a 20 s run at 20 fps plays in 10 s).
+    The file is written atomically; an unwritable path or a suffix other than .gif
+    is an AppellError.
+    """
+    from matplotlib.animation import FuncAnimation, PillowWriter
+    from matplotlib.patches import Polygon
+    path = Path(path)
+    if path.suffix.lower() != ".gif":
+        raise AppellError(f"{path}: an animation is written as .gif")
+    plt = _pyplot()
+    result = exp.result
+    frames = frame_data(exp, frame_indices(result.motion.t, fps, seconds))
+    ix, iy, _ = _pose_columns(result)
+    ref, q = result.reference.q, result.motion.q
+
+    fig, a = plt.subplots(figsize=GIF_SIZE, dpi=GIF_DPI, constrained_layout=True)
+    a.plot(ref[:, ix], ref[:, iy], color="0.75", lw=3, zorder=1)
+    trail, = a.plot([], [], color="C0", lw=1.2, zorder=2)
+    chassis = a.add_patch(Polygon(frames[0].chassis, closed=True, fc="C0", ec="k",
+                                  alpha=0.35, zorder=3))
+    wheels = [a.add_patch(Polygon(w, closed=True, fc="k", ec="k", zorder=4))
+              for w in frames[0].wheels]
+    target, = a.plot([], [], "x", color="red", ms=7, mew=2, zorder=5)
+    clock = a.text(0.02, 0.97, "", transform=a.transAxes, va="top", fontsize=9)
+    everything = np.vstack([ref[:, [ix, iy]], q[:, [ix, iy]]])
+    pad = float(np.max(np.abs(frames[0].chassis - q[0, [ix, iy]]))) * 1.5
+    lo, hi = everything.min(axis=0) - pad, everything.max(axis=0) + pad
+    a.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), aspect="equal", xlabel="x [m]",
+          ylabel="y [m]")
+    a.set_title(f"{result.controller} on {exp.model.name}", fontsize=10)
+    a.tick_params(labelsize=8)
+
+    def draw(k):
+        f = frames[k]
+        trail.set_data(f.trail[:, 0], f.trail[:, 1])
+        chassis.set_xy(f.chassis)
+        for patch, w in zip(wheels, f.wheels):
+            patch.set_xy(w)
+        target.set_data([f.reference[0]], [f.reference[1]])
+        clock.set_text(f"t = {f.t:5.2f} s")
+        return [trail, chassis, *wheels, target, clock]
+
+    anim = FuncAnimation(fig, draw, frames=len(frames), blit=False, repeat=False)
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".gif")
+        os.close(fd)
+        anim.save(tmp, writer=PillowWriter(fps=fps), dpi=GIF_DPI)
+        os.replace(tmp, path)
+        tmp = None
+    except OSError as exc:
+        raise AppellError(f"cannot write {path}: {exc.strerror or exc}") from None
+    finally:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+        plt.close(fig)
+    return path
