@@ -4,6 +4,8 @@
     appell verify [ROBOT] [--numeric]
     appell simulate [ROBOT] --torques M1,M2|FILE.csv [--duration S] [--output CSV] [--plot PNG]
     appell inverse [ROBOT] --trajectory figure8|circle|line|FILE.csv [--output CSV] [--plot PNG]
+    appell track [ROBOT] --trajectory figure8 --controller computed-torque|adaptive|pd [...]
+    appell study [ROBOT] --controller computed-torque,adaptive --samples N --mismatch F [...]
     appell robots
 """
 from __future__ import annotations
@@ -30,6 +32,7 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--numeric", action="store_true",
                    help="compare at 20 random points with 50 digits instead of simplifying")
     _motion_parsers(sub)
+    _control_parsers(sub)
     sub.add_parser("robots", help="list the built-in robots")
     return p
 
@@ -83,6 +86,55 @@ def _motion_parsers(sub) -> None:
     i.add_argument("--heading", type=float, help="line: heading in rad (default 0)")
 
 
+def _control_options(p) -> None:
+    p.add_argument("robot", nargs="?", default="amigobot",
+                   help="built-in robot name or path to a robot file (default: amigobot)")
+    p.add_argument("--trajectory", default="figure8",
+                   help="figure8 (default), circle, line, or a CSV of timed waypoints t,x,y")
+    p.add_argument("--mismatch", type=float, default=0.0, metavar="F",
+                   help="draw each mass and inertia of the simulated plant within +-F "
+                   "(e.g. 0.2); the controller keeps the nominal model")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the draws (default 0)")
+    p.add_argument("--period", type=float, default=0.01,
+                   help="control sample period in s, zero-order hold (default 0.01)")
+    p.add_argument("--duration", type=float, help="seconds of the path (default: its own)")
+    p.add_argument("--k-p", dest="k_p", type=float, help="wheel-angle gain, 1/s^2 (default 25)")
+    p.add_argument("--k-d", dest="k_d", type=float, help="wheel-speed gain, 1/s (default 10)")
+    p.add_argument("--adapt", type=float, help="adaptation rate of the adaptive controller "
+                   "(default 200)")
+
+
+def _control_parsers(sub) -> None:
+    t = sub.add_parser("track", help="track a path with a model-based controller")
+    _control_options(t)
+    t.add_argument("--controller", default="computed-torque",
+                   help="computed-torque (default), adaptive, pd or kinematic")
+    t.add_argument("--plot", type=Path, help="path, errors, torques, friction use (.png/.pdf/.svg)")
+    t.add_argument("--animate", type=Path, help="a GIF of the robot following the path")
+    t.add_argument("--output", "-o", type=Path, help="the run as CSV (SI units)")
+    t.add_argument("--format", choices=["text", "json"], default="text")
+    t.add_argument("--pose-noise", type=float, default=0.0, metavar="M",
+                   help="measurement noise on x, y (standard deviation, m)")
+    t.add_argument("--heading-noise", type=float, default=0.0, metavar="RAD")
+    t.add_argument("--speed-noise", type=float, default=0.0, metavar="RAD_PER_S")
+    t.add_argument("--encoder-ticks", type=int, metavar="N",
+                   help="quantize the wheel angles to N ticks per turn (speeds from ticks)")
+    s = sub.add_parser("study", help="Monte Carlo of controllers over parameter uncertainty "
+                       "(Dask)")
+    _control_options(s)
+    s.add_argument("--controller", default="computed-torque,adaptive",
+                   help="comma-separated controllers (default computed-torque,adaptive)")
+    s.add_argument("--samples", type=int, default=100, help="plants drawn (default 100)")
+    s.add_argument("--scheduler", default=None,
+                   help="a Dask scheduler ADDRESS; default: a LocalCluster on this machine; "
+                   "'single' runs in this process")
+    s.add_argument("--kp-grid", help="also vary the wheel-angle gain over these values")
+    s.add_argument("--no-slip-check", action="store_true",
+                   help="skip the friction-force recovery (faster)")
+    s.add_argument("--plot", type=Path, help="error distribution per controller")
+    s.add_argument("--output", "-o", type=Path, help="every run's parameters and metrics (CSV)")
+
+
 def write_output(text: str, path: Path | None) -> None:
     """Write atomically: a failed run never leaves a half-written or emptied file."""
     write_text(text, path)
@@ -116,6 +168,18 @@ def _inverse(args) -> int:
     return 0
 
 
+def _track(args) -> int:
+    from .control.commands import run_track
+    sys.stdout.write(run_track(args))
+    return 0
+
+
+def _study(args) -> int:
+    from .control.commands import run_study
+    sys.stdout.write(run_study(args))
+    return 0
+
+
 def _robots(args) -> int:
     from .robots import builtin_robots, load_robot
     for name in builtin_robots():
@@ -127,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         commands = {"derive": _derive, "verify": _verify, "simulate": _simulate,
-                    "inverse": _inverse, "robots": _robots}
+                    "inverse": _inverse, "track": _track, "study": _study, "robots": _robots}
         return commands[args.command](args)
     except AppellError as exc:
         print(f"appell: error: {exc}", file=sys.stderr)
