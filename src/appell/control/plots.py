@@ -23,9 +23,9 @@ import numpy as np
 from ..errors import AppellError
 from ..plotting import _pyplot, save
 
-MAX_FRAMES = 200          # frames of a GIF when its length is not given (about 1-2 MB)
+MAX_FRAMES = 200         # frames of a GIF when its length is not given (a few hundred kB)
 GIF_DPI = 80
-GIF_SIZE = (4.8, 4.8)     # inches: 384 x 384 pixels at GIF_DPI
+GIF_WIDTH = 5.6          # inches: 448 pixels at GIF_DPI, the height from the path
 
 
 # ----------------------------------------------------------------------------
@@ -44,11 +44,13 @@ def plot_tracking(exp, path=None, forces=None):
     plt = _pyplot()
     result = exp.result
     adaptive = result.estimates is not None
-    layout = [["path", "position"], ["path", "heading"], ["torque", "friction"]]
+    layout = [["path", "path"], ["position", "heading"], ["torque", "friction"]]
+    heights = [1.4, 1, 1]
     if adaptive:
         layout.append(["estimates", "estimates"])
-    fig, ax = plt.subplot_mosaic(layout, figsize=(11, 3.2 * len(layout)),
-                                 constrained_layout=True)
+        heights.append(1)
+    fig, ax = plt.subplot_mosaic(layout, figsize=(11, 3.2 * sum(heights)),
+                                 height_ratios=heights, layout="constrained")
     _path_panel(ax["path"], result)
     _error_panels(ax["position"], ax["heading"], result, exp.metrics)
     _torque_panel(ax["torque"], result)
@@ -78,7 +80,7 @@ def _path_panel(a, result):
     a.plot(q[0, ix], q[0, iy], "o", color="C2", label="robot start")
     a.set(xlabel=f"{result.reference_pose[0]} [m]", ylabel=f"{result.reference_pose[1]} [m]",
           title="path", aspect="equal")
-    a.legend(loc="best", fontsize=8)
+    a.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
 
 
 def _error_panels(a, b, result, metrics):
@@ -207,10 +209,11 @@ class RobotShape:
         half = max(float(np.max(np.abs(pts[:, 1]))), 0.05)
         back = min(float(pts[:, 0].min()) - 0.25 * half, -half)
         front = max(float(pts[:, 0].max()) + 0.25 * half, half)
-        self.chassis = np.array([[front, -half], [front, half], [back, half], [back, -half]])
+        self.chassis = np.array([[front, -half], [front + 0.5 * half, 0.0], [front, half],
+                                 [back, half], [back, -half]])     # the nose points forward
 
     def outline(self, q) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
-        """(chassis (4, 2), wheel rectangles) in the world at the coordinates q."""
+        """(chassis (5, 2), wheel rectangles) in the world at the coordinates q."""
         x, y, beta = (float(q[i]) for i in self.pose)
         c, s = np.cos(beta), np.sin(beta)
         chassis = self.chassis @ np.array([[c, s], [-s, c]]) + [x, y]
@@ -227,15 +230,16 @@ class RobotShape:
 def frame_indices(t, fps: float = 20, seconds: float | None = None) -> np.ndarray:
     """Samples of a run at times ``t`` shown by a GIF of ``seconds`` at ``fps``.
 
-    The whole run is always shown, the first and last samples included; ``seconds``
+    The whole run is always shown, the first and last samples included, in
+    round(seconds * fps) + 1 frames (fewer if the run has fewer samples); ``seconds``
     is the GIF's length (default: real time, shortened to MAX_FRAMES frames).
     """
     if fps <= 0 or (seconds is not None and seconds <= 0):
         raise AppellError(f"animation: fps ({fps:g}) and seconds must be positive")
     duration = float(t[-1] - t[0])
     if seconds is None:
-        seconds = min(duration, MAX_FRAMES / fps)
-    count = max(2, int(round(seconds * fps)) + 1)
+        seconds = min(duration, (MAX_FRAMES - 1) / fps)
+    count = max(2, round(float(seconds) * fps) + 1)      # both ends of the run
     return np.unique(np.round(np.linspace(0, len(t) - 1, count)).astype(int))
 
 
@@ -258,53 +262,23 @@ def animate(exp, path, fps: float = 20, seconds: float | None = None) -> Path:
 
     ``seconds``: length of the GIF (the whole run is shown, sped up or slowed down);
     default real time, at most MAX_FRAMES frames (a 20 s run at 20 fps plays in 10 s).
+    GIF delays are in 1/100 s, so an fps that does not divide 100 plays slightly off.
     The file is written atomically; an unwritable path or a suffix other than .gif
     is an AppellError.
     """
-    from matplotlib.animation import FuncAnimation, PillowWriter
-    from matplotlib.patches import Polygon
     path = Path(path)
     if path.suffix.lower() != ".gif":
         raise AppellError(f"{path}: an animation is written as .gif")
-    plt = _pyplot()
-    result = exp.result
-    frames = frame_data(exp, frame_indices(result.motion.t, fps, seconds))
-    ix, iy, _ = _pose_columns(result)
-    ref, q = result.reference.q, result.motion.q
-
-    fig, a = plt.subplots(figsize=GIF_SIZE, dpi=GIF_DPI, constrained_layout=True)
-    a.plot(ref[:, ix], ref[:, iy], color="0.75", lw=3, zorder=1)
-    trail, = a.plot([], [], color="C0", lw=1.2, zorder=2)
-    chassis = a.add_patch(Polygon(frames[0].chassis, closed=True, fc="C0", ec="k",
-                                  alpha=0.35, zorder=3))
-    wheels = [a.add_patch(Polygon(w, closed=True, fc="k", ec="k", zorder=4))
-              for w in frames[0].wheels]
-    target, = a.plot([], [], "x", color="red", ms=7, mew=2, zorder=5)
-    clock = a.text(0.02, 0.97, "", transform=a.transAxes, va="top", fontsize=9)
-    everything = np.vstack([ref[:, [ix, iy]], q[:, [ix, iy]]])
-    pad = float(np.max(np.abs(frames[0].chassis - q[0, [ix, iy]]))) * 1.5
-    lo, hi = everything.min(axis=0) - pad, everything.max(axis=0) + pad
-    a.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), aspect="equal", xlabel="x [m]",
-          ylabel="y [m]")
-    a.set_title(f"{result.controller} on {exp.model.name}", fontsize=10)
-    a.tick_params(labelsize=8)
-
-    def draw(k):
-        f = frames[k]
-        trail.set_data(f.trail[:, 0], f.trail[:, 1])
-        chassis.set_xy(f.chassis)
-        for patch, w in zip(wheels, f.wheels):
-            patch.set_xy(w)
-        target.set_data([f.reference[0]], [f.reference[1]])
-        clock.set_text(f"t = {f.t:5.2f} s")
-        return [trail, chassis, *wheels, target, clock]
-
-    anim = FuncAnimation(fig, draw, frames=len(frames), blit=False, repeat=False)
+    if not path.parent.is_dir():
+        raise AppellError(f"cannot write {path}: no directory {path.parent}")
+    frames = frame_data(exp, frame_indices(exp.result.motion.t, fps, seconds))
+    images = _render(exp, frames)
     tmp = None
     try:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".gif")
         os.close(fd)
-        anim.save(tmp, writer=PillowWriter(fps=fps), dpi=GIF_DPI)
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                       duration=round(1000 / fps), loop=0)
         os.replace(tmp, path)
         tmp = None
     except OSError as exc:
@@ -315,5 +289,59 @@ def animate(exp, path, fps: float = 20, seconds: float | None = None) -> Path:
                 os.unlink(tmp)
             except OSError:
                 pass
-        plt.close(fig)
     return path
+
+
+def _render(exp, frames: list[Frame]) -> list:
+    """The frames as PIL images with one shared palette.
+
+    The still parts (axes, reference path) are drawn once; each frame restores them
+    and draws only the moving artists (blitting): a few ms a frame instead of a
+    full figure draw.
+    """
+    from matplotlib.patches import Polygon
+    from PIL import Image
+    plt = _pyplot()
+    result = exp.result
+    ix, iy, _ = _pose_columns(result)
+    ref, q = result.reference.q[:, [ix, iy]], result.motion.q[:, [ix, iy]]
+    size = float(np.max(np.abs(frames[0].chassis - q[0])))
+    lo = np.minimum(ref.min(axis=0), q.min(axis=0)) - 1.5 * size
+    hi = np.maximum(ref.max(axis=0), q.max(axis=0)) + 1.5 * size
+    width = GIF_WIDTH
+    height = float(np.clip(width * (hi[1] - lo[1]) / (hi[0] - lo[0]) + 0.5, 2.5, width))
+    fig, a = plt.subplots(figsize=(width, height), dpi=GIF_DPI, layout="constrained")
+    try:
+        a.plot(ref[:, 0], ref[:, 1], color="0.75", lw=3, zorder=1)
+        a.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), aspect="equal", xlabel="x [m]",
+              ylabel="y [m]")
+        a.set_title(f"{result.controller} on {exp.model.name}", fontsize=10)
+        a.tick_params(labelsize=8)
+        trail, = a.plot([], [], color="C0", lw=1.2, zorder=2, animated=True)
+        chassis = a.add_patch(Polygon(frames[0].chassis, closed=True, fc="#9ecae1", ec="k",
+                                      zorder=3, animated=True))
+        wheels = [a.add_patch(Polygon(w, closed=True, fc="k", ec="k", zorder=4,
+                                      animated=True)) for w in frames[0].wheels]
+        target, = a.plot([], [], "x", color="red", ms=7, mew=2, zorder=5, animated=True)
+        clock = a.text(0.02, 0.97, "", transform=a.transAxes, va="top", fontsize=9,
+                       animated=True)
+        canvas = fig.canvas
+        canvas.draw()
+        fig.set_layout_engine("none")
+        still = canvas.copy_from_bbox(fig.bbox)
+        images = []
+        for f in frames:
+            canvas.restore_region(still)
+            trail.set_data(f.trail[:, 0], f.trail[:, 1])
+            chassis.set_xy(f.chassis)
+            for patch, w in zip(wheels, f.wheels):
+                patch.set_xy(w)
+            target.set_data([f.reference[0]], [f.reference[1]])
+            clock.set_text(f"t = {f.t:5.2f} s")
+            for artist in (trail, chassis, *wheels, target, clock):
+                a.draw_artist(artist)
+            images.append(Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy()))
+    finally:
+        plt.close(fig)
+    palette = images[-1].quantize(colors=128, dither=Image.Dither.NONE)
+    return [im.quantize(palette=palette, dither=Image.Dither.NONE) for im in images]
