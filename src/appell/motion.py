@@ -180,26 +180,21 @@ def _simulate_batch(args, model, compiled, torques, q0, u0) -> str:
 
 def _trajectory(args, compiled):
     """(kind, object, words): a PlanarPath, or (t, angles) wheel trajectories from a CSV."""
-    from .paths import builtin_path, load_waypoints
+    from .paths import PATHS, path_from
     options = {k: getattr(args, k) for k in ("size", "period", "radius", "speed", "heading")
                if getattr(args, k) is not None}
     name = args.trajectory
-    if name in ("figure8", "figure-eight", "circle", "line"):
-        path = builtin_path(name, **options)
+    if name in PATHS:
         shown = ", ".join(f"{k} {v:g}" for k, v in options.items())
-        return "path", path, f"{name}{' (' + shown + ')' if shown else ''}"
+        return "path", path_from(name, **options), f"{name}{' (' + shown + ')' if shown else ''}"
     file = Path(name)
-    if not file.is_file():
-        raise AppellError(f"--trajectory: {name!r} is not figure8, circle, line or an existing "
-                          "CSV file")
-    if options:
-        raise AppellError(f"--trajectory {name}: --{next(iter(options))} applies to the "
-                          "built-in paths only")
+    if not file.is_file() or options:
+        path_from(name, **options)             # the error that says what is wrong
     header = file.read_text(encoding="utf-8", errors="replace").splitlines()[:1]
     columns = [c.strip() for c in header[0].split(",")] if header else []
     wheels = [s[:-4] for s in compiled.speed_names]
     if "x" in columns and "y" in columns:
-        return "path", load_waypoints(file), f"waypoints from {file}"
+        return "path", path_from(file), f"waypoints from {file}"
     if all(w in columns for w in wheels):
         data = _wheel_table(file, columns, wheels)
         return "wheels", data, f"wheel trajectories from {file}"

@@ -86,18 +86,8 @@ def _spec(name: str):
 
 
 def _path(trajectory, options):
-    from pathlib import Path
-
-    from ..paths import builtin_path, load_waypoints
-    from ..paths.planar import PlanarPath
-    if isinstance(trajectory, PlanarPath):
-        return trajectory
-    if trajectory in ("figure8", "figure-eight", "circle", "line"):
-        return builtin_path(trajectory, **options)
-    if Path(trajectory).is_file():
-        return load_waypoints(trajectory)
-    raise AppellError(f"--trajectory: {trajectory!r} is not figure8, circle, line or an "
-                      "existing waypoint CSV (t,x,y)")
+    from ..paths import path_from
+    return path_from(trajectory, **options)
 
 
 def summary(exp: Experiment) -> str:

@@ -14,9 +14,10 @@ from .planar import (
     flat_outputs,
     line,
     load_waypoints,
+    path_from,
     waypoints,
 )
 
 __all__ = ["MIN_SPEED", "PATHS", "Circle", "FigureEight", "FlatOutputs", "Line", "PlanarPath",
            "SplinePath", "builtin_path", "circle", "figure_eight", "flat_outputs", "line",
-           "load_waypoints", "waypoints"]
+           "load_waypoints", "path_from", "waypoints"]

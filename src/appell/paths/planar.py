@@ -294,6 +294,22 @@ def builtin_path(name: str, **options) -> PlanarPath:
     return make(**options)
 
 
+def path_from(trajectory, option: str = "--trajectory", **options) -> PlanarPath:
+    """A PlanarPath as given, a built-in path by name, or the waypoints of a CSV file."""
+    from pathlib import Path
+    if isinstance(trajectory, PlanarPath):
+        return trajectory
+    if trajectory in PATHS:
+        return builtin_path(trajectory, **options)
+    if Path(trajectory).is_file():
+        if options:
+            raise AppellError(f"{option} {trajectory}: --{next(iter(options))} applies to "
+                              "the built-in paths only")
+        return load_waypoints(trajectory)
+    raise AppellError(f"{option}: {trajectory!r} is not {', '.join(PATHS)} or an existing "
+                      "CSV file")
+
+
 # --------------------------------------------------------------- flat outputs
 
 def heading(vel) -> np.ndarray:
