@@ -6,6 +6,7 @@
     appell inverse [ROBOT] --trajectory figure8|circle|line|FILE.csv [--output CSV] [--plot PNG]
     appell track [ROBOT] --trajectory figure8 --controller computed-torque|adaptive|pd [...]
     appell study [ROBOT] --controller computed-torque,adaptive --samples N --mismatch F [...]
+    appell emulate [ROBOT] [--host 127.0.0.1] [--port 8101] [--robots N] [--log run.csv]
     appell robots
 """
 from __future__ import annotations
@@ -33,6 +34,19 @@ def _parser() -> argparse.ArgumentParser:
                    help="compare at 20 random points with 50 digits instead of simplifying")
     _motion_parsers(sub)
     _control_parsers(sub)
+    e = sub.add_parser("emulate", help="serve the robot's own protocol (ARIA clients) with "
+                       "the dynamic model behind it")
+    e.add_argument("robot", nargs="?", default="amigobot",
+                   help="built-in robot name or path to a robot file (default: amigobot)")
+    e.add_argument("--host", default="127.0.0.1",
+                   help="address to listen on (default 127.0.0.1: this machine only)")
+    e.add_argument("--port", type=int, default=8101,
+                   help="TCP port of the first robot (default 8101); robot i listens on PORT+i")
+    e.add_argument("--robots", type=int, default=1, help="how many robots (default 1)")
+    e.add_argument("--log", type=Path, help="CSV of commanded and actual wheel speeds, "
+                   "torques, pose and recovered friction forces, every 10 ms")
+    e.add_argument("--duration", type=float, help="stop after this many seconds")
+    e.add_argument("--quiet", action="store_true", help="do not log client events")
     sub.add_parser("robots", help="list the built-in robots")
     return p
 
@@ -180,6 +194,32 @@ def _study(args) -> int:
     return 0
 
 
+def _emulate(args) -> int:
+    import asyncio
+    import logging
+
+    from .emulator.server import serve
+    if args.robots < 1 or not 0 <= args.port <= 65535 - args.robots + 1:
+        raise AppellError("--robots must be at least 1 and --port + --robots - 1 a valid port")
+    if args.duration is not None and args.duration <= 0:
+        raise AppellError("--duration must be positive")
+    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
+                        format="appell emulate: %(message)s", stream=sys.stderr)
+
+    def ready(emu):
+        ports = emu.ports
+        where = f"{args.host}:{ports[0]}" + (f"-{ports[-1]}" if len(ports) > 1 else "")
+        print(f"appell emulate: {emu.world.spec.name} x {len(ports)} listening on {where}",
+              flush=True)
+    try:
+        asyncio.run(serve(args.robot, args.robots, args.host, args.port, args.log,
+                          args.duration, ready))
+    except OSError as exc:
+        raise AppellError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}"
+                          ) from None
+    return 0
+
+
 def _robots(args) -> int:
     from .robots import builtin_robots, load_robot
     for name in builtin_robots():
@@ -191,7 +231,8 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         commands = {"derive": _derive, "verify": _verify, "simulate": _simulate,
-                    "inverse": _inverse, "track": _track, "study": _study, "robots": _robots}
+                    "inverse": _inverse, "track": _track, "study": _study, "emulate": _emulate,
+                    "robots": _robots}
         return commands[args.command](args)
     except AppellError as exc:
         print(f"appell: error: {exc}", file=sys.stderr)

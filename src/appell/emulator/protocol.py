@@ -1,0 +1,639 @@
+"""The AmigoBot's wire protocol (what ARIA clients and MobileSim speak), as a pure codec.
+
+No I/O and no clocks of its own: bytes in, packets out, and the other way round.
+Everything inside appell is SI; the conversions to the wire's units (mm, mm/s,
+2*pi/4096 rad, 0.1 deg/s, 0.1 V, ms) happen here and nowhere else.
+
+A packet on the wire is ``FA FB | COUNT | ID | data... | CHK_hi CHK_lo`` where COUNT
+counts the bytes after it (ID, data and the two checksum bytes) and may not exceed 200.
+Integers inside ``data`` are little-endian; the checksum is sent high byte first.
+"""
+from __future__ import annotations
+
+import enum
+import math
+import struct
+from dataclasses import dataclass
+
+HEADER = b"\xfa\xfb"
+MAX_COUNT = 200
+#: the largest ID + data a packet can carry (COUNT minus the two checksum bytes)
+MAX_BODY = MAX_COUNT - 2
+#: the most bytes an unfinished packet can hold: header, COUNT and COUNT - 1 more
+MAX_PARTIAL = 2 + 1 + MAX_COUNT - 1
+
+# Handshake packet IDs, meaningful before OPEN (afterwards 1 and 2 are OPEN and CLOSE).
+SYNC0, SYNC1, SYNC2 = 0, 1, 2
+
+#: packet IDs sent by the robot
+SIP_STOPPED = 0x32
+SIP_MOVING = 0x33
+CONFIG_ID = 0x20
+
+# Argument type bytes of client commands.
+ARG_INT = 0x3B
+ARG_NEG_INT = 0x1B
+ARG_STR = 0x2B
+
+#: THPOS unit: a full turn is 4096 units
+ANGLE_UNIT = 2 * math.pi / 4096
+
+
+class Command(enum.IntEnum):
+    """Client-to-robot command IDs."""
+
+    PULSE = 0
+    OPEN = 1
+    CLOSE = 2
+    ENABLE = 4
+    SETA = 5
+    SETV = 6
+    SETO = 7
+    MOVE = 8
+    ROTATE = 9
+    SETRV = 10
+    VEL = 11
+    HEAD = 12
+    DHEAD = 13
+    SAY = 15
+    CONFIG = 18
+    ENCODER = 19
+    RVEL = 21
+    DCHEAD = 22
+    SETRA = 23
+    SONAR = 28
+    STOP = 29
+    DIGOUT = 30
+    VEL2 = 32
+    IOREQUEST = 40
+    BUMPSTALL = 44
+    HOSTBAUD = 50
+    ESTOP = 55
+    GYRO = 58
+    SIM_SET_POSE = 224
+    SIM_RESET = 225
+    SIM_CTRL = 236
+    SIM_STAT = 237
+    SIM_MESSAGE = 238
+    SIM_EXIT = 239
+
+
+# -- framing ----------------------------------------------------------------------------
+
+# One precompiled big-endian word reader per body length, so that checksumming a
+# flood of candidate packets stays cheap.
+_WORDS = tuple(struct.Struct(f">{k}H") for k in range(MAX_BODY // 2 + 1))
+
+
+def checksum(body: bytes) -> int:
+    """The protocol's checksum of ``body`` (ID + data, i.e. the COUNT - 2 bytes after COUNT).
+
+    The sum, modulo 2**16, of the big-endian 16-bit words, with the last byte of an
+    odd-length body XORed in: the same number as the reference loop
+    ``c = (c + (b[i] << 8 | b[i+1])) & 0xFFFF`` ... ``if n: c ^= b[i]``.
+    """
+    n = len(body)
+    k = n // 2
+    words = _WORDS[k] if k < len(_WORDS) else struct.Struct(f">{k}H")
+    c = sum(words.unpack_from(body)) & 0xFFFF
+    if n & 1:
+        c ^= body[n - 1]
+    return c
+
+
+def packet(body: bytes) -> bytes:
+    """Frame ``body`` (ID + data): header, COUNT, body, checksum (high byte first).
+
+    Raises ValueError for an empty body (no ID) or one longer than MAX_BODY bytes.
+    """
+    body = bytes(body)
+    if not 1 <= len(body) <= MAX_BODY:
+        raise ValueError(f"a packet body is 1 to {MAX_BODY} bytes, not {len(body)}")
+    return HEADER + bytes((len(body) + 2,)) + body + checksum(body).to_bytes(2, "big")
+
+
+@dataclass(frozen=True)
+class Packet:
+    """A received packet: its ID and the data bytes after the ID (checksum removed)."""
+
+    id: int
+    data: bytes = b""
+
+    def encode(self) -> bytes:
+        """The packet framed again for the wire."""
+        return packet(bytes((self.id,)) + self.data)
+
+
+class Parser:
+    """Incremental packet receiver: feed it bytes as they come, get whole packets back.
+
+    It never raises on any byte content. It hunts for FA FB, reads COUNT, waits for the
+    rest, and checks the checksum. A candidate that fails (COUNT out of 3..MAX_COUNT or a
+    bad checksum) is dropped and the hunt resumes at the byte after its FA, so a good
+    packet hidden behind a false header is still found. An unfinished packet whose bytes
+    stop arriving for more than ``timeout`` seconds (measured with the ``now`` the caller
+    passes) is dropped: its FA is discarded and the bytes after it are searched again for
+    whole packets; whatever is still unfinished among those stale bytes goes too.
+
+    The result depends only on the bytes and the timing, not on how the bytes are split
+    between calls. At most MAX_PARTIAL bytes are kept between calls, whatever the input.
+
+    Counters (attributes, also as the ``counters`` dict): ``packets`` delivered,
+    ``bad_checksum``, ``bad_count`` (COUNT < 3 or > MAX_COUNT), ``truncated`` (unfinished
+    packets that timed out) and ``garbage_bytes`` (every byte discarded, that is not part
+    of a delivered packet). Bytes fed = bytes of delivered packets + garbage_bytes +
+    ``buffered``.
+    """
+
+    #: input is scanned in slices of this many bytes, to bound the work buffer
+    CHUNK = 4096
+
+    def __init__(self, timeout: float = 0.1):
+        self.timeout = timeout
+        self._buf = bytearray()
+        self._last: float | None = None     # when the latest bytes arrived
+        self.packets = 0
+        self.bad_checksum = 0
+        self.bad_count = 0
+        self.truncated = 0
+        self.garbage_bytes = 0
+
+    @property
+    def counters(self) -> dict[str, int]:
+        """The counters as a dict."""
+        return {"packets": self.packets, "bad_checksum": self.bad_checksum,
+                "bad_count": self.bad_count, "truncated": self.truncated,
+                "garbage_bytes": self.garbage_bytes}
+
+    @property
+    def buffered(self) -> int:
+        """How many bytes of an unfinished packet are held (never more than MAX_PARTIAL)."""
+        return len(self._buf)
+
+    def feed(self, data: bytes, now: float) -> list[Packet]:
+        """Take the bytes that arrived at time ``now`` (s); return the packets completed.
+
+        A held unfinished packet is first expired if nothing arrived for more than
+        ``timeout`` before ``now`` (see poll).
+        """
+        out = self.poll(now)
+        if not data:
+            return out
+        if not isinstance(data, (bytes, bytearray)):
+            data = bytes(data)
+        for k in range(0, len(data), self.CHUNK):
+            self._buf += data[k:k + self.CHUNK]
+            out.extend(self._scan())
+        self._last = now
+        return out
+
+    def poll(self, now: float) -> list[Packet]:
+        """Expire a held unfinished packet if its bytes stopped more than ``timeout`` ago.
+
+        Returns the whole packets (almost always none) found among the expired bytes, for
+        instance a good packet that a false header's COUNT had swallowed; a caller that
+        only wants the expiry may ignore them.
+        """
+        if self._buf and self._last is not None and now - self._last > self.timeout:
+            return self._expire()
+        return []
+
+    def _scan(self) -> list[Packet]:
+        """Deliver every whole packet in the buffer; keep only an unfinished tail."""
+        buf = self._buf
+        out = []
+        n = len(buf)
+        i = 0
+        while i < n:
+            j = buf.find(HEADER, i)
+            if j < 0:                          # no header: keep a final FA, it may start one
+                end = n - 1 if buf[n - 1] == HEADER[0] else n
+                self.garbage_bytes += end - i
+                i = end
+                break
+            self.garbage_bytes += j - i
+            i = j
+            if n - i < 3:
+                break
+            count = buf[i + 2]
+            if count < 3 or count > MAX_COUNT:
+                self.bad_count += 1
+                self.garbage_bytes += 1
+                i += 1
+                continue
+            end = i + 3 + count
+            if end > n:
+                break
+            if checksum(buf[i + 3:end - 2]) == (buf[end - 2] << 8 | buf[end - 1]):
+                out.append(Packet(buf[i + 3], bytes(buf[i + 4:end - 2])))
+                self.packets += 1
+                i = end
+            else:
+                self.bad_checksum += 1
+                self.garbage_bytes += 1
+                i += 1
+        del buf[:i]
+        return out
+
+    def _expire(self) -> list[Packet]:
+        """Drop the stale unfinished packet, salvaging whole packets among its bytes."""
+        out = []
+        while self._buf:
+            if self._buf[:2] == HEADER:
+                self.truncated += 1
+            self.garbage_bytes += 1
+            del self._buf[0]
+            out.extend(self._scan())
+        return out
+
+
+# -- command arguments (client -> robot) -------------------------------------------------
+
+def int_argument(data: bytes) -> int | None:
+    """The integer argument of a command: 0x3B + uint16 LE (>= 0) or 0x1B + uint16 LE
+    magnitude (< 0). None if absent or malformed; bytes after the argument are ignored."""
+    if len(data) < 3:
+        return None
+    magnitude = data[1] | data[2] << 8
+    if data[0] == ARG_INT:
+        return magnitude
+    if data[0] == ARG_NEG_INT:
+        return -magnitude
+    return None
+
+
+def string_argument(data: bytes) -> str | None:
+    """The string argument of a command: 0x2B + length byte + that many bytes.
+
+    The text stops at the first NUL (ARIA appends one after the counted bytes; a client
+    that counts the NUL in the length is understood too). Decoded as UTF-8, undecodable
+    bytes replaced. None if absent, or if fewer bytes follow than the length says.
+    """
+    if len(data) < 2 or data[0] != ARG_STR:
+        return None
+    length = data[1]
+    raw = bytes(data[2:2 + length])
+    if len(raw) < length:
+        return None
+    return raw.split(b"\0", 1)[0].decode("utf-8", "replace")
+
+
+def _signed_byte(b: int) -> int:
+    return b - 0x100 if b & 0x80 else b
+
+
+def vel2_argument(data: bytes) -> tuple[int, int] | None:
+    """VEL2's two signed bytes (left, right), in units of Vel2Divisor (20 mm/s).
+
+    ARIA sends ``((left & 0xff) << 8) + (right & 0xff)`` through its int16 integer
+    argument, so a negative left wheel arrives as a negative integer. The integer is
+    taken modulo 2**16 (which also accepts a client that sends it unsigned, up to
+    65535), its high byte is the left wheel and its low byte the right, each signed.
+    """
+    value = int_argument(data)
+    if value is None:
+        return None
+    value &= 0xFFFF
+    return _signed_byte(value >> 8), _signed_byte(value & 0xFF)
+
+
+def vel2_int(left: int, right: int) -> int:
+    """The integer argument ARIA sends for VEL2 with signed bytes ``left``, ``right``
+    (com2Bytes: high byte left, low byte right, then taken as an int16)."""
+    value = ((left & 0xFF) << 8) | (right & 0xFF)
+    return value - 0x10000 if value & 0x8000 else value
+
+
+def int32_arguments(data: bytes, count: int) -> tuple[int, ...] | None:
+    """``count`` signed 32-bit little-endian integers (SIM_SET_POSE: x mm, y mm, th deg).
+
+    ARIA and MobileSim's documented client code send one argument-type byte first
+    (``uByteToBuf(0)``, ignored) and then the integers: that form is expected, and any
+    bytes after the integers are ignored. A body of exactly ``4 * count`` bytes, without
+    the type byte, is accepted too. None if too short.
+    """
+    if count < 0:
+        raise ValueError("count must be >= 0")
+    size = 4 * count
+    if len(data) >= size + 1:
+        start = 1
+    elif len(data) == size:
+        start = 0
+    else:
+        return None
+    return struct.unpack_from(f"<{count}i", data, start)
+
+
+def command_packet(cmd: int, arg: int | str | bytes | tuple[int, ...] | None = None) -> bytes:
+    """A client command packet, as ARIA would send it (for the server's own tests).
+
+    ``arg``: None, no argument; an int in [-65535, 65535], 0x3B or 0x1B + uint16 LE
+    magnitude; a str, 0x2B + length + UTF-8 bytes + NUL; a tuple of ints, the
+    argument-type byte 0 then each as int32 LE (SIM_SET_POSE's form); bytes, sent as
+    they are. Raises ValueError for values out of range or a packet too long.
+    """
+    if not 0 <= int(cmd) <= 0xFF:
+        raise ValueError(f"command IDs are 0..255, not {cmd!r}")
+    body = bytes((int(cmd),))
+    if arg is None:
+        pass
+    elif isinstance(arg, str):
+        raw = arg.encode("utf-8")
+        if len(raw) > 0xFF:
+            raise ValueError("a string argument is at most 255 bytes")
+        body += bytes((ARG_STR, len(raw))) + raw + b"\0"
+    elif isinstance(arg, (bytes, bytearray)):
+        body += bytes(arg)
+    elif isinstance(arg, tuple):
+        body += b"\0" + b"".join(int(v).to_bytes(4, "little", signed=True) for v in arg)
+    else:
+        value = int(arg)
+        if not -0xFFFF <= value <= 0xFFFF:
+            raise ValueError(f"an integer argument is within +-65535, not {value}")
+        body += bytes((ARG_INT if value >= 0 else ARG_NEG_INT,)) + abs(value).to_bytes(2, "little")
+    return packet(body)
+
+
+# -- the server information packet (robot -> client) -------------------------------------
+
+def _int(value: float, lo: int, hi: int) -> int:
+    """``value`` rounded and clamped to [lo, hi]; NaN gives 0 (or lo if 0 is outside)."""
+    if math.isnan(value):
+        return min(max(0, lo), hi)
+    if value >= hi:
+        return hi
+    if value <= lo:
+        return lo
+    return min(max(round(value), lo), hi)
+
+
+def _u8(v):
+    return _int(v, 0, 0xFF)
+
+
+def _u16(v):
+    return _int(v, 0, 0xFFFF)
+
+
+def _i16(v):
+    return _int(v, -0x8000, 0x7FFF)
+
+
+def position_mm15(metres: float) -> int:
+    """XPOS/YPOS: the position in mm modulo 0x8000 (15 bits), so that a client's
+    wrap-around detection follows the robot across the wrap, negative positions too."""
+    if not math.isfinite(metres):
+        return 0
+    return round(metres * 1000) % 0x8000
+
+
+def angle_units(theta: float) -> int:
+    """THPOS: the angle in units of 2*pi/4096, wrapped to (-pi, pi], i.e. -2047..2048."""
+    if not math.isfinite(theta):
+        return 0
+    units = round(math.remainder(theta, 2 * math.pi) / ANGLE_UNIT)
+    return (units + 2047) % 4096 - 2047
+
+
+@dataclass(frozen=True)
+class SipState:
+    """What a SIP reports, in SI units: pose (m, m, rad), wheel speeds (m/s), battery (V),
+    rotational velocity (rad/s), lateral velocity (m/s), temperature (deg C or None),
+    state of charge (fraction 0..1, or None: not reported) and the robot's clock (s)."""
+
+    x: float
+    y: float
+    theta: float
+    left: float
+    right: float
+    battery: float
+    stall_left: bool
+    stall_right: bool
+    motors_enabled: bool
+    estop: bool
+    moving: bool
+    rotvel: float
+    lateral_velocity: float = 0.0
+    temperature: float | None = None
+    state_of_charge: float | None = None
+    uc_time: float = 0.0
+
+
+# Mandatory part (amigo-sh: every conversion factor 1 except the angle):
+# XPOS u16, YPOS u16, THPOS i16, LVEL i16, RVEL i16, BATTERY u8, STALL/BUMP i16,
+# CONTROL i16, FLAGS u16, COMPASS u8, SONAR COUNT u8.
+_SIP_MAIN = struct.Struct("<HHhhhBhhHBB")
+# Optional tail, in the order ARIA reads it: GRIP_STATE, ANPORT, ANALOG, DIGIN, DIGOUT u8;
+# BATTERYx10 u16; CHARGESTATE u8; ROTVEL i16; FAULTFLAGS u16; LATVEL i16;
+# TEMPERATURE i8; STATE OF CHARGE u8; uC time u32; FLAGS3 u32.
+_SIP_TAIL = struct.Struct("<BBBBBHBhHhbBII")
+_TAIL_GROUPS = (  # (name, format) as the client reads them, each only if bytes remain
+    (("grip_state", "anport", "analog", "digin", "digout"), "<BBBBB"),
+    (("battery_x10",), "<H"), (("charge_state",), "<B"), (("rotvel",), "<h"),
+    (("fault_flags",), "<H"), (("latvel",), "<h"), (("temperature",), "<b"),
+    (("state_of_charge",), "<B"), (("uc_time",), "<I"), (("flags3",), "<I"),
+)
+#: TEMPERATURE value meaning "unknown"
+TEMPERATURE_UNKNOWN = -127
+FLAG_MOTORS = 1 << 0
+FLAG_ESTOP = 1 << 5
+STALL_LEFT = 1 << 0
+STALL_RIGHT = 1 << 8
+
+
+def sip(state: SipState) -> bytes:
+    """The standard SIP for ``state``, as a whole packet: ID 0x33 moving, 0x32 stopped.
+
+    Every value is rounded and clamped to its field's range (non-finite values never
+    raise). The tail is sent in full: GRIP_STATE..DIGOUT 0, BATTERYx10 = battery in
+    0.1 V, CHARGESTATE 0 (not charging), ROTVEL in 0.1 deg/s, FAULTFLAGS 0, LATVEL in
+    mm/s, TEMPERATURE in deg C (-127 if unknown; known values clamped to -126..127),
+    STATE OF CHARGE in percent (0, which ARIA takes as "no state of charge", if None),
+    uC time in microseconds modulo 2**32 (ARIA reads it as microseconds), FLAGS3 0.
+    """
+    stall = (STALL_LEFT if state.stall_left else 0) | (STALL_RIGHT if state.stall_right else 0)
+    flags = (FLAG_MOTORS if state.motors_enabled else 0) | (FLAG_ESTOP if state.estop else 0)
+    main = _SIP_MAIN.pack(
+        position_mm15(state.x), position_mm15(state.y), angle_units(state.theta),
+        _i16(state.left * 1000), _i16(state.right * 1000), _u8(state.battery * 10),
+        stall, 0, flags, 0, 0)
+    temperature = (TEMPERATURE_UNKNOWN if state.temperature is None
+                   else _int(state.temperature, TEMPERATURE_UNKNOWN + 1, 0x7F))
+    soc = 0 if state.state_of_charge is None else _int(state.state_of_charge * 100, 0, 100)
+    clock = round(state.uc_time * 1e6) % (1 << 32) if math.isfinite(state.uc_time) else 0
+    tail = _SIP_TAIL.pack(
+        0, 0, 0, 0, 0, _u16(state.battery * 10), 0, _i16(math.degrees(state.rotvel) * 10),
+        0, _i16(state.lateral_velocity * 1000), temperature, soc, clock, 0)
+    sip_id = SIP_MOVING if state.moving else SIP_STOPPED
+    return packet(bytes((sip_id,)) + main + tail)
+
+
+def parse_sip(pkt: Packet) -> dict:
+    """Decode a SIP back to SI values (for the server's own tests).
+
+    Keys: ``moving``, ``x``, ``y`` (m, from the 15-bit fields: 0 <= x < 32.768),
+    ``theta`` (rad, as sent), ``left``, ``right`` (m/s), ``battery`` (V), ``stall_left``,
+    ``stall_right``, ``motors_enabled``, ``estop``, ``sonar`` (list of (number, range m)),
+    then those of the tail that are present: ``battery_precise`` (V), ``charge_state``,
+    ``rotvel`` (rad/s), ``fault_flags``, ``lateral_velocity`` (m/s), ``temperature``
+    (deg C or None), ``state_of_charge`` (fraction or None), ``uc_time`` (s), ``flags3``;
+    and ``raw``, every field as the integer on the wire. ValueError if not a SIP.
+    """
+    if pkt.id not in (SIP_STOPPED, SIP_MOVING):
+        raise ValueError(f"packet 0x{pkt.id:02x} is not a SIP")
+    data = pkt.data
+    if len(data) < _SIP_MAIN.size:
+        raise ValueError(f"SIP too short ({len(data)} bytes)")
+    names = ("xpos", "ypos", "thpos", "lvel", "rvel", "battery", "stall", "control",
+             "flags", "compass", "sonar_count")
+    raw = dict(zip(names, _SIP_MAIN.unpack_from(data), strict=True))
+    at = _SIP_MAIN.size
+    sonar = []
+    for _ in range(raw["sonar_count"]):
+        if at + 3 > len(data):
+            raise ValueError("SIP sonar readings truncated")
+        number, rng = struct.unpack_from("<BH", data, at)
+        sonar.append((number, rng / 1000))
+        at += 3
+    for group, fmt in _TAIL_GROUPS:
+        size = struct.calcsize(fmt)
+        if at + size > len(data):
+            break
+        raw.update(zip(group, struct.unpack_from(fmt, data, at), strict=True))
+        at += size
+    out = {
+        "moving": pkt.id == SIP_MOVING,
+        "x": raw["xpos"] / 1000, "y": raw["ypos"] / 1000, "theta": raw["thpos"] * ANGLE_UNIT,
+        "left": raw["lvel"] / 1000, "right": raw["rvel"] / 1000, "battery": raw["battery"] / 10,
+        "stall_left": bool(raw["stall"] & STALL_LEFT),
+        "stall_right": bool(raw["stall"] & STALL_RIGHT),
+        "motors_enabled": bool(raw["flags"] & FLAG_MOTORS),
+        "estop": bool(raw["flags"] & FLAG_ESTOP),
+        "sonar": sonar,
+        "raw": raw,
+    }
+    if "battery_x10" in raw:
+        out["battery_precise"] = raw["battery_x10"] / 10
+    if "charge_state" in raw:
+        out["charge_state"] = raw["charge_state"]
+    if "rotvel" in raw:
+        out["rotvel"] = math.radians(raw["rotvel"] / 10)
+    if "fault_flags" in raw:
+        out["fault_flags"] = raw["fault_flags"]
+    if "latvel" in raw:
+        out["lateral_velocity"] = raw["latvel"] / 1000
+    if "temperature" in raw:
+        t = raw["temperature"]
+        out["temperature"] = None if t == TEMPERATURE_UNKNOWN else t
+    if "state_of_charge" in raw:
+        s = raw["state_of_charge"]
+        out["state_of_charge"] = None if s == 0 else s / 100
+    if "uc_time" in raw:
+        out["uc_time"] = raw["uc_time"] / 1e6
+    if "flags3" in raw:
+        out["flags3"] = raw["flags3"]
+    return out
+
+
+# -- handshake and configuration --------------------------------------------------------
+
+def sync_reply(step: int, name: str = "appell", robot_type: str = "Pioneer",
+               subtype: str = "amigo-sh") -> bytes:
+    """The robot's answer to SYNC0, SYNC1 (an echo of the ID) or SYNC2 (ID 2 followed by
+    the robot's name, type and subtype, each NUL-terminated). ValueError for another step."""
+    if step in (SYNC0, SYNC1):
+        return packet(bytes((step,)))
+    if step == SYNC2:
+        return packet(bytes((SYNC2,)) + b"".join(_cstring(s) for s in (name, robot_type, subtype)))
+    raise ValueError(f"the handshake has steps 0, 1 and 2, not {step!r}")
+
+
+def _cstring(text: str) -> bytes:
+    raw = str(text).encode("utf-8")
+    if b"\0" in raw:
+        raise ValueError(f"a protocol string cannot contain NUL: {text!r}")
+    return raw + b"\0"
+
+
+#: The config packet's fields in wire order: (name, type), the type a struct code or "str"
+#: (NUL-terminated). The doc's list runs to ShutdownVolts; the rest is what ARIA's
+#: ArRobotConfigPacketReader goes on to read. Values are in the wire's units (mm, deg,
+#: ms, 0.1 V), not SI.
+CONFIG_FIELDS: tuple[tuple[str, str], ...] = (
+    ("Type", "str"), ("Subtype", "str"), ("Serial", "str"), ("FourMots", "B"),
+    ("RotVelTop", "H"), ("TransVelTop", "H"), ("RotAccTop", "H"), ("TransAccTop", "H"),
+    ("PwmMax", "H"), ("Name", "str"), ("SipCycle", "B"), ("HostBaud", "B"),
+    ("Aux1Baud", "B"), ("HasGripper", "H"), ("FrontSonar", "H"), ("RearSonar", "B"),
+    ("LowBattery", "H"), ("RevCount", "H"), ("Watchdog", "H"), ("NormalMPacs", "B"),
+    ("StallVal", "H"), ("StallCount", "H"), ("JoyVel", "H"), ("JoyRotVel", "H"),
+    ("RotVelMax", "H"), ("TransVelMax", "H"), ("RotAccel", "H"), ("RotDecel", "H"),
+    ("RotKP", "H"), ("RotKV", "H"), ("RotKI", "H"), ("TransAccel", "H"),
+    ("TransDecel", "H"), ("TransKP", "H"), ("TransKV", "H"), ("TransKI", "H"),
+    ("FrontBumps", "B"), ("RearBumps", "B"), ("Charger", "B"), ("SonarCycle", "B"),
+    ("AutoBaud", "B"), ("GyroType", "B"), ("DriftFactor", "h"), ("Aux2Baud", "B"),
+    ("Aux3Baud", "B"), ("TicksMM", "H"), ("ShutdownVolts", "H"),
+    # ARIA's reader continues with these
+    ("FirmwareVersion", "str"), ("GyroCW", "H"), ("GyroCCW", "H"),
+    ("KinematicsDelay", "B"), ("LatVelTop", "H"), ("LatAccTop", "H"), ("LatVelMax", "H"),
+    ("LatAccel", "H"), ("LatDecel", "H"), ("PowerbotChargeThreshold", "H"),
+    ("PDBPort", "B"), ("GyroRateLimit", "H"), ("HighTemperatureShutdown", "b"),
+    ("PowerBits", "H"), ("BatteryType", "B"), ("StateOfChargeLow", "H"),
+    ("StateOfChargeShutdown", "H"), ("FirmwareBootloaderVersion", "str"),
+    ("ConfigFlags", "I"), ("GyroFWVersion", "h"),
+)
+
+#: Defaults for an amigo-sh. Limits from ARIA's amigo-sh parameters (MaxVelocity
+#: 1000 mm/s, MaxRVelocity 300 deg/s) and MobileSim's AmigoBot model (0.75 m/s,
+#: 0.3 / 0.75 m/s^2, 0.87 / 2.5 rad/s^2 = 50 / 143 deg/s^2): the *Top values, which ARIA
+#: takes as hard limits, are the largest of these. Firmware tuning values the emulator
+#: has no figure for (PID gains, stall detection, joystick, gyro) are 0.
+CONFIG_DEFAULTS: dict[str, int | str] = {
+    "Type": "Pioneer", "Subtype": "amigo-sh", "Serial": "appell", "FourMots": 0,
+    "RotVelTop": 300, "TransVelTop": 1000, "RotAccTop": 143, "TransAccTop": 750,
+    "PwmMax": 1000, "Name": "appell", "SipCycle": 100, "HostBaud": 0, "Aux1Baud": 0,
+    "HasGripper": 0, "FrontSonar": 1, "RearSonar": 1,
+    "LowBattery": 110, "RevCount": 0, "Watchdog": 2000, "NormalMPacs": 0,
+    "StallVal": 0, "StallCount": 0, "JoyVel": 0, "JoyRotVel": 0,
+    "RotVelMax": 300, "TransVelMax": 750, "RotAccel": 50, "RotDecel": 143,
+    "RotKP": 0, "RotKV": 0, "RotKI": 0, "TransAccel": 300, "TransDecel": 750,
+    "TransKP": 0, "TransKV": 0, "TransKI": 0,
+    "FrontBumps": 0, "RearBumps": 0, "Charger": 0, "SonarCycle": 0, "AutoBaud": 0,
+    "GyroType": 0, "DriftFactor": 0, "Aux2Baud": 0, "Aux3Baud": 0,
+    # ~0.51 mm per encoder tick (amigo's DistConvFactor 0.5083): 2 ticks per mm
+    "TicksMM": 2, "ShutdownVolts": 100,
+    "FirmwareVersion": "appell", "GyroCW": 0, "GyroCCW": 0, "KinematicsDelay": 0,
+    "LatVelTop": 0, "LatAccTop": 0, "LatVelMax": 0, "LatAccel": 0, "LatDecel": 0,
+    "PowerbotChargeThreshold": 0, "PDBPort": 0, "GyroRateLimit": 0,
+    "HighTemperatureShutdown": -128, "PowerBits": 0, "BatteryType": 0,
+    "StateOfChargeLow": 0, "StateOfChargeShutdown": 0, "FirmwareBootloaderVersion": "",
+    "ConfigFlags": 0, "GyroFWVersion": 0,
+}
+
+_CONFIG_NAMES = {name.lower(): name for name, _ in CONFIG_FIELDS}
+_RANGES = {"B": (0, 0xFF), "b": (-0x80, 0x7F), "H": (0, 0xFFFF), "h": (-0x8000, 0x7FFF),
+           "I": (0, 0xFFFFFFFF)}
+
+
+def config_packet(**values) -> bytes:
+    """The config packet (ID 0x20) with CONFIG_DEFAULTS overridden by ``values``.
+
+    Keywords are field names of CONFIG_FIELDS, matched without regard to case (``type``,
+    ``RotVelTop``...), with values in the wire's units. Numbers are rounded and clamped
+    to their field's range; strings are sent NUL-terminated. TypeError for an unknown
+    field, ValueError if the strings make the packet too long.
+    """
+    fields = dict(CONFIG_DEFAULTS)
+    for key, value in values.items():
+        name = _CONFIG_NAMES.get(key.lower())
+        if name is None:
+            raise TypeError(f"config_packet() has no field {key!r}")
+        fields[name] = value
+    body = bytearray((CONFIG_ID,))
+    for name, kind in CONFIG_FIELDS:
+        value = fields[name]
+        if kind == "str":
+            body += _cstring(value)
+        else:
+            lo, hi = _RANGES[kind]
+            body += struct.pack("<" + kind, _int(float(value), lo, hi))
+    return packet(bytes(body))

@@ -1,0 +1,79 @@
+"""The emulator's run log: commanded and actual wheel speeds, torques, pose, friction forces.
+
+One row per robot every 10 ms, written in blocks of one second (each block
+flushed, so a killed emulator keeps what it logged).  The friction forces are
+recovered along each block from the states and torques (appell.contact); the
+lateral split between the wheels is the one the contact module states.
+"""
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+
+from ..contact import contact_forces
+from ..errors import AppellError
+from ..simulate.run import SimulationResult
+
+EVERY = 10          # physics ticks between rows (10 ms)
+BLOCK = 100         # rows per robot between writes (1 s)
+
+
+class RunLog:
+    def __init__(self, path, world):
+        self.world, self.path = world, path
+        try:
+            self.file = open(path, "w", newline="", encoding="utf-8")
+        except OSError as exc:
+            raise AppellError(f"--log {path}: cannot write: {exc.strerror}") from None
+        self.out = csv.writer(self.file)
+        cm = world.compiled
+        self.wheels = [c.name for c in world.model.system.contacts]
+        self.out.writerow(["t", "robot", "cmd_right_m_s", "cmd_left_m_s", "right_m_s",
+                           "left_m_s", *cm.input_names, "x_m", "y_m", "beta_rad",
+                           "odometry_x_m", "odometry_y_m", "odometry_theta_rad",
+                           *[f"{k}_{w}_N" for w in self.wheels for k in ("T", "T0")],
+                           *[f"N_{s.name}_N" for s in world.model.system.supports]])
+        self.rows = [[] for _ in world.robots]
+        self.ticks = 0
+
+    def tick(self) -> None:
+        self.ticks += 1
+        if self.ticks % EVERY:
+            return
+        w = self.world
+        for robot in w.robots:
+            i = robot.index
+            fw, odo = robot.firmware, robot.odometry
+            self.rows[i].append((w.time, *fw.wheel_setpoints, w.x[i].copy(), w.tau[i].copy(),
+                                 (odo.x, odo.y, odo.theta)))
+        if len(self.rows[0]) >= BLOCK:
+            self.flush()
+
+    def flush(self) -> None:
+        w = self.world
+        cm, n = w.compiled, w.compiled.n
+        for i, rows in enumerate(self.rows):
+            if not rows:
+                continue
+            t = np.array([r[0] for r in rows])
+            X = np.array([r[3] for r in rows])
+            tau = np.array([r[4] for r in rows])
+            motion = SimulationResult(t, X[:, :n], X[:, n:], tau, cm.coordinate_names,
+                                      cm.speed_names, cm.input_names)
+            forces = contact_forces(w.model, cm, motion)
+            r = w.radius
+            for k, row in enumerate(rows):
+                x = row[3]
+                friction = [v for j in range(len(self.wheels))
+                            for v in (forces.longitudinal[k, j], forces.lateral[k, j])]
+                self.out.writerow([f"{row[0]:.3f}", i, row[1], row[2], x[n] * r, x[n + 1] * r,
+                                   *row[4], *x[w.pose], *row[5], *friction,
+                                   *forces.normal[k]])
+            rows.clear()
+        self.file.flush()
+
+    def close(self) -> None:
+        if not self.file.closed:
+            self.flush()
+            self.file.close()

@@ -1,0 +1,309 @@
+"""The TCP server: the robot protocol in front, the firmware and the appell model behind.
+
+One asyncio event loop runs everything: a listener per robot (successive ports),
+a connection handler per client (handshake, commands), the physics loop
+(firmware and model at 1 kHz, kept in step with the wall clock) and the SIP
+clock (every open connection of a robot gets a SIP every 100 ms).  Malformed
+input is dropped and counted, never raised: the parser resynchronizes on FA FB.
+Several clients may talk to one robot; each has its own handshake.
+"""
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+from . import protocol as P
+from .world import PHYSICS_DT, World
+
+log = logging.getLogger("appell.emulator")
+
+SIP_PERIOD = 0.1             # s
+IDLE_LIMIT = 30.0            # s: a client that never speaks is dropped after this
+MAX_CATCH_UP = 0.1           # s of physics done at once after a stall; more is skipped
+DEG = math.pi / 180
+
+
+@dataclass
+class Connection:
+    robot: int
+    writer: asyncio.StreamWriter
+    peer: str
+    stage: int = 0                   # 0, 1, 2: next SYNC expected; 3: synced; 4: open
+    parser: P.Parser = field(default_factory=P.Parser)
+    last_heard: float = 0.0
+    sips: int = 0
+
+    @property
+    def open(self) -> bool:
+        return self.stage == 4
+
+
+class Emulator:
+    """``count`` robots of ``robot`` on ``host``:``port``, ``port`` + 1, ..."""
+
+    def __init__(self, robot="amigobot", count: int = 1, host: str = "127.0.0.1",
+                 port: int = 8101, log_path=None, name: str = "appell"):
+        self.world = World(robot, count)
+        self.host, self.port, self.count, self.name = host, port, count, name
+        self.connections: list[Connection] = []
+        self.servers: list[asyncio.base_events.Server] = []
+        self.ignored = 0
+        self.overruns = 0
+        self.started = 0.0
+        self.logger = None
+        if log_path is not None:
+            from .runlog import RunLog
+            self.logger = RunLog(log_path, self.world)
+        self._tasks: list[asyncio.Task] = []
+        self._clients: set[asyncio.Task] = set()
+
+    # -- life cycle -------------------------------------------------------------------
+    async def start(self) -> None:
+        self.started = time.monotonic()
+        for i in range(self.count):
+            server = await asyncio.start_server(
+                lambda r, w, i=i: self._serve(i, r, w), self.host, self.port + i)
+            self.servers.append(server)
+        if self.port == 0:        # tests: let the OS choose, then report
+            self.port = self.servers[0].sockets[0].getsockname()[1]
+        self._tasks = [asyncio.create_task(self._physics()), asyncio.create_task(self._sips())]
+
+    @property
+    def ports(self) -> list[int]:
+        return [s.sockets[0].getsockname()[1] for s in self.servers]
+
+    async def stop(self) -> None:
+        for server in self.servers:
+            server.close()
+        tasks = [*self._tasks, *self._clients]
+        for task in tasks:
+            task.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+        for server in self.servers:
+            await server.wait_closed()
+        if self.logger is not None:
+            self.logger.close()
+
+    def now(self) -> float:
+        return time.monotonic() - self.started
+
+    # -- clients ----------------------------------------------------------------------
+    async def _serve(self, robot: int, reader: asyncio.StreamReader,
+                     writer: asyncio.StreamWriter) -> None:
+        peer = "%s:%s" % writer.get_extra_info("peername")[:2]
+        conn = Connection(robot, writer, peer, last_heard=self.now())
+        self.connections.append(conn)
+        self._clients.add(asyncio.current_task())
+        log.info("robot %d: client %s connected", robot, peer)
+        try:
+            while True:
+                try:
+                    data = await asyncio.wait_for(reader.read(4096), timeout=1.0)
+                except asyncio.TimeoutError:
+                    conn.parser.poll(self.now())
+                    if self.now() - conn.last_heard > IDLE_LIMIT:
+                        log.info("robot %d: client %s silent for %g s, dropped", robot, peer,
+                                 IDLE_LIMIT)
+                        break
+                    continue
+                if not data:
+                    break
+                now = self.now()
+                conn.last_heard = now
+                for pkt in conn.parser.feed(data, now):
+                    self._packet(conn, pkt, now)
+                    if conn.stage < 0:
+                        break
+                if conn.stage < 0:
+                    break
+                await writer.drain()
+        except (ConnectionError, OSError):
+            pass
+        except asyncio.CancelledError:
+            pass
+        finally:
+            self.connections.remove(conn)
+            self._clients.discard(asyncio.current_task())
+            writer.close()
+            log.info("robot %d: client %s gone (%d bad checksums, %d garbage bytes)", robot,
+                     peer, conn.parser.bad_checksum, conn.parser.garbage_bytes)
+
+    def _send(self, conn: Connection, data: bytes) -> None:
+        if not conn.writer.is_closing():
+            # a client that does not read must not make us buffer without bound
+            transport = conn.writer.transport
+            if transport.get_write_buffer_size() < 1 << 20:
+                conn.writer.write(data)
+
+    def _packet(self, conn: Connection, pkt: P.Packet, now: float) -> None:
+        if not conn.open:
+            self._handshake(conn, pkt)
+            return
+        robot = self.world.robots[conn.robot]
+        robot.firmware.touch(self.world.time)
+        self._command(conn, pkt)
+
+    def _handshake(self, conn: Connection, pkt: P.Packet) -> None:
+        # after SYNC2, ID 1 is OPEN and ID 2 CLOSE (they share IDs with SYNC1 and SYNC2)
+        if conn.stage == 3 and pkt.id in (P.Command.OPEN, P.Command.CLOSE):
+            if pkt.id == P.Command.OPEN:
+                conn.stage = 4
+                self.world.robots[conn.robot].firmware.touch(self.world.time)
+                log.info("robot %d: %s opened the connection", conn.robot, conn.peer)
+            else:
+                conn.stage = 0
+        elif pkt.id in (P.SYNC0, P.SYNC1, P.SYNC2) and pkt.id <= conn.stage:
+            if pkt.id < conn.stage:              # the client restarted: follow it
+                conn.stage = pkt.id
+            self._send(conn, P.sync_reply(pkt.id, name=self.name))
+            conn.stage = pkt.id + 1
+        else:
+            conn.stage = 0                       # out of order: start again at SYNC0
+
+    def _command(self, conn: Connection, pkt: P.Packet) -> None:
+        C = P.Command
+        w, i = self.world, conn.robot
+        fw = w.robots[i].firmware
+        arg = P.int_argument(pkt.data)
+        cid = pkt.id
+        if cid == C.PULSE:
+            return
+        if cid == C.CLOSE:
+            conn.stage = 0
+            fw.stop()
+            log.info("robot %d: %s closed the connection", i, conn.peer)
+            return
+        if cid == C.CONFIG:
+            self._send(conn, P.config_packet(**self._config_values(fw)))
+            return
+        if cid == C.STOP:
+            fw.stop()
+        elif cid == C.ESTOP:
+            fw.emergency_stop()
+        elif cid == C.SIM_RESET:
+            w.reset(i)
+        elif cid == C.SIM_SET_POSE:
+            values = P.int32_arguments(pkt.data, 3)
+            if values is None:
+                return self._ignore(conn, pkt, "bad arguments")
+            w.set_pose(i, values[0] / 1000, values[1] / 1000, values[2] * DEG)
+        elif cid == C.SETO:
+            w.robots[i].odometry.reset()
+        elif cid == C.VEL2:
+            pair = P.vel2_argument(pkt.data)
+            if pair is None:
+                return self._ignore(conn, pkt, "bad arguments")
+            left, right = pair
+            fw.set_wheels(left * 0.02, right * 0.02)          # Vel2Divisor 20 mm/s
+        elif arg is None and cid in _INT_COMMANDS:
+            return self._ignore(conn, pkt, "missing integer argument")
+        elif cid == C.ENABLE:
+            fw.enable(arg != 0)
+        elif cid == C.VEL:
+            fw.set_velocity(arg / 1000)
+        elif cid in (C.RVEL, C.ROTATE):
+            fw.set_rot_velocity(arg * DEG)
+        elif cid == C.SETV:
+            fw.set_limits(max_velocity=arg / 1000)
+        elif cid == C.SETRV:
+            fw.set_limits(max_rot_velocity=arg * DEG)
+        elif cid == C.SETA:
+            fw.set_limits(**{"accel" if arg > 0 else "decel": arg / 1000})
+        elif cid == C.SETRA:
+            fw.set_limits(**{"rot_accel" if arg > 0 else "rot_decel": arg * DEG})
+        elif cid == C.MOVE:
+            fw.move(arg / 1000)
+        elif cid == C.HEAD:
+            heading = w.robots[i].odometry.theta
+            fw.turn(_wrap(arg * DEG - heading))
+        elif cid == C.DHEAD:
+            fw.turn(_wrap(arg * DEG))
+        else:
+            self._ignore(conn, pkt, "not emulated")
+
+    def _ignore(self, conn, pkt, why: str) -> None:
+        self.ignored += 1
+        log.info("robot %d: ignored command %d from %s (%s)", conn.robot, pkt.id, conn.peer, why)
+
+    def _config_values(self, fw) -> dict:
+        lim = fw.limits
+        return {"RotVelMax": round(lim.max_rot_velocity / DEG),
+                "TransVelMax": round(lim.max_velocity * 1000),
+                "RotAccel": round(lim.rot_accel / DEG), "RotDecel": round(lim.rot_decel / DEG),
+                "TransAccel": round(lim.accel * 1000), "TransDecel": round(lim.decel * 1000)}
+
+    # -- the clocks -------------------------------------------------------------------
+    async def _physics(self) -> None:
+        """Firmware and model at 1 kHz, in step with the wall clock."""
+        w = self.world
+        while True:
+            behind = self.now() - w.time
+            if behind > MAX_CATCH_UP:                  # stalled (debugger, overload): skip
+                self.overruns += 1
+                w.time = self.now() - PHYSICS_DT
+                behind = PHYSICS_DT
+            for _ in range(int(behind / PHYSICS_DT)):
+                w.step(PHYSICS_DT)
+                if self.logger is not None:
+                    self.logger.tick()
+            await asyncio.sleep(0.002)
+
+    async def _sips(self) -> None:
+        """A SIP every 100 ms to every open connection, on a fixed schedule."""
+        deadline = self.now()
+        while True:
+            deadline += SIP_PERIOD
+            delay = deadline - self.now()
+            if delay > 0:
+                await asyncio.sleep(delay)
+            else:
+                deadline = self.now()                  # fell behind: restart the schedule
+            packets = {}
+            for conn in self.connections:
+                if conn.open:
+                    if conn.robot not in packets:
+                        packets[conn.robot] = P.sip(self._sip_state(conn.robot))
+                    self._send(conn, packets[conn.robot])
+                    conn.sips += 1
+
+    def _sip_state(self, i: int) -> P.SipState:
+        w = self.world
+        robot = w.robots[i]
+        fw, odo = robot.firmware, robot.odometry
+        right, left = w.wheel_speeds(i)
+        r = w.radius
+        return P.SipState(
+            x=odo.x, y=odo.y, theta=odo.theta, left=left * r, right=right * r,
+            battery=13.0, stall_left=fw.stall[1], stall_right=fw.stall[0],
+            motors_enabled=fw.motors_enabled, estop=fw.estop, moving=fw.moving,
+            rotvel=r * (right - left) / (2 * w.half_track))
+
+
+_INT_COMMANDS = {P.Command.ENABLE, P.Command.VEL, P.Command.RVEL, P.Command.ROTATE,
+                 P.Command.SETV, P.Command.SETRV, P.Command.SETA, P.Command.SETRA,
+                 P.Command.MOVE, P.Command.HEAD, P.Command.DHEAD}
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+async def serve(robot="amigobot", count=1, host="127.0.0.1", port=8101, log_path=None,
+                duration: float | None = None, ready=None) -> Emulator:
+    """Run the emulator until cancelled (or for ``duration`` s); ``ready(emulator)`` is
+    called once it listens."""
+    emu = Emulator(robot, count, host, port, log_path)
+    await emu.start()
+    if ready is not None:
+        ready(emu)
+    try:
+        if duration is None:
+            await asyncio.Event().wait()
+        else:
+            await asyncio.sleep(duration)
+    finally:
+        await emu.stop()
+    return emu
