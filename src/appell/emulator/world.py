@@ -58,7 +58,7 @@ class World:
                         top_velocity=spec.limits.get("max_speed", 1.0))
         self.robots = [RobotState(i, Firmware(self.radius, self.half_track, torque,
                                               Limits(**limits.__dict__)),
-                                  Odometry(self.radius, self.half_track))
+                                  Odometry(self.radius, self.half_track, last=(0.0, 0.0)))
                        for i in range(count)]
 
     @staticmethod
@@ -95,7 +95,7 @@ class World:
         self.status[i] = 0
         robot = self.robots[i]
         robot.odometry.reset(x, y, theta)
-        robot.odometry.last = None
+        robot.odometry.last = (0.0, 0.0)          # the wheel angles were just zeroed
         robot.firmware.enable(robot.firmware.motors_enabled)
         robot.firmware.stop()
         robot.firmware.v = robot.firmware.w = 0.0
