@@ -42,6 +42,19 @@ def test_track_reports_in_words(tmp_path):
     (["track", "--mismatch", "1.5"], ["--mismatch"]),
     (["track", "--trajectory", "nowhere.csv"], ["--trajectory", "nowhere.csv"]),
     (["track", "--k-p", "-3"], ["--k-p"]),
+    (["study", "--controller", "pd,magic", "--samples", "2"], ["--controller", "magic"]),
+    (["study", "--samples", "0"], ["--samples"]),
 ])
 def test_bad_control_arguments_are_clean_errors(tmp_path, args, fragments):
     assert_clean_error(appell(*args, cwd=tmp_path), *fragments)
+
+
+def test_study_single_process_writes_csv_and_plot(tmp_path):
+    result = appell("study", "--controller", "computed-torque,pd", "--samples", "3",
+                    "--mismatch", "0.2", "--duration", "6", "--scheduler", "single",
+                    "--no-slip-check", "--output", "s.csv", "--plot", "s.png", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "computed-torque" in result.stdout and "pd" in result.stdout
+    lines = (tmp_path / "s.csv").read_text().splitlines()
+    assert len(lines) == 1 + 6 and "rms_position_error_m" in lines[0]
+    assert (tmp_path / "s.png").read_bytes().startswith(b"\x89PNG")
