@@ -95,15 +95,15 @@ def test_simulate_batch_matches_single_runs(tmp_path):
     assert "20 robots" in result.stdout and "m3" in result.stdout
     lines = (tmp_path / "b.csv").read_text().splitlines()
     header = lines[0].split(",")
-    assert header[:3] == ["robot", "x_A", "y_A"] and header[-5:] == ["m1", "m3", "Iz1", "Ix1",
-                                                                     "Iz3"]
+    assert header[:3] == ["robot", "x_A", "y_A"]
+    assert header[-8:] == ["m1", "m3", "Iz1", "Ix1", "Iz3", "N1", "N2", "N3"]
     row = dict(zip(header, lines[7].split(",")))
     assert row["robot"] == "6" and row["failed"] == "0"
     import appell as api
     from appell.numeric import compile_model
     from appell.simulate import simulate
     cm = compile_model(api.derive("amigobot")).with_parameters(
-        sign_smoothing_speed=1e-4, **{n: float(row[n]) for n in ("m1", "m3", "Iz1", "Ix1", "Iz3")})
+        sign_smoothing_speed=1e-4, **{n: float(row[n]) for n in header[-8:]})
     one = simulate(cm, np.zeros(5), np.zeros(2), [0.05, 0.04], 1.0, method="rk4", dt=0.001)
     assert float(row["x_A"]) == pytest.approx(one.q[-1, 0], rel=1e-13)
     masses = np.array([float(line.split(",")[header.index("m3")]) for line in lines[1:]])

@@ -145,7 +145,7 @@ def _simulate_batch(args, model, compiled, torques, q0, u0) -> str:
     if isinstance(torques, Path):
         raise AppellError("--batch takes constant --torques, not a table")
     varied = inertial_parameters(model) if args.vary else ()
-    P = draw_parameters(compiled, varied, args.vary, args.batch, args.seed)
+    P = draw_parameters(compiled, varied, args.vary, args.batch, args.seed, model=model)
     clock = time.perf_counter()
     runs = simulate_batch(compiled, q0, u0, torques, args.duration, args.dt, parameters=P,
                           samples=2)
@@ -156,7 +156,7 @@ def _simulate_batch(args, model, compiled, torques, q0, u0) -> str:
              f"robot-steps in {wall:.3g} s ({steps / wall:.3g} robot-steps/s)"]
     if varied:
         lines.append(f"each of {', '.join(varied)} drawn within +-{args.vary:g} "
-                     f"(seed {args.seed}); normal loads kept at their nominal values")
+                     f"(seed {args.seed}); normal loads from the statics of each draw")
     ok = ~runs.failed
     for name in (compiled.pose_names or compiled.coordinate_names[:3]):
         j = compiled.coordinate_names.index(name)
@@ -169,8 +169,10 @@ def _simulate_batch(args, model, compiled, torques, q0, u0) -> str:
                      f"singular M): rows {np.flatnonzero(runs.failed)[:10].tolist()}")
     lines.append("(contact forces and slip are checked for single runs, not batches)")
     if args.output:
+        shown = list(varied) + ([s.normal_load.name for s in model.system.supports]
+                                if varied else [])
         cols, rows = runs.final_table(
-            {n: P[:, compiled.parameter_names.index(n)] for n in varied})
+            {n: P[:, compiled.parameter_names.index(n)] for n in shown})
         write_csv(cols, rows, args.output)
         lines.append(f"wrote {args.output} ({args.batch} rows: {','.join(cols)})")
     if args.plot:

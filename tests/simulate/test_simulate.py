@@ -151,3 +151,19 @@ def test_batch_flags_failed_rows_and_shows_progress(amigobot, capsys):
     assert "simulating" in capsys.readouterr().err
     with pytest.raises(appell.AppellError, match="torques: expected 2 values"):
         simulate_batch(cm, np.zeros(cm.n), np.zeros(2), [1.0, 2.0, 3.0], 0.5)
+
+
+def test_drawn_parameters_carry_their_own_normal_loads(amigobot):
+    from appell.simulate import draw_parameters, inertial_parameters
+    cm = compile_model(amigobot)
+    names = inertial_parameters(amigobot)
+    assert names == ("m1", "m3", "Iz1", "Ix1", "Iz3")
+    P = draw_parameters(cm, names, 0.3, 5, seed=2, model=amigobot)
+    idx = {n: i for i, n in enumerate(cm.parameter_names)}
+    g = cm.parameters["g"]
+    for row in P:
+        weight = (row[idx["m3"]] + 2 * row[idx["m1"]]) * g
+        assert row[idx["N1"]] + row[idx["N2"]] + row[idx["N3"]] == pytest.approx(weight, 1e-12)
+    nominal = draw_parameters(cm, names, 0.3, 5, seed=2)          # without the model
+    assert np.all(nominal[:, idx["N1"]] == cm.parameters["N1"])
+    assert np.array_equal(nominal[:, idx["m3"]], P[:, idx["m3"]])

@@ -116,6 +116,16 @@ def _functions(model) -> tuple[FrictionEquations, NormalLoads]:
     return FrictionEquations(model), NormalLoads(model.system, symbols)
 
 
+def static_normal_loads(model, values) -> dict[str, float]:
+    """The normal loads at rest (castors straight back) for other parameter ``values``
+    ({name: value}, the rest at the model's): what the robot file's statics would give."""
+    _, loads = _functions(model)
+    vector = np.array([values.get(n, p.value) for n, p in model.parameters.items()])
+    zero = np.zeros((1, len(model.q)))
+    N = loads(zero, zero, zero, vector)[0]
+    return {s.normal_load.name: float(v) for s, v in zip(model.system.supports, N)}
+
+
 def _value(expr, values) -> float:
     if expr is None:
         return float("nan")

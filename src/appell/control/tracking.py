@@ -34,12 +34,15 @@ class Experiment:
 
 
 def plant_with_mismatch(model, compiled, mismatch: float, seed: int):
-    """(plant CompiledModel, {name: value} of the drawn parameters)."""
+    """(plant CompiledModel, {name: value} of the drawn parameters); the plant's normal
+    loads follow its drawn masses."""
     from ..simulate import draw_parameters, inertial_parameters
     names = inertial_parameters(model)
-    row = draw_parameters(compiled, names, mismatch, 1, seed)[0]
+    row = draw_parameters(compiled, names, mismatch, 1, seed, model=model)[0]
     drawn = {n: float(row[compiled.parameter_names.index(n)]) for n in names}
-    return compiled.with_parameters(**drawn), drawn
+    loads = {s.normal_load.name: float(row[compiled.parameter_names.index(s.normal_load.name)])
+             for s in model.system.supports}
+    return compiled.with_parameters(**drawn, **loads), drawn
 
 
 def tracking_experiment(robot, trajectory, controller: str, *, mismatch: float = 0.0,

@@ -123,11 +123,13 @@ def inertial_parameters(model) -> tuple[str, ...]:
     return tuple(p.name for p in model.parameters.values() if p.symbol in symbols)
 
 
-def draw_parameters(compiled, names, spread: float, count: int, seed: int = 0) -> np.ndarray:
+def draw_parameters(compiled, names, spread: float, count: int, seed: int = 0,
+                    model=None) -> np.ndarray:
     """(count, n_parameters) rows: each named parameter scaled by a factor drawn uniformly
     in [1 - spread, 1 + spread] (seeded, reproducible); the others at their values.
 
-    Normal loads are parameters of their own and stay at their nominal values.
+    With the DynamicModel ``model`` the normal loads (parameters of their own) follow the
+    drawn masses through the robot's statics; without it they stay nominal.
     """
     if not 0 <= spread < 1:
         raise AppellError(f"the spread must be in [0, 1), got {spread:g}")
@@ -139,4 +141,12 @@ def draw_parameters(compiled, names, spread: float, count: int, seed: int = 0) -
     for name in names:
         rows[:, compiled.parameter_names.index(name)] *= rng.uniform(1 - spread, 1 + spread,
                                                                      count)
+    if model is not None and names:
+        from ..contact import static_normal_loads
+        index = {n: i for i, n in enumerate(compiled.parameter_names)}
+        for row in rows:
+            loads = static_normal_loads(model, {n: row[i] for n, i in index.items()
+                                                if n in model.parameters})
+            for name, value in loads.items():
+                row[index[name]] = value
     return rows

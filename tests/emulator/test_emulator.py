@@ -1,0 +1,650 @@
+"""Integration tests of ``appell emulate`` against an independent protocol client.
+
+The server runs as the CLI in a subprocess; the client (``aria_client``, beside this
+file) is written from the protocol notes alone and imports nothing of
+``appell.emulator``, so these tests check the emulator against the spec rather than
+against its own codec.  One shared server with several robots serves most tests, each
+test on a robot (a port) of its own, so that no test sees another's state; the run-log
+test starts a server of its own.
+
+Expected motion (MobileSim's AmigoBot profile, the emulator's defaults): translational
+acceleration 0.3 m/s^2, deceleration 0.75 m/s^2, rotational acceleration 0.87 rad/s^2,
+watchdog 2 s, SIPs every 100 ms.  Times are taken on the client (SIP arrival), so
+tolerances allow for one SIP period of sampling and a loaded 2-core machine.
+"""
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+import socket
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+import aria_client as A  # noqa: E402
+
+ROBOTS = 26                 # robots of the shared server: one (or two) per test
+ACCEL, DECEL, ROT_ACCEL = 0.3, 0.75, 0.87
+
+
+# -- fixtures -------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def server():
+    emu = A.EmulatorProcess(robots=ROBOTS)
+    emu.free = itertools.count()
+    yield emu
+    emu.stop()
+
+
+def _take(server, n=1):
+    """n successive unused robots of the shared server: their indices."""
+    first = next(server.free)
+    for _ in range(n - 1):
+        next(server.free)
+    if first + n > len(server.ports):
+        pytest.fail("the shared emulator has too few robots; raise ROBOTS")
+    return list(range(first, first + n))
+
+
+def open_client(server, robot) -> A.AriaClient:
+    c = server.client(robot)
+    c.connect_robot()
+    c.next_sip(timeout=3.0)
+    return c
+
+
+@pytest.fixture
+def robot(server):
+    """A fresh, open connection to a robot no other test has used."""
+    (i,) = _take(server)
+    c = open_client(server, i)
+    yield c
+    c.close()
+
+
+def keep_sending(client, send, seconds, every=0.5):
+    """Call send() now and every ``every`` s (as ARIA repeats VEL/RVEL) for ``seconds``;
+    the SIPs that arrived meanwhile."""
+    sips = []
+    end = time.monotonic() + seconds
+    while True:
+        left = end - time.monotonic()
+        if left <= 0:
+            return sips
+        send()
+        sips += client.sips_for(min(every, left))
+
+
+def at(sips, t, attr):
+    """``attr`` linearly interpolated at arrival time t."""
+    for a, b in zip(sips, sips[1:]):
+        if a.t <= t <= b.t:
+            f = (t - a.t) / (b.t - a.t) if b.t > a.t else 0.0
+            return getattr(a, attr) + f * (getattr(b, attr) - getattr(a, attr))
+    raise AssertionError(f"t = {t} outside the SIPs' span {sips[0].t}..{sips[-1].t}")
+
+
+def speed(sip) -> float:
+    return max(abs(sip.left), abs(sip.right))
+
+
+def between(sips, t0, t1):
+    return [s for s in sips if t0 <= s.t <= t1]
+
+
+def angle_diff(a, b) -> float:
+    return math.remainder(a - b, 2 * math.pi)
+
+
+def wait_stopped(client, timeout=3.0) -> A.Sip:
+    return client.wait_sip(lambda s: speed(s) < 0.005 and s.id == A.SIP_STOPPED, timeout)
+
+
+# -- the CLI and the handshake ----------------------------------------------------------------
+def test_ready_line_and_successive_ports(server):
+    assert server.robot_name == "amigobot"
+    assert server.count == ROBOTS
+    assert server.ports == list(range(server.port, server.port + ROBOTS))
+    assert server.ready_line == (f"appell emulate: amigobot x {ROBOTS} listening on "
+                                 f"127.0.0.1:{server.port}-{server.port + ROBOTS - 1}")
+
+
+def test_handshake_reports_pioneer_amigo_sh(server):
+    (i,) = _take(server)
+    c = server.client(i)
+    try:
+        # step by step, checking each echo
+        for sync in (A.SYNC0, A.SYNC1):
+            c.send(sync)
+            pkt = c.read_packet(2.0)
+            assert (pkt.id, pkt.data) == (sync, b"")
+        c.send(A.SYNC2)
+        pkt = c.read_packet(2.0)
+        assert pkt.id == A.SYNC2
+        assert pkt.data.count(b"\0") == 3 and pkt.data.endswith(b"\0")
+        name, kind, subtype = pkt.data[:-1].split(b"\0")
+        assert name and kind == b"Pioneer" and subtype == b"amigo-sh"
+        # and through the client's retrying handshake on a second connection
+        with server.client(i) as c2:
+            info = c2.handshake()
+            assert (info.type, info.subtype) == ("Pioneer", "amigo-sh")
+            assert info.name == name.decode()
+    finally:
+        c.close()
+
+
+def test_handshake_restarts_after_out_of_order_sync(server):
+    """A client that starts again at SYNC0 half-way (as ARIA does on a wrong reply) is followed."""
+    (i,) = _take(server)
+    c = server.client(i)
+    try:
+        c.send(A.SYNC0)
+        assert c.read_packet(2.0).id == A.SYNC0
+        c.send(A.SYNC1)
+        assert c.read_packet(2.0).id == A.SYNC1
+        info = c.handshake()            # SYNC0 again, then 1, 2
+        assert info.subtype == "amigo-sh"
+        c.open()
+        assert c.next_sip(3.0).id in (A.SIP_STOPPED, A.SIP_MOVING)
+    finally:
+        c.close()
+
+
+# -- SIP stream -----------------------------------------------------------------------------
+def test_sips_every_100_ms_only_while_open(server):
+    (i,) = _take(server)
+    c = server.client(i)
+    try:
+        c.handshake()
+        assert c.sips_for(0.4) == [], "SIPs before OPEN"
+        c.open()
+        first = c.next_sip(3.0)
+        sips = [first] + c.sips_for(2.0)
+        assert 18 <= len(sips) <= 23, len(sips)
+        dt = A.intervals([s.t for s in sips])
+        mean = (sips[-1].t - sips[0].t) / (len(sips) - 1)
+        assert abs(mean - 0.100) < 0.005, mean
+        assert abs(sorted(dt)[len(dt) // 2] - 0.100) < 0.010, sorted(dt)
+        assert max(dt) < 0.25, max(dt)
+        s = sips[-1]
+        assert s.id == A.SIP_STOPPED and s.motors_enabled and not s.estop
+        assert (s.x, s.y, s.theta, s.left, s.right) == (0, 0, 0, 0, 0)
+        assert 10.0 <= s.battery <= 15.0
+        assert "rotvel" in s.tail
+        assert c.parser.bad_checksum == 0 and c.parser.garbage == 0
+        c.send(A.CLOSE)
+        time.sleep(0.3)
+        c.drain()
+        assert c.sips_for(0.5) == [], "SIPs after CLOSE"
+    finally:
+        c.disconnect()
+
+
+# -- motion -----------------------------------------------------------------------------------
+def test_vel_300_for_2_s(robot):
+    c = robot
+    start = c.latest_sip()
+    t0 = time.monotonic()
+    sips = keep_sending(c, lambda: c.vel(300), 2.3)
+    # 2 s at 300 mm/s less the 1 s ramp at 0.3 m/s^2: 600 - 150 = 450 mm (less the PID lag)
+    x2 = at(sips, t0 + 2.0, "x") - start.x
+    assert 0.400 <= x2 <= 0.480, x2
+    cruise = between(sips, t0 + 1.4, t0 + 2.3)
+    assert len(cruise) >= 7
+    for s in cruise:
+        assert abs(s.left - 0.300) < 0.015 and abs(s.right - 0.300) < 0.015, s
+        assert s.id == A.SIP_MOVING
+        assert abs(s.rotvel) < math.radians(2)
+    ramp = between(sips, t0 + 0.3, t0 + 0.7)
+    for s in ramp:                       # on the ramp: about 0.3 m/s^2 x t
+        assert abs(s.left - ACCEL * (s.t - t0)) < 0.045, (s.t - t0, s.left)
+    last = sips[-1]
+    assert abs(last.y) < 0.005 and abs(last.theta) < math.radians(1.0)
+    c.stop()
+    s = wait_stopped(c, 2.0)
+    assert s.id == A.SIP_STOPPED
+
+
+def test_rvel_45_turns(robot):
+    c = robot
+    start = c.latest_sip()
+    t0 = time.monotonic()
+    sips = keep_sending(c, lambda: c.rvel(45), 2.2)
+    w, a = math.radians(45), ROT_ACCEL
+    ramp = w / a                                           # 0.90 s
+    expected = w * ramp / 2 + w * (2.0 - ramp)             # 69.7 deg after 2 s
+    turned = angle_diff(at(sips, t0 + 2.0, "theta"), start.theta)
+    assert abs(math.degrees(turned - expected)) < 8, (math.degrees(turned),
+                                                        math.degrees(expected))
+    cruise = between(sips, t0 + 1.3, t0 + 2.2)
+    assert cruise
+    for s in cruise:
+        assert abs(math.degrees(s.rotvel) - 45) < 3, math.degrees(s.rotvel)
+        # wheels opposite: 45 deg/s x 90.9 mm
+        assert abs(s.right - w / A.DIFF_CONV / 1000) < 0.010
+        assert abs(s.left + w / A.DIFF_CONV / 1000) < 0.010
+        assert s.id == A.SIP_MOVING
+    assert math.hypot(sips[-1].x - start.x, sips[-1].y - start.y) < 0.02
+    c.stop()
+    wait_stopped(c, 3.0)
+
+
+@pytest.mark.parametrize("left,right", [(10, 5), (5, -5), (-5, 5)])
+def test_vel2_drives_the_wheels_separately(server, left, right):
+    (i,) = _take(server)
+    c = open_client(server, i)
+    try:
+        start = c.latest_sip()
+        sips = keep_sending(c, lambda: c.vel2(left, right), 1.4)
+        tail = sips[-4:]
+        for s in tail:
+            assert abs(s.left - left * A.VEL2_DIVISOR / 1000) < 0.015, (s.left, s.right)
+            assert abs(s.right - right * A.VEL2_DIVISOR / 1000) < 0.015, (s.left, s.right)
+        turned = angle_diff(sips[-1].theta, start.theta)
+        # right slower than left: clockwise (theta decreases), and the other way round
+        assert math.copysign(1, turned) == math.copysign(1, right - left)
+        assert abs(turned) > math.radians(10)
+        if left + right == 0:
+            assert math.hypot(sips[-1].x - start.x, sips[-1].y - start.y) < 0.02
+        c.stop()
+        wait_stopped(c, 3.0)
+    finally:
+        c.close()
+
+
+def _cruise(c, mm_s=300, seconds=1.3):
+    keep_sending(c, lambda: c.vel(mm_s), seconds)
+    s = c.latest_sip()
+    assert abs(s.left - mm_s / 1000) < 0.02, s
+    return s
+
+
+def test_estop_stops_at_once_stop_decelerates(robot):
+    c = robot
+    # STOP: the 0.75 m/s^2 profile, 0.4 s and about 60 mm from 300 mm/s
+    before = _cruise(c)
+    t0 = time.monotonic()
+    c.stop()
+    sips = c.sips_for(1.2)
+    v = at(sips, t0 + 0.15, "left")
+    assert 0.10 < v < 0.26, v
+    assert all(speed(s) < 0.01 for s in between(sips, t0 + 0.7, t0 + 1.2))
+    stop_distance = sips[-1].x - before.x - 0.3 * (t0 - before.t)
+    assert 0.035 < stop_distance < 0.10, stop_distance
+    assert sips[-1].id == A.SIP_STOPPED
+    # ESTOP: at once (the motors brake as hard as they can)
+    before = _cruise(c)
+    t0 = time.monotonic()
+    c.estop()
+    sips = c.sips_for(1.0)
+    assert all(speed(s) < 0.03 for s in between(sips, t0 + 0.3, t0 + 1.0)), [
+        (round(s.t - t0, 3), s.left) for s in sips]
+    estop_distance = sips[-1].x - before.x - 0.3 * (t0 - before.t)
+    assert estop_distance < 0.035, estop_distance
+    assert sips[-1].estop, "FLAGS bit 5 (e-stop) not set after ESTOP"
+    assert sips[-1].id == A.SIP_STOPPED
+    # a new motion command clears it
+    c.vel(100)
+    s = c.wait_sip(lambda s: s.left > 0.05, 2.0)
+    assert not s.estop
+    c.stop()
+
+
+def test_watchdog_stops_the_robot_2_s_after_the_last_command(robot):
+    c = robot
+    c.latest_sip()
+    t0 = time.monotonic()
+    c.vel(300)                                   # once, and then silence
+    sips = c.sips_for(3.3)
+    assert at(sips, t0 + 1.8, "left") > 0.28, "stopped before the watchdog's 2 s"
+    slowing = next(s for s in sips if s.t > t0 + 1.2 and s.left < 0.27)
+    assert 1.9 < slowing.t - t0 < 2.4, slowing.t - t0
+    assert all(speed(s) < 0.01 and s.id == A.SIP_STOPPED
+               for s in between(sips, t0 + 2.8, t0 + 3.3))
+
+
+def test_pulse_feeds_the_watchdog(robot):
+    """PULSE is a command: sent every 0.5 s it keeps the robot going (ARIA sends it when idle)."""
+    c = robot
+    c.latest_sip()
+    c.vel(300)
+    sips = keep_sending(c, c.pulse, 2.7)
+    assert all(s.left > 0.28 for s in sips[-10:]), [s.left for s in sips[-10:]]
+    c.stop()
+    wait_stopped(c)
+
+
+def test_sim_set_pose_moves_the_reported_pose(robot):
+    c = robot
+    c.sim_set_pose(1000, -500, 90)                # ARIA's form: type byte 0, 3 x int32
+    s = c.wait_sip(lambda s: abs(s.x - 1.0) < 0.002, 1.0)
+    s = c.latest_sip()
+    assert abs(s.x - 1.0) < 0.002 and abs(s.y + 0.5) < 0.002, (s.x, s.y)
+    assert s.y_raw == (-500) % 0x8000
+    assert abs(angle_diff(s.theta, math.pi / 2)) < math.radians(0.2)
+    assert speed(s) < 0.001 and s.id == A.SIP_STOPPED
+    c.sim_set_pose(-2000, 3000, -45, type_byte=False)     # the three int32 alone
+    s = c.wait_sip(lambda s: abs(s.x + 2.0) < 0.002, 1.0)
+    assert abs(s.y - 3.0) < 0.002 and abs(angle_diff(s.theta, -math.pi / 4)) < 0.004
+    # and motion continues from there, along the new heading
+    c.tracker.reset()
+    start = c.latest_sip()
+    keep_sending(c, lambda: c.vel(300), 1.2)
+    c.stop()
+    end = wait_stopped(c)
+    dx, dy = end.x - start.x, end.y - start.y
+    assert math.hypot(dx, dy) > 0.15
+    assert abs(angle_diff(math.atan2(dy, dx), -math.pi / 4)) < math.radians(3)
+
+
+def test_position_wraps_at_15_bits(robot):
+    """XPOS is 15 bits: driving from -0.2 m past 0 the raw value wraps from 32767 to 0,
+    which a client's tracker follows; the unwrapped path has no jump."""
+    c = robot
+    c.sim_set_pose(-200, 0, 0)
+    c.wait_sip(lambda s: s.x_raw == (-200) % 0x8000, 1.0)
+    c.tracker.reset()
+    sips = [c.latest_sip()] + keep_sending(c, lambda: c.vel(300), 1.8)
+    c.stop()
+    sips += c.sips_for(0.6)
+    xs = [s.x for s in sips]
+    assert xs[0] == pytest.approx(-0.2, abs=0.002)
+    assert xs[-1] > 0.05, xs[-1]
+    assert any(s.x_raw > 0x7000 for s in sips) and any(s.x_raw < 0x1000 for s in sips)
+    jumps = [(k, a, b) for k, (a, b) in enumerate(zip(xs, xs[1:])) if not -0.003 <= b - a < 0.05]
+    assert not jumps, jumps
+
+
+def test_seto_zeros_the_odometry(robot):
+    c = robot
+    keep_sending(c, lambda: c.vel(300), 1.0)
+    c.rvel(30)
+    time.sleep(0.5)
+    c.stop()
+    moved = wait_stopped(c, 3.0)
+    assert moved.x > 0.1 and abs(moved.theta) > math.radians(3)
+    c.seto()
+    s = c.wait_sip(lambda s: s.x_raw == 0, 1.0)
+    s = c.latest_sip()
+    assert (s.x_raw, s.y_raw) == (0, 0) and abs(s.theta) < 1e-9, s
+
+
+def test_enable_0_clears_the_motors_flag(robot):
+    c = robot
+    assert c.latest_sip().motors_enabled
+    c.enable(False)
+    s = c.wait_sip(lambda s: not s.motors_enabled, 1.0)
+    x0 = s.x
+    sips = keep_sending(c, lambda: c.vel(300), 1.0)
+    assert all(not s.motors_enabled for s in sips)
+    assert abs(sips[-1].x - x0) < 0.005, "moved with the motors disabled"
+    c.stop()
+    c.enable(True)
+    c.wait_sip(lambda s: s.motors_enabled, 1.0)
+    c.vel(200)
+    c.wait_sip(lambda s: s.left > 0.1, 2.0)
+    c.stop()
+
+
+def test_config_returns_a_config_packet(robot):
+    c = robot
+    c.config()
+    cfg = A.decode_config(c.expect(A.CONFIG_PACKET, 1.0))
+    assert cfg["_complete"], cfg
+    assert cfg["type"] == "Pioneer" and cfg["subtype"] == "amigo-sh"
+    assert cfg["SipCycle"] == 100
+    assert cfg["Watchdog"] == 2000
+    assert cfg["TransVelMax"] == 750 and cfg["TransAccel"] == 300 and cfg["TransDecel"] == 750
+    assert cfg["RotVelMax"] == 300 and cfg["RotAccel"] == round(math.degrees(ROT_ACCEL))
+    # the *Top values are hard limits for ARIA: realistic and not below the current maxima
+    assert 750 <= cfg["TransVelTop"] <= 2000 and 300 <= cfg["RotVelTop"] <= 720
+    assert cfg["TransAccTop"] >= cfg["TransAccel"] and cfg["RotAccTop"] >= cfg["RotAccel"]
+    # SETV / SETA show up in it
+    c.setv(500)
+    c.seta(200)
+    c.seta(-400)
+    c.config()
+    cfg = A.decode_config(c.expect(A.CONFIG_PACKET, 1.0))
+    assert (cfg["TransVelMax"], cfg["TransAccel"], cfg["TransDecel"]) == (500, 200, 400)
+
+
+def test_setv_seta_limit_the_profile(robot):
+    c = robot
+    c.setv(200)
+    c.seta(600)
+    c.latest_sip()
+    t0 = time.monotonic()
+    sips = keep_sending(c, lambda: c.vel(500), 1.2)
+    assert abs(at(sips, t0 + 0.2, "left") - 0.12) < 0.04    # 0.6 m/s^2 ramp
+    assert all(abs(s.left - 0.2) < 0.012 for s in between(sips, t0 + 0.7, t0 + 1.2))
+    c.stop()
+    wait_stopped(c)
+
+
+def test_move_and_dhead(robot):
+    c = robot
+    start = c.latest_sip()
+    c.move(200)
+    s = c.wait_sip(lambda s: s.t - start.t > 0.5 and s.id == A.SIP_STOPPED, 5.0)
+    assert abs(s.x - start.x - 0.2) < 0.015, s.x - start.x
+    c.dhead(45)
+    s = c.wait_sip(lambda s: abs(s.rotvel) > 0.1, 2.0)
+    s = c.wait_sip(lambda s: s.id == A.SIP_STOPPED, 5.0)
+    assert abs(math.degrees(angle_diff(s.theta, start.theta)) - 45) < 3
+    c.head(0)
+    c.wait_sip(lambda s: abs(s.rotvel) > 0.1, 2.0)
+    s = c.wait_sip(lambda s: s.id == A.SIP_STOPPED, 5.0)
+    assert abs(math.degrees(s.theta)) < 3
+
+
+# -- robustness -------------------------------------------------------------------------------
+def test_unknown_commands_are_ignored(robot):
+    c = robot
+    c.latest_sip()
+    for cid in (3, 14, 16, 17, 24, 99, 123, 200, 226, 250, 255):
+        c.send(cid)
+        c.send(cid, A.int_arg(1234))
+        c.send(cid, A.int_arg(-7) + b"trailing")
+    c.com_str(A.SAY, "hello")
+    c.com_int(A.SONAR, 0)
+    c.com_int(A.SIM_CTRL, 3)
+    c.send(A.VEL, b"")                      # a known command without its argument
+    c.send(A.VEL, b"\x2b\x02hi")            # ... or with a string instead of an integer
+    sips = c.sips_for(1.5)
+    dt = [round(d, 3) for d in A.intervals([s.t for s in sips])]
+    assert 13 <= len(sips) <= 17, (len(sips), dt)
+    assert max(dt) < 0.25, dt
+    assert not c.closed.is_set()
+    assert all(speed(s) < 0.001 for s in sips), [(s.left, s.right) for s in sips]
+    c.vel(200)                              # and it still obeys
+    c.wait_sip(lambda s: s.left > 0.1, 2.0)
+    c.stop()
+
+
+def test_two_robots_on_successive_ports_are_independent(server):
+    i, j = _take(server, 2)
+    assert server.ports[j] == server.ports[i] + 1
+    a, b = open_client(server, i), open_client(server, j)
+    try:
+        b.sim_set_pose(500, 500, 0)
+        b.wait_sip(lambda s: abs(s.x - 0.5) < 0.002, 1.0)
+        a0, b0 = a.latest_sip(), b.latest_sip()
+        assert abs(a0.x) < 0.002, "SIM_SET_POSE of one robot moved the other"
+
+        def both():
+            a.vel(300)
+            b.rvel(-30)
+        keep_sending(a, both, 1.5)
+        a1, b1 = a.latest_sip(), b.latest_sip()
+        assert a1.x - a0.x > 0.15 and abs(angle_diff(a1.theta, a0.theta)) < math.radians(1)
+        assert abs(b1.x - b0.x) < 0.01 and angle_diff(b1.theta, b0.theta) < -math.radians(15)
+        a.estop()
+        time.sleep(0.3)
+        assert b.latest_sip().rotvel < -math.radians(20), "ESTOP of one robot stopped the other"
+        assert not b.latest_sip().estop
+    finally:
+        a.close()
+        b.close()
+
+
+def test_reconnect_after_abrupt_disconnect(server):
+    (i,) = _take(server)
+    c = open_client(server, i)
+    c.vel(300)
+    c.wait_sip(lambda s: s.left > 0.1, 2.0)
+    c.abort()                                         # RST while the robot moves
+    # half a packet, then RST; a handshake cut short; a silent FIN
+    half = server.client(i)
+    half.send_raw(A.frame(A.VEL, A.int_arg(500))[:4])
+    half.abort()
+    cut = server.client(i)
+    cut.send(A.SYNC0)
+    cut.read_packet(2.0)
+    cut.abort()
+    quiet = server.client(i)
+    quiet.disconnect()
+    for _ in range(3):
+        c = open_client(server, i)
+        s = c.latest_sip()
+        c.abort()
+    t_open = time.monotonic()
+    c = open_client(server, i)
+    try:
+        # no command after this OPEN: the watchdog stops the robot (2 s + 0.4 s braking)
+        s = c.wait_sip(lambda s: s.id == A.SIP_STOPPED, 4.0)
+        assert s.t - t_open < 3.2
+        assert c.sips_for(0.5)
+        c.vel(150)
+        c.wait_sip(lambda s: s.left > 0.1, 2.0)
+        c.stop()
+    finally:
+        c.close()
+
+
+def test_closed_by_client_while_server_writes(server):
+    """A client that stops reading (full socket buffers) and then vanishes does not hurt."""
+    (i,) = _take(server)
+    raw = socket.create_connection((server.host, server.ports[i]), timeout=5)
+    raw.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    for sync in (A.SYNC0, A.SYNC1, A.SYNC2):
+        raw.sendall(A.frame(sync))
+    raw.sendall(A.frame(A.OPEN, A.int_arg(1)))
+    for _ in range(20):                          # CONFIG packets it never reads
+        raw.sendall(A.frame(A.CONFIG))
+    time.sleep(1.0)
+    raw.close()
+    c = open_client(server, i)
+    try:
+        assert len(c.sips_for(1.0)) >= 8
+    finally:
+        c.close()
+
+
+# -- the run log ---------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def logged_run(tmp_path_factory):
+    """One run with --log: 2.3 s of VEL 300, then STOP; the CSV rows and the SIPs received."""
+    path = tmp_path_factory.mktemp("emulator-log") / "run.csv"
+    emu = A.EmulatorProcess(robots=1, log=path, duration=5.0)
+    try:
+        c = emu.client(0)
+        c.connect_robot()
+        sips = [c.next_sip(3.0)]
+        sips += keep_sending(c, lambda: c.vel(300), 2.3)
+        c.stop()
+        sips += c.sips_for(1.0)
+        c.close()
+        rc = emu.wait(30)
+    finally:
+        emu.kill()
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return {"rc": rc, "rows": rows, "sips": sips}
+
+
+def _mass() -> float:
+    import appell
+    spec = appell.load_robot("amigobot")
+    p = {k: float(v.value) for k, v in spec.parameters.items()}
+    return p["m3"] + 2 * p["m1"]
+
+
+def _float_rows(rows):
+    return [{k: float(v) for k, v in r.items()} for r in rows]
+
+
+def _columns(rows, prefix):
+    return [k for k in rows[0] if k.startswith(prefix) and k.endswith("_N")]
+
+
+def test_log_columns(logged_run):
+    assert logged_run["rc"] == 0, "--duration should end the emulator cleanly"
+    rows = logged_run["rows"]
+    assert len(rows) > 300
+    cols = list(rows[0])
+    for name in ("t", "robot", "cmd_right_m_s", "cmd_left_m_s", "right_m_s", "left_m_s",
+                 "M1", "M2", "x_m", "y_m", "beta_rad", "odometry_x_m", "odometry_y_m",
+                 "odometry_theta_rad"):
+        assert name in cols, (name, cols)
+    assert len(_columns(rows, "T_")) == 2 and len(_columns(rows, "T0_")) == 2, cols
+    assert _columns(rows, "N_"), cols
+    assert {r["robot"] for r in rows} == {"0"}
+    values = _float_rows(rows)
+    assert all(math.isfinite(v) for r in values for v in r.values())
+    # the log's wheel speeds follow the commanded ones; the pose is where the SIPs said
+    assert max(r["right_m_s"] for r in values) == pytest.approx(0.3, abs=0.01)
+    assert values[-1]["odometry_x_m"] == pytest.approx(logged_run["sips"][-1].x, abs=0.005)
+
+
+def test_log_friction_forces(logged_run):
+    rows = logged_run["rows"]
+    values = _float_rows(rows)
+    mass = _mass()
+    longitudinal, lateral = _columns(rows, "T_"), _columns(rows, "T0_")
+    normal = _columns(rows, "N_")
+    for r in values:
+        assert sum(r[k] for k in normal) == pytest.approx(mass * 9.81, rel=0.05)
+    # on the ramp (commanded 0.08..0.25 m/s, 0.3 m/s^2): each driven wheel pushes ~ m a / 2
+    ramp = [r for r in values if 0.08 < r["cmd_right_m_s"] < 0.25
+            and abs(r["cmd_right_m_s"] - r["cmd_left_m_s"]) < 1e-9
+            and r["t"] < 2.0]
+    ramp = [r for r in ramp if r["t"] < ramp[0]["t"] + 1.0]
+    assert len(ramp) > 25
+    for k in longitudinal:
+        mean = sum(r[k] for r in ramp) / len(ramp)
+        assert mean == pytest.approx(mass * ACCEL / 2, rel=0.3), (k, mean)
+    for k in lateral:
+        assert max(abs(r[k]) for r in ramp) < 0.05
+    # cruising: about nothing; braking (STOP, 0.75 m/s^2): about -m d / 2
+    cruise = [r for r in values if abs(r["cmd_right_m_s"] - 0.3) < 1e-9
+              and abs(r["right_m_s"] - 0.3) < 0.003]
+    assert len(cruise) > 10
+    for k in longitudinal:
+        assert abs(sum(r[k] for r in cruise) / len(cruise)) < 0.1
+    braking = [r for r in values if 0.05 < r["cmd_right_m_s"] < 0.25
+               and r["t"] > ramp[-1]["t"] + 0.5]
+    assert len(braking) > 10
+    for k in longitudinal:
+        mean = sum(r[k] for r in braking) / len(braking)
+        assert mean == pytest.approx(-mass * DECEL / 2, rel=0.3), (k, mean)
+
+
+def test_log_normal_forces_stay_positive(logged_run):
+    """Every support keeps a positive load, also while braking at the default 0.75 m/s^2:
+    a negative one means the rigid model has the robot tipping (the castor would lift)."""
+    rows = logged_run["rows"]
+    bad = [(r["t"], k, r[k]) for r in rows for k in _columns(rows, "N_") if float(r[k]) <= 0]
+    assert not bad, f"{len(bad)} rows with a non-positive normal force, e.g. {bad[:3]}"
+
+
+def test_logging_does_not_stall_the_server(logged_run):
+    """--log must not hold up the event loop: no hole in the log's 10 ms rows (a skipped
+    stretch of physics), no late SIP."""
+    t = [float(r["t"]) for r in logged_run["rows"]]
+    holes = [(round(a, 3), round(b - a, 3)) for a, b in zip(t, t[1:]) if abs(b - a - 0.01) > 1e-6]
+    gaps = [round(d, 3) for d in A.intervals([s.t for s in logged_run["sips"]]) if d > 0.15]
+    assert not holes and not gaps, f"log holes (t, length): {holes}; SIP gaps: {gaps}"
