@@ -186,6 +186,11 @@ class Firmware:
         if now - self.last_command > WATCHDOG and not self.watchdog_tripped:
             self.watchdog_tripped = True
             self.stop()
+        if not self.motors_enabled:
+            # motors off: the profiles wait at rest, so ENABLE 1 starts from standstill
+            self.v = self.w = 0.0
+            self.wheel_setpoints = [0.0, 0.0]
+            return 0.0, 0.0
         lim = self.limits
         if self.mode == "wheels":
             for j, target in enumerate((self.wheel_targets[1], self.wheel_targets[0])):
@@ -206,8 +211,6 @@ class Firmware:
             self.w = ramp(self.w, self.w_target, lim.rot_accel, lim.rot_decel, dt)
             self.wheel_setpoints = [self.v + self.w * self.half_track,
                                     self.v - self.w * self.half_track]
-        if not self.motors_enabled:
-            return 0.0, 0.0
         torques = []
         for j in range(2):
             error = self.wheel_setpoints[j] / self.radius - wheel_speeds[j]

@@ -3,15 +3,18 @@
 One row per robot every 10 ms, written in blocks of one second (each block
 flushed, so a killed emulator keeps what it logged).  The friction forces are
 recovered along each block from the states and torques (appell.contact); the
-lateral split between the wheels is the one the contact module states.
+lateral split between the wheels is the one the contact module states.  That
+work runs in a thread of its own, so the event loop (physics, SIPs) does not wait.
 """
 from __future__ import annotations
 
 import csv
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
 from ..contact import contact_forces
+from ..contact.report import _functions
 from ..errors import AppellError
 from ..simulate.run import SimulationResult
 
@@ -36,6 +39,9 @@ class RunLog:
                            *[f"N_{s.name}_N" for s in world.model.system.supports]])
         self.rows = [[] for _ in world.robots]
         self.ticks = 0
+        _functions(world.model)          # build the friction functions now, not mid-run
+        self.worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="appell-log")
+        self.pending = []
 
     def tick(self) -> None:
         self.ticks += 1
@@ -51,9 +57,15 @@ class RunLog:
             self.flush()
 
     def flush(self) -> None:
+        """Hand the rows gathered so far to the log thread."""
+        blocks, self.rows = self.rows, [[] for _ in self.world.robots]
+        self.pending = [f for f in self.pending if not f.done()]
+        self.pending.append(self.worker.submit(self._write, blocks))
+
+    def _write(self, blocks) -> None:
         w = self.world
         cm, n = w.compiled, w.compiled.n
-        for i, rows in enumerate(self.rows):
+        for i, rows in enumerate(blocks):
             if not rows:
                 continue
             t = np.array([r[0] for r in rows])
@@ -70,10 +82,12 @@ class RunLog:
                 self.out.writerow([f"{row[0]:.3f}", i, row[1], row[2], x[n] * r, x[n + 1] * r,
                                    *row[4], *x[w.pose], *row[5], *friction,
                                    *forces.normal[k]])
-            rows.clear()
         self.file.flush()
 
     def close(self) -> None:
         if not self.file.closed:
             self.flush()
+            self.worker.shutdown(wait=True)
+            for f in self.pending:
+                f.result()                  # a failure in the log thread surfaces here
             self.file.close()

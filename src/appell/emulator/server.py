@@ -295,6 +295,9 @@ async def serve(robot="amigobot", count=1, host="127.0.0.1", port=8101, log_path
                 duration: float | None = None, ready=None) -> Emulator:
     """Run the emulator until cancelled (or for ``duration`` s); ``ready(emulator)`` is
     called once it listens."""
+    import sys
+    # the log thread holds the GIL for at most 1 ms at a time (default 5 ms): SIPs stay on time
+    sys.setswitchinterval(0.001)
     emu = Emulator(robot, count, host, port, log_path)
     await emu.start()
     if ready is not None:
