@@ -16,6 +16,7 @@ time-stamps every packet as it arrives (``time.monotonic()``) and queues it.
 """
 from __future__ import annotations
 
+import itertools
 import math
 import queue
 import re
@@ -260,7 +261,7 @@ _SIP_TAIL = [("grip_state", "u8"), ("anport", "u8"), ("analog", "u8"), ("digin",
              ("flags3", "u32")]
 
 
-def decode_sip(pkt: Packet, track: "PoseTracker | None" = None) -> Sip:
+def decode_sip(pkt: Packet, track: PoseTracker | None = None) -> Sip:
     if pkt.id not in (SIP_STOPPED, SIP_MOVING):
         raise ValueError(f"packet 0x{pkt.id:02x} is not a standard SIP")
     r = Reader(pkt.data)
@@ -373,7 +374,7 @@ class AriaClient:
         self.host, self.port, self.timeout = host, port, timeout
         self.sock: socket.socket | None = None
         self.parser = FrameParser()
-        self.packets: "queue.Queue[Packet | None]" = queue.Queue()
+        self.packets: queue.Queue[Packet | None] = queue.Queue()
         self.tracker = PoseTracker()
         self.closed = threading.Event()
         self.received = 0
@@ -627,7 +628,7 @@ def free_ports(n: int = 1, host: str = "127.0.0.1", tries: int = 200) -> int:
 
 
 def intervals(times) -> list[float]:
-    return [b - a for a, b in zip(times, times[1:])]
+    return [b - a for a, b in itertools.pairwise(times)]
 
 
 def percentile(values, q: float) -> float:
@@ -668,7 +669,7 @@ class EmulatorProcess:
             self.stderr = tempfile.TemporaryFile()
             self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=self.stderr,
                                          text=True, bufsize=1)
-            self.lines: "queue.Queue[str | None]" = queue.Queue()
+            self.lines: queue.Queue[str | None] = queue.Queue()
             threading.Thread(target=self._pump, daemon=True).start()
             try:
                 line = self.lines.get(timeout=startup_timeout)

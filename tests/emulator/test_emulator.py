@@ -5,7 +5,8 @@ file) is written from the protocol notes alone and imports nothing of
 ``appell.emulator``, so these tests check the emulator against the spec rather than
 against its own codec.  One shared server with several robots serves most tests, each
 test on a robot (a port) of its own, so that no test sees another's state; the run-log
-test starts a server of its own.
+tests share a server of their own, whose scripted run goes on in a background thread
+while the other tests run.
 
 Expected motion (MobileSim's AmigoBot profile, the emulator's defaults): translational
 acceleration 0.3 m/s^2, deceleration 0.75 m/s^2, rotational acceleration 0.87 rad/s^2,
@@ -19,6 +20,7 @@ import itertools
 import math
 import socket
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -27,7 +29,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 import aria_client as A  # noqa: E402
 
-ROBOTS = 26                 # robots of the shared server: one (or two) per test
+ROBOTS = 27                 # robots of the shared server: one (or two) per test
 ACCEL, DECEL, ROT_ACCEL = 0.3, 0.75, 0.87
 
 
@@ -81,7 +83,7 @@ def keep_sending(client, send, seconds, every=0.5):
 
 def at(sips, t, attr):
     """``attr`` linearly interpolated at arrival time t."""
-    for a, b in zip(sips, sips[1:]):
+    for a, b in itertools.pairwise(sips):
         if a.t <= t <= b.t:
             f = (t - a.t) / (b.t - a.t) if b.t > a.t else 0.0
             return getattr(a, attr) + f * (getattr(b, attr) - getattr(a, attr))
@@ -104,6 +106,27 @@ def wait_stopped(client, timeout=3.0) -> A.Sip:
     return client.wait_sip(lambda s: speed(s) < 0.005 and s.id == A.SIP_STOPPED, timeout)
 
 
+# -- the client itself (no server) ------------------------------------------------------------
+def test_client_codec_matches_the_protocol_notes():
+    assert A.frame(A.PULSE).hex(" ") == "fa fb 03 00 00 00"
+    assert A.frame(A.CLOSE).hex(" ") == "fa fb 03 02 00 02"
+    assert A.frame(A.ENABLE, A.int_arg(1)).hex(" ") == "fa fb 06 04 3b 01 00 05 3b"
+    assert A.frame(A.VEL, A.int_arg(-300)).hex(" ") == "fa fb 06 0b 1b 2c 01 37 1c"
+    assert A.checksum(b"\x01\x02\x03") == (0x0102 ^ 0x03)
+    assert A.decode_int_arg(A.vel2_arg(-5, 5)) == -(0x10000 - 0xFB05)
+    assert A.vel2_arg(5, -5) == A.int_arg(0x05FB)
+    parser = A.FrameParser()
+    good = A.frame(A.VEL, A.int_arg(-300))
+    bad = good[:-1] + b"\x00"
+    got = parser.feed(b"\x00\xfa" + bad + b"\xfa\xfb\x01" + good[:4])
+    got += parser.feed(good[4:])
+    assert [(p.id, p.data) for p in got] == [(A.VEL, A.int_arg(-300))]
+    assert parser.bad_checksum == 1 and parser.bad_count == 1
+    tracker = A.PoseTracker()
+    assert tracker.update(0x7FF0, 5) == (-16, 5)
+    assert tracker.update(0x0010, 0x7FFF) == (16, -1)
+
+
 # -- the CLI and the handshake ----------------------------------------------------------------
 def test_ready_line_and_successive_ports(server):
     assert server.robot_name == "amigobot"
@@ -111,6 +134,19 @@ def test_ready_line_and_successive_ports(server):
     assert server.ports == list(range(server.port, server.port + ROBOTS))
     assert server.ready_line == (f"appell emulate: amigobot x {ROBOTS} listening on "
                                  f"127.0.0.1:{server.port}-{server.port + ROBOTS - 1}")
+
+
+def test_port_0_gives_successive_free_ports():
+    """--port 0: the OS chooses the first port; the others follow it (not ports 1, 2...)."""
+    import subprocess
+    proc = subprocess.run([sys.executable, "-m", "appell.cli", "emulate", "--port", "0",
+                           "--robots", "2", "--duration", "0.5", "--quiet"],
+                          capture_output=True, text=True, timeout=120)
+    line = proc.stdout.strip().splitlines()[0] if proc.stdout.strip() else ""
+    m = A.READY.match(line)
+    assert m, (proc.returncode, proc.stdout, proc.stderr[-1000:])
+    first, last = int(m.group(4)), int(m.group(5) or m.group(4))
+    assert first >= 1024 and last == first + 1, line
 
 
 def test_handshake_reports_pioneer_amigo_sh(server):
@@ -294,28 +330,33 @@ def test_estop_stops_at_once_stop_decelerates(robot):
     c.stop()
 
 
-def test_watchdog_stops_the_robot_2_s_after_the_last_command(robot):
-    c = robot
-    c.latest_sip()
-    t0 = time.monotonic()
-    c.vel(300)                                   # once, and then silence
-    sips = c.sips_for(3.3)
-    assert at(sips, t0 + 1.8, "left") > 0.28, "stopped before the watchdog's 2 s"
-    slowing = next(s for s in sips if s.t > t0 + 1.2 and s.left < 0.27)
-    assert 1.9 < slowing.t - t0 < 2.4, slowing.t - t0
-    assert all(speed(s) < 0.01 and s.id == A.SIP_STOPPED
-               for s in between(sips, t0 + 2.8, t0 + 3.3))
-
-
-def test_pulse_feeds_the_watchdog(robot):
-    """PULSE is a command: sent every 0.5 s it keeps the robot going (ARIA sends it when idle)."""
-    c = robot
-    c.latest_sip()
-    c.vel(300)
-    sips = keep_sending(c, c.pulse, 2.7)
-    assert all(s.left > 0.28 for s in sips[-10:]), [s.left for s in sips[-10:]]
-    c.stop()
-    wait_stopped(c)
+def test_watchdog_stops_the_robot_2_s_after_the_last_command(server):
+    """Robot a gets VEL 300 once and then silence: it stops about 2 s later.  Robot b, at
+    the same time, gets VEL 300 and then PULSE every 0.5 s (as ARIA sends when idle):
+    PULSE is a command and keeps it going."""
+    i, j = _take(server, 2)
+    a, b = open_client(server, i), open_client(server, j)
+    try:
+        a.latest_sip()
+        b.latest_sip()
+        t0 = time.monotonic()
+        a.vel(300)
+        b.vel(300)
+        pulses = keep_sending(b, b.pulse, 3.3)
+        # robot a's SIPs of those 3.3 s, queued meanwhile by its reader thread
+        sips = [A.decode_sip(p) for p in a.drain() if p.id in (A.SIP_STOPPED, A.SIP_MOVING)]
+        assert at(sips, t0 + 1.8, "left") > 0.28, "stopped before the watchdog's 2 s"
+        slowing = next(s for s in sips if s.t > t0 + 1.2 and s.left < 0.27)
+        assert 1.9 < slowing.t - t0 < 2.4, slowing.t - t0
+        assert all(speed(s) < 0.01 and s.id == A.SIP_STOPPED
+                   for s in between(sips, t0 + 2.8, t0 + 3.3))
+        late = between(pulses, t0 + 2.3, t0 + 3.3)
+        assert late and all(s.left > 0.28 for s in late), [s.left for s in late]
+        b.stop()
+        wait_stopped(b)
+    finally:
+        a.close()
+        b.close()
 
 
 def test_sim_set_pose_moves_the_reported_pose(robot):
@@ -355,7 +396,8 @@ def test_position_wraps_at_15_bits(robot):
     assert xs[0] == pytest.approx(-0.2, abs=0.002)
     assert xs[-1] > 0.05, xs[-1]
     assert any(s.x_raw > 0x7000 for s in sips) and any(s.x_raw < 0x1000 for s in sips)
-    jumps = [(k, a, b) for k, (a, b) in enumerate(zip(xs, xs[1:])) if not -0.003 <= b - a < 0.05]
+    jumps = [(k, a, b) for k, (a, b) in enumerate(itertools.pairwise(xs))
+             if not -0.003 <= b - a < 0.05]
     assert not jumps, jumps
 
 
@@ -422,7 +464,42 @@ def test_setv_seta_limit_the_profile(robot):
     assert abs(at(sips, t0 + 0.2, "left") - 0.12) < 0.04    # 0.6 m/s^2 ramp
     assert all(abs(s.left - 0.2) < 0.012 for s in between(sips, t0 + 0.7, t0 + 1.2))
     c.stop()
+    moved = wait_stopped(c)
+    assert moved.x > 0.1
+    # SIM_RESET: back to the start, with the default limits
+    c.sim_reset()
+    s = c.wait_sip(lambda s: (s.x_raw, s.y_raw) == (0, 0), 1.0)
+    assert abs(s.theta) < 1e-9 and speed(s) < 0.001
+    c.config()
+    cfg = A.decode_config(c.expect(A.CONFIG_PACKET, 1.0))
+    assert (cfg["TransVelMax"], cfg["TransAccel"], cfg["TransDecel"]) == (750, 300, 750)
+
+
+def test_motion_commands_while_disabled(robot):
+    """VEL sent while the motors are off: the robot stands still and says so (SIP 0x32),
+    and ENABLE 1 does not make it lurch to the speed the profile ran up meanwhile: it
+    starts from rest within the 0.3 m/s^2 profile (or waits for a new command)."""
+    c = robot
+    c.enable(False)
+    c.wait_sip(lambda s: not s.motors_enabled, 1.0)
+    sips = keep_sending(c, lambda: c.vel(300), 1.2)
+    problems = []
+    still = sips[-5:]
+    if not all(speed(s) < 0.001 for s in still):
+        problems.append(f"moved with the motors off: {[s.left for s in still]}")
+    if any(s.id != A.SIP_STOPPED for s in still):
+        problems.append(f"SIP IDs {[hex(s.id) for s in still]} for a robot standing still "
+                        "with its motors off (0x32 expected)")
+    c.enable(True)
+    t0 = time.monotonic()
+    after = keep_sending(c, lambda: c.vel(300), 0.6)
+    fast = [(round(s.t - t0, 2), s.left) for s in after if s.left > ACCEL * (s.t - t0) + 0.05]
+    if fast:
+        problems.append(f"after ENABLE 1 the wheels jump ahead of the 0.3 m/s^2 profile "
+                        f"(t after ENABLE, m/s): {fast}")
+    c.stop()
     wait_stopped(c)
+    assert not problems, "; ".join(problems)
 
 
 def test_move_and_dhead(robot):
@@ -463,6 +540,25 @@ def test_unknown_commands_are_ignored(robot):
     c.vel(200)                              # and it still obeys
     c.wait_sip(lambda s: s.left > 0.1, 2.0)
     c.stop()
+
+
+def test_stalled_packet_is_dropped_after_100_ms(robot):
+    """A packet whose bytes stop arriving for ~100 ms is dropped (its tail, arriving
+    later, is garbage); one split by a short pause still counts."""
+    c = robot
+    c.latest_sip()
+    vel = A.frame(A.VEL, A.int_arg(300))
+    c.send_raw(vel[:5])
+    time.sleep(0.4)
+    c.send_raw(vel[5:])
+    sips = c.sips_for(0.8)
+    assert all(speed(s) < 0.001 for s in sips), "a packet stalled for 400 ms was taken"
+    c.send_raw(vel[:5])
+    time.sleep(0.02)
+    c.send_raw(vel[5:])
+    c.wait_sip(lambda s: s.left > 0.05, 2.0)
+    c.stop()
+    wait_stopped(c)
 
 
 def test_two_robots_on_successive_ports_are_independent(server):
@@ -545,10 +641,8 @@ def test_closed_by_client_while_server_writes(server):
 
 
 # -- the run log ---------------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def logged_run(tmp_path_factory):
+def _logged_scenario(path):
     """One run with --log: 2.3 s of VEL 300, then STOP; the CSV rows and the SIPs received."""
-    path = tmp_path_factory.mktemp("emulator-log") / "run.csv"
     emu = A.EmulatorProcess(robots=1, log=path, duration=5.0)
     try:
         c = emu.client(0)
@@ -564,6 +658,38 @@ def logged_run(tmp_path_factory):
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
     return {"rc": rc, "rows": rows, "sips": sips}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _logged_run_in_background(request, tmp_path_factory):
+    """The logged run is a server of its own; it runs beside the other tests (it needs
+    about 8 s of wall time and little CPU) and the log tests collect its result."""
+    out = {}
+    if not any("logged_run" in item.fixturenames for item in request.session.items):
+        yield None, out                       # no log test selected
+        return
+    path = tmp_path_factory.mktemp("emulator-log") / "run.csv"
+
+    def run():
+        try:
+            out["result"] = _logged_scenario(path)
+        except BaseException as exc:          # handed to the tests that use it
+            out["error"] = exc
+    thread = threading.Thread(target=run, daemon=True, name="logged-run")
+    thread.start()
+    yield thread, out
+    thread.join(60)
+
+
+@pytest.fixture(scope="module")
+def logged_run(_logged_run_in_background):
+    thread, out = _logged_run_in_background
+    thread.join(90)
+    if thread.is_alive():
+        pytest.fail("the logged emulator run did not finish")
+    if "error" in out:
+        raise out["error"]
+    return out["result"]
 
 
 def _mass() -> float:
@@ -645,6 +771,7 @@ def test_logging_does_not_stall_the_server(logged_run):
     """--log must not hold up the event loop: no hole in the log's 10 ms rows (a skipped
     stretch of physics), no late SIP."""
     t = [float(r["t"]) for r in logged_run["rows"]]
-    holes = [(round(a, 3), round(b - a, 3)) for a, b in zip(t, t[1:]) if abs(b - a - 0.01) > 1e-6]
+    holes = [(round(a, 3), round(b - a, 3)) for a, b in itertools.pairwise(t)
+             if abs(b - a - 0.01) > 1e-6]
     gaps = [round(d, 3) for d in A.intervals([s.t for s in logged_run["sips"]]) if d > 0.15]
     assert not holes and not gaps, f"log holes (t, length): {holes}; SIP gaps: {gaps}"

@@ -12,10 +12,13 @@ The test asks for p99 of |interval - 100 ms| <= 10 ms and no gap over 250 ms (AR
 only gives up after 8 s without packets); the strict +-2 ms p99 figure is the job of
 ``benchmarks/emulator_timing.py`` on a quiet machine.  The thread switch interval of
 this process is lowered during the soak so that the bad clients' Python work delays
-the time stamps by well under a millisecond.
+the time stamps by well under a millisecond, and its garbage collector is paused (a
+full collection of a test process that has run other tests can take tens of ms).
 """
 from __future__ import annotations
 
+import gc
+import itertools
 import random
 import socket
 import struct
@@ -237,6 +240,8 @@ def _stats(times):
 def test_soak_good_client_keeps_its_sip_cycle(server):
     switch = sys.getswitchinterval()
     sys.setswitchinterval(0.0005)
+    gc.collect()
+    gc.disable()            # no collector pause of this process in the time stamps
     good = server.client(0)
     attack = Attack(server)
     try:
@@ -247,6 +252,7 @@ def test_soak_good_client_keeps_its_sip_cycle(server):
         sips = good.sips_for(SOAK_SECONDS)
     finally:
         attack.finish()
+        gc.enable()
         sys.setswitchinterval(switch)
     try:
         stats = _stats([s.t for s in sips])
@@ -305,7 +311,7 @@ def test_random_bytes_after_handshake_do_not_break_the_connection(server, chunks
         c.connect_robot()
         c.next_sip(3.0)
         cuts = sorted({0, len(data), *(len(b"".join(chunks[:k])) for k in range(len(chunks)))})
-        for lo, hi in zip(cuts, cuts[1:]):
+        for lo, hi in itertools.pairwise(cuts):
             c.send_raw(data[lo:hi])
         # SIPs keep coming on this very connection (an unfinished packet at the end is
         # simply dropped after 100 ms)

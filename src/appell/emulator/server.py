@@ -63,13 +63,40 @@ class Emulator:
     # -- life cycle -------------------------------------------------------------------
     async def start(self) -> None:
         self.started = time.monotonic()
-        for i in range(self.count):
-            server = await asyncio.start_server(
-                lambda r, w, i=i: self._serve(i, r, w), self.host, self.port + i)
-            self.servers.append(server)
-        if self.port == 0:        # tests: let the OS choose, then report
-            self.port = self.servers[0].sockets[0].getsockname()[1]
+        if self.port == 0:
+            await self._listen_anywhere()
+        else:
+            await self._listen(self.port)
         self._tasks = [asyncio.create_task(self._physics()), asyncio.create_task(self._sips())]
+
+    async def _listen(self, first: int) -> None:
+        """Robot i on port first + i (all or none: a failure closes what was opened)."""
+        try:
+            for i in range(self.count):
+                self.servers.append(await asyncio.start_server(
+                    lambda r, w, i=i: self._serve(i, r, w), self.host, first + i))
+        except OSError:
+            for server in self.servers:
+                server.close()
+            self.servers = []
+            raise
+        self.port = first
+
+    async def _listen_anywhere(self, attempts: int = 20) -> None:
+        """--port 0: successive free ports, starting where the OS puts the first robot."""
+        for _ in range(attempts):
+            probe = await asyncio.start_server(lambda r, w: None, self.host, 0)
+            first = probe.sockets[0].getsockname()[1]
+            probe.close()
+            await probe.wait_closed()
+            if first + self.count - 1 > 65535:
+                continue
+            try:
+                await self._listen(first)
+                return
+            except OSError:
+                continue
+        raise OSError(f"no {self.count} successive free ports found")
 
     @property
     def ports(self) -> list[int]:
