@@ -11,29 +11,43 @@ from pathlib import Path
 from .errors import AppellError
 
 
-def write_text(text: str, path: Path | str | None) -> None:
-    """Write ``text`` to ``path`` (standard output when None) through a temporary + rename."""
-    if path is None:
-        sys.stdout.write(text)
-        return
+def replace_atomically(path: Path | str, write, suffix: str = ".tmp") -> None:
+    """Make ``path`` by ``write(temporary_path)`` then a rename: never half-written.
+
+    A failure leaves no temporary behind and raises AppellError naming the path.
+    """
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
     tmp = None
     try:
-        fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
+        fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=suffix)
+        os.close(fd)
+        write(tmp)
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)    # as an ordinary open() would, not mkstemp's 0600
         os.replace(tmp, path)
+        tmp = None
     except OSError as exc:
+        raise AppellError(f"cannot write {path}: {exc.strerror or exc}") from None
+    finally:
         if tmp is not None:              # e.g. FILE is a directory: leave no temporary behind
             try:
                 os.unlink(tmp)
             except OSError:
                 pass
-        raise AppellError(f"cannot write {path}: {exc.strerror or exc}") from None
+
+
+def write_text(text: str, path: Path | str | None) -> None:
+    """Write ``text`` to ``path`` (standard output when None), atomically."""
+    if path is None:
+        sys.stdout.write(text)
+        return
+
+    def write(tmp):
+        with open(tmp, "w", encoding="utf-8", newline="") as f:
+            f.write(text)
+    replace_atomically(path, write)
 
 
 def csv_text(columns, rows) -> str:

@@ -76,27 +76,14 @@ def plot_motion(motion, forces=None, reference=None, title: str = "", path=None)
 
 def save(fig, path) -> None:
     """Save atomically by suffix; an unwritable path is an AppellError."""
-    import os
-    import tempfile
+    from .files import replace_atomically
     plt = _pyplot()
     path = Path(path)
     fmt = path.suffix.lstrip(".").lower() or "png"
     if fmt not in ("png", "pdf", "svg"):
         raise AppellError(f"{path}: plot format must be .png, .pdf or .svg")
-    tmp = None
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".",
-                                   prefix=f".{path.name}.", suffix=f".{fmt}")
-        os.close(fd)
-        fig.savefig(tmp, format=fmt, dpi=110)
-        os.replace(tmp, path)
-        tmp = None
-    except OSError as exc:
-        raise AppellError(f"cannot write {path}: {exc.strerror or exc}") from None
+        replace_atomically(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110),
+                           suffix=f".{fmt}")
     finally:
-        if tmp is not None:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
         plt.close(fig)

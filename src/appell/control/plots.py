@@ -13,14 +13,13 @@ contact points) following the reference.  matplotlib with the Agg backend.
 """
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import AppellError
+from ..files import replace_atomically
 from ..plotting import _pyplot, save
 
 MAX_FRAMES = 200         # frames of a GIF when its length is not given (a few hundred kB)
@@ -273,22 +272,9 @@ def animate(exp, path, fps: float = 20, seconds: float | None = None) -> Path:
         raise AppellError(f"cannot write {path}: no directory {path.parent}")
     frames = frame_data(exp, frame_indices(exp.result.motion.t, fps, seconds))
     images = _render(exp, frames)
-    tmp = None
-    try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".gif")
-        os.close(fd)
-        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
-                       duration=round(1000 / fps), loop=0)
-        os.replace(tmp, path)
-        tmp = None
-    except OSError as exc:
-        raise AppellError(f"cannot write {path}: {exc.strerror or exc}") from None
-    finally:
-        if tmp is not None:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
+    replace_atomically(path, lambda tmp: images[0].save(
+        tmp, format="GIF", save_all=True, append_images=images[1:],
+        duration=round(1000 / fps), loop=0), suffix=".gif")
     return path
 
 

@@ -12,9 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
-import numpy as np
 
-from ..errors import AppellError
 from .controllers import Gains, make_controller
 from .loop import Sensing, TrackingResult, run_closed_loop
 from .metrics import tracking_metrics
