@@ -178,7 +178,7 @@ class Firmware:
         return max(-top, min(top, x))
 
     # -- the firmware loop -----------------------------------------------------------
-    def step(self, now: float, dt: float, wheel_speeds, heading_rate: float) -> tuple[float, float]:
+    def step(self, now: float, dt: float, wheel_speeds) -> tuple[float, float]:
         """Advance the profiles by dt and return the motor torques (right, left), N m.
 
         ``wheel_speeds``: measured (right, left) wheel angular speeds, rad/s.

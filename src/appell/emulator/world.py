@@ -46,23 +46,25 @@ class World:
                               "(a planar pose, two driven wheels)")
         self.pose = [names.index(n) for n in cm.pose_names]
         self.wheels = [names.index(s[:-4]) for s in cm.speed_names]    # (right, left)
-        p = cm.parameters
-        self.radius, self.half_track = self._geometry(spec, p)
+        self.radius, self.half_track = self._geometry(spec)
         torque = spec.limits.get("max_wheel_torque", 0.3)
         n = cm.n + cm.m
         self.x = np.zeros((count, n))
         self.tau = np.zeros((count, cm.k))
         self.status = np.zeros(count, dtype=np.int32)
         self.time = 0.0
-        limits = Limits(max_velocity=min(0.75, spec.limits.get("max_speed", 0.75)),
-                        top_velocity=spec.limits.get("max_speed", 1.0))
         self.robots = [RobotState(i, Firmware(self.radius, self.half_track, torque,
-                                              Limits(**limits.__dict__)),
+                                              self._limits()),
                                   Odometry(self.radius, self.half_track, last=(0.0, 0.0)))
                        for i in range(count)]
 
+    def _limits(self) -> Limits:
+        """The firmware's start-up limits: ARIA's amigo-sh defaults within the robot file's."""
+        top = self.spec.limits.get("max_speed", 1.0)
+        return Limits(max_velocity=min(0.75, top), top_velocity=top)
+
     @staticmethod
-    def _geometry(spec, p) -> tuple[float, float]:
+    def _geometry(spec) -> tuple[float, float]:
         """Wheel radius and half-track from the two driven wheels' positions."""
         driven = [w for w in spec.wheels if w.driven]
         values = {par.symbol: par.value for par in spec.parameters.values()}
@@ -77,7 +79,7 @@ class World:
     def step(self, dt: float = PHYSICS_DT) -> None:
         """One firmware tick for every robot, then one RK4 step of the model."""
         for r in self.robots:
-            self.tau[r.index] = r.firmware.step(self.time, dt, self.wheel_speeds(r.index), 0.0)
+            self.tau[r.index] = r.firmware.step(self.time, dt, self.wheel_speeds(r.index))
         self.compiled.rk4_batch(self.x, self.tau, dt, 1, status=self.status)
         self.time += dt
         for r in self.robots:
@@ -104,7 +106,7 @@ class World:
         """SIM_RESET: back to the start, firmware defaults."""
         fw = self.robots[i].firmware
         self.robots[i].firmware = Firmware(self.radius, self.half_track, fw.torque_limit,
-                                           Limits(**Limits().__dict__))
+                                           self._limits())
         self.robots[i].firmware.last_command = self.time
         self.set_pose(i, 0.0, 0.0, 0.0)
 
