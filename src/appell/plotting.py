@@ -27,7 +27,6 @@ def plot_motion(motion, forces=None, reference=None, title: str = "", path=None)
     given (PNG, PDF or SVG by its suffix); the Figure is returned.
     """
     plt = _pyplot()
-    from .contact.report import slip_events
     fig, ax = plt.subplots(2, 2, figsize=(11, 8), constrained_layout=True)
     q, t = motion.q, motion.t
     x, y, beta = q[:, 0], q[:, 1], q[:, 2]
@@ -51,27 +50,33 @@ def plot_motion(motion, forces=None, reference=None, title: str = "", path=None)
         a.plot(t, motion.tau[:, j], label=name)
     a.set(xlabel="t [s]", ylabel="[N m]", title="drive torques")
     a.legend(fontsize=8)
-    a = ax[1, 1]
-    if forces is None or np.all(np.isnan(forces.mu)):
-        a.text(0.5, 0.5, "no friction coefficient:\nslip not checked", ha="center",
-               va="center", transform=a.transAxes)
-        a.set_axis_off()
-    else:
-        use = forces.friction_use
-        for j, wheel in enumerate(forces.wheels):
-            a.plot(forces.t, use[:, j], label=wheel)
-        a.axhline(1.0, color="red", ls="--", lw=1, label="friction limit")
-        for e in slip_events(forces):
-            a.axvspan(e.start, max(e.end, e.start + 1e-9), color="red", alpha=0.15)
-        a.set(xlabel="t [s]", ylabel="|T| / (mu N)", title="friction use (slip above 1)",
-              ylim=(0, max(1.2, float(np.nanmax(np.where(np.isfinite(use), use, 0))) * 1.1)))
-        a.legend(fontsize=8)
+    friction_panel(ax[1, 1], forces, "friction use (slip above 1)")
     if title:
         import textwrap
         fig.suptitle("\n".join(textwrap.wrap(title, 110)))
     if path is not None:
         save(fig, path)
     return fig
+
+
+def friction_panel(a, forces, title: str = "friction-cone use") -> None:
+    """|T| / (mu N) per wheel against time, the limit 1, slip intervals shaded."""
+    from .contact.report import slip_events
+    a.set_title(title)
+    if forces is None or np.all(np.isnan(forces.mu)):
+        a.text(0.5, 0.5, "no friction coefficient:\nslip not checked", ha="center",
+               va="center", transform=a.transAxes)
+        a.set_axis_off()
+        return
+    use = forces.friction_use
+    for j, wheel in enumerate(forces.wheels):
+        a.plot(forces.t, use[:, j], label=wheel)
+    a.axhline(1.0, color="red", ls="--", lw=1, label="friction limit")
+    for e in slip_events(forces):
+        a.axvspan(e.start, max(e.end, e.start + 1e-9), color="red", alpha=0.15)
+    top = float(np.nanmax(np.where(np.isfinite(use), use, 0.0), initial=0.0))
+    a.set(xlabel="t [s]", ylabel="|T| / (mu N)", ylim=(0, max(1.2, 1.1 * top)))
+    a.legend(fontsize=8)
 
 
 def save(fig, path) -> None:

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import AppellError
 from ..files import replace_atomically
-from ..plotting import _pyplot, save
+from ..plotting import _pyplot, friction_panel, save
 
 MAX_FRAMES = 200         # frames of a GIF when its length is not given (a few hundred kB)
 GIF_DPI = 80
@@ -53,7 +53,7 @@ def plot_tracking(exp, path=None, forces=None):
     _path_panel(ax["path"], result)
     _error_panels(ax["position"], ax["heading"], result, exp.metrics)
     _torque_panel(ax["torque"], result)
-    _friction_panel(ax["friction"], forces if forces is not None else _forces(exp))
+    friction_panel(ax["friction"], forces if forces is not None else _forces(exp))
     if adaptive:
         _estimates_panel(ax["estimates"], exp)
     m = exp.metrics
@@ -120,25 +120,6 @@ def _forces(exp):
     from ..numeric import compile_model
     plant = compile_model(exp.model).with_parameters(**exp.result.plant_parameters)
     return contact_forces(exp.model, plant, exp.result.motion)
-
-
-def _friction_panel(a, forces):
-    from ..contact import slip_events
-    a.set_title("friction-cone use")
-    if forces is None or np.all(np.isnan(forces.mu)):
-        a.text(0.5, 0.5, "no friction coefficient:\nslip not checked", ha="center",
-               va="center", transform=a.transAxes)
-        a.set_axis_off()
-        return
-    use = forces.friction_use
-    for j, wheel in enumerate(forces.wheels):
-        a.plot(forces.t, use[:, j], label=wheel)
-    a.axhline(1.0, color="red", ls="--", lw=1, label="friction limit")
-    for e in slip_events(forces):
-        a.axvspan(e.start, max(e.end, e.start + 1e-9), color="red", alpha=0.15)
-    top = float(np.nanmax(np.where(np.isfinite(use), use, 0.0), initial=0.0))
-    a.set(xlabel="t [s]", ylabel="|T| / (mu N)", ylim=(0, max(1.2, 1.1 * top)))
-    a.legend(fontsize=8)
 
 
 def normalised_estimates(exp) -> tuple[np.ndarray, tuple[str, ...]]:
