@@ -64,16 +64,21 @@ class FrictionEquations:
         return lam, np.linalg.norm(res, axis=1) / scale
 
 
+def null_space(A: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Rows spanning the null space of A (singular values below tol times the largest)."""
+    _, sv, Vt = np.linalg.svd(A)
+    rank = int(np.sum(sv > tol * max(sv.max(initial=0.0), 1e-300)))
+    return Vt[rank:]
+
+
 def indeterminate_combinations(A: np.ndarray, names, tol: float = 1e-9) -> list[str]:
     """The combinations of friction forces A leaves free (its null space), in words.
 
     >>> indeterminate_combinations(A_amigobot, ("T1", "T01", "T2", "T02"))
     ['T01 - T02']
     """
-    _, sv, Vt = np.linalg.svd(A)
-    rank = int(np.sum(sv > tol * max(sv.max(initial=0.0), 1e-300)))
     out = []
-    for v in Vt[rank:]:
+    for v in null_space(A, tol):
         v = v / np.max(np.abs(v))
         v = v * np.sign(v[np.flatnonzero(np.abs(v) > 1e-9)[0]])   # first term positive
         terms = [(c, n) for c, n in zip(v, names) if abs(c) > 1e-9]
@@ -88,7 +93,5 @@ def indeterminate_combinations(A: np.ndarray, names, tol: float = 1e-9) -> list[
 
 def determined(A: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     """Which friction forces A determines (no component in its null space)."""
-    _, sv, Vt = np.linalg.svd(A)
-    rank = int(np.sum(sv > tol * max(sv.max(initial=0.0), 1e-300)))
-    null = Vt[rank:]
+    null = null_space(A, tol)
     return np.all(np.abs(null) < 1e-9, axis=0) if len(null) else np.ones(A.shape[1], bool)

@@ -24,7 +24,7 @@ Gains are in 1/s and 1/s^2 of the wheel loop, so the three share one budget.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -73,13 +73,6 @@ class Kanayama:
         Dp = speed_matrix(self.cm, q)[self.pose]
         # least squares by the normal equations: D_p has full column rank, m is small
         return np.linalg.solve(Dp.T @ Dp, Dp.T @ np.array([v * c, v * s, w]))
-
-
-@dataclass
-class _Wheels:
-    """alpha_c, the integral of the commanded speeds, started at the reference."""
-    index: list
-    alpha_c: np.ndarray = field(default=None)
 
 
 class _Tracking:

@@ -37,6 +37,7 @@ class TrackingResult:
     torque_limit: float | None
     estimates: np.ndarray | None   # (N, p) adaptive parameter estimates, else None
     plant_parameters: dict
+    reference_pose: tuple[str, ...]  # names of x, y, heading among the coordinates
 
     @property
     def position_error(self) -> np.ndarray:
@@ -47,12 +48,8 @@ class TrackingResult:
                         self.motion.q[:, j] - self.reference.q[:, j])
 
     @property
-    def reference_pose(self):
-        return self._pose
-
-    @property
     def heading_error(self) -> np.ndarray:
-        k = self.motion.q_names.index(self._pose[2])
+        k = self.motion.q_names.index(self.reference_pose[2])
         return wrap(self.reference.q[:, k] - self.motion.q[:, k])
 
 
@@ -108,8 +105,6 @@ def run_closed_loop(plant, controller, reference, *, torque_limit: float | None 
     motion = SimulationResult(reference.t.copy(), Q, U, applied, plant.coordinate_names,
                               plant.speed_names, plant.input_names)
     history = getattr(controller, "history", None)
-    result = TrackingResult(controller.name, reference, motion, commanded, saturated,
-                            torque_limit, np.array(history[:N]) if history else None,
-                            dict(plant_parameters or plant.parameters))
-    object.__setattr__(result, "_pose", plant.pose_names)
-    return result
+    return TrackingResult(controller.name, reference, motion, commanded, saturated,
+                          torque_limit, np.array(history[:N]) if history else None,
+                          dict(plant_parameters or plant.parameters), plant.pose_names)

@@ -100,19 +100,9 @@ def simulate_batch(compiled, q0, u0, torques, duration: float, dt: float = 1e-3,
 
 
 def _bar(total: int, show: bool):
-    if not show:
-        return _NoBar()
     from tqdm import tqdm
     return tqdm(total=total, unit=" robot-steps", unit_scale=True, desc="simulating",
-                leave=False)
-
-
-class _NoBar:
-    def update(self, _):
-        pass
-
-    def close(self):
-        pass
+                leave=False, disable=not show)
 
 
 def inertial_parameters(model) -> tuple[str, ...]:
