@@ -23,7 +23,7 @@ from scipy.interpolate import make_interp_spline
 
 from ..errors import AppellError
 from ..paths import flat_outputs
-from ..paths.planar import heading
+from ..paths.planar import heading, turn_rate
 from ..simulate.run import SimulationResult
 
 FEASIBLE = 1e-8          # relative residual of D_p u = p-dot a feasible path keeps
@@ -101,12 +101,10 @@ def inverse_path(compiled, path, duration: float | None = None, dt: float = 0.01
         return q
 
     def rest_rate(ti, rest):
-        d = path.derivatives([ti])[:, 0, :]
-        pose = [d[0, 0], d[0, 1], heading(d[1][None, :])[0]]
-        vel = d[1]
-        omega = (vel[0] * d[2, 1] - vel[1] * d[2, 0]) / (vel @ vel)
-        q = assemble(pose, rest)
-        u = _speeds_for(compiled, q, pose_idx, np.array([vel[0], vel[1], omega]), ti)
+        r, vel, acc, _ = path.derivatives([ti])
+        q = assemble([r[0, 0], r[0, 1], heading(vel)[0]], rest)
+        rate = np.array([vel[0, 0], vel[0, 1], turn_rate(vel, acc)[0]])
+        u = _speeds_for(compiled, q, pose_idx, rate, ti)
         return compiled.qdot(q, u)[rest_idx]
 
     if rest_idx:
