@@ -25,7 +25,7 @@ def _check(args):
 
 
 def run_track(args) -> str:
-    from ..files import write_csv, write_text
+    from ..files import write_csv
     from .loop import Sensing
     from .tracking import summary, tracking_experiment
     _check(args)
@@ -60,8 +60,7 @@ def run_track(args) -> str:
                            "plant_parameters": exp.plant_parameters}, indent=2) + "\n"
     else:
         text = summary(exp) + "".join(f"wrote {w}\n" for w in written)
-    write_text(text, None)
-    return ""
+    return text
 
 
 def run_study(args) -> str:
