@@ -253,7 +253,7 @@ def test_unknown_key(tmp_path, text, key):
     ('mass = "m3"', 'mass = "m3 + beta"', "chassis.mass", "unknown symbol(s) beta"),  # a coordinate
     ('mass = "m3"', 'mass = "m3 == 2"', "chassis.mass", "not a scalar expression"),
     ('mass = "m3"', 'mass = "sin"', "chassis.mass", "not a scalar expression"),
-    ('mass = "m3"', 'mass = "m3.__class__"', "chassis.mass", "not a scalar expression"),
+    ('mass = "m3"', 'mass = "m3.__class__"', "chassis.mass", "attribute access (.) is not allowed"),
     ('mass = "m3"', 'mass = "sqrt(-m3)"', "chassis.mass", "finite real number"),
     ('mass = "m3"', 'mass = "m3/(l1 - l1)"', "chassis.mass", "finite real number"),
 ])
@@ -269,7 +269,8 @@ def test_expressions_keep_the_symbols(tmp_path):
     assert spec.chassis.center_of_mass[0] == -spec.parameters["l2"].symbol
 
 
-PLAIN_NAMES = ["S", "E", "I", "N", "gamma", "Q", "O", "C"]
+PLAIN_NAMES = ["S", "E", "I", "N", "gamma", "Q", "O", "C",
+               "Float", "Integer", "Symbol", "Function"]   # no longer reserved: no parser names
 
 
 @pytest.mark.parametrize("name", PLAIN_NAMES)
@@ -316,12 +317,12 @@ def test_beta_as_a_parameter_when_the_heading_is_renamed(tmp_path):
 @pytest.mark.parametrize("name, reason", [
     ("lambda", "not a valid name"),          # a Python keyword
     ("2r", "not a valid name"),
-    ("Float", "reserved"),                   # the parser's own names ...
-    ("Integer", "reserved"),
-    ("Symbol", "reserved"),
-    ("Function", "reserved"),
-    ("pi", "reserved"),                      # ... and the functions of expressions
+    ("_r", "not a valid name"),              # names start with a letter
+    ("a" * 33, "not a valid name"),          # at most 32 characters
+    ("pi", "reserved"),                      # the constant and the functions of expressions
     ("sqrt", "reserved"),
+    ("Rational", "reserved"),
+    ("atan2", "reserved"),
 ])
 def test_parameter_names_that_cannot_be_symbols(tmp_path, name, reason):
     path = write(tmp_path, with_parameter(AMIGOBOT, name))

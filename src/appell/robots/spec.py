@@ -8,37 +8,52 @@ symbolic model keeps the symbols.  See ``docs/robot-file.md``.
 
 Every problem is reported as a :class:`~appell.errors.RobotFileError` naming the
 file, the key and the reason.
+
+A robot file is untrusted input (files are shared like URDFs): expressions are parsed
+by :mod:`appell.robots.expressions`, never evaluated as code; names must be identifiers
+(:data:`NAME_PATTERN`), because they become symbols and reach generated C and Python;
+free text has no control characters; and every size is bounded (the file, the number
+of wheels, castors and parameters, the digits of a number) so that no file can make
+the loader hang or run out of memory.
 """
 from __future__ import annotations
 
 import keyword
 import math
+import os
+import re
+import stat
 import tomllib
+import unicodedata
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import sympy as sp
-from sympy.core.function import AppliedUndef
-from sympy.parsing.sympy_parser import parse_expr, standard_transformations
 
 from ..errors import RobotFileError
 from ..symbolic.system import Parameter
+from .expressions import MAX_LITERAL_DIGITS, RESERVED_NAMES, ExpressionError, evaluate, \
+    parse_expression, quote
 
 STANDARD_GRAVITY = 9.80665
 
-# Names a geometry expression may use besides the parameters.
-_FUNCTIONS = {
-    "pi": sp.pi, "sqrt": sp.sqrt, "sin": sp.sin, "cos": sp.cos, "tan": sp.tan,
-    "atan": sp.atan, "atan2": sp.atan2, "exp": sp.exp, "Rational": sp.Rational,
-}
-# The parser's own names: its output calls them (Integer(2), Symbol('x'), Function('f')).
-_PARSER_INTERNALS = {"Integer": sp.Integer, "Float": sp.Float, "Symbol": sp.Symbol,
-                     "Function": sp.Function}
-_PARSER_GLOBALS = {**_PARSER_INTERNALS, "__builtins__": {}, **_FUNCTIONS}
-# Parameter names that would shadow the parser or a function in expressions.
-_RESERVED_NAMES = set(_PARSER_INTERNALS) | set(_FUNCTIONS)
+#: Robot, parameter, coordinate (pose, angle, swivel), torque and load names: ASCII
+#: identifiers of at most 32 characters that are not Python keywords.
+NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,31}")
+#: Wheel and passive-castor names (they become part of symbol names: T1, T01): the same
+#: but may start with a digit.
+LABEL_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_]{0,31}")
+_NAME_RULE = "a letter, then at most 31 ASCII letters, digits or _, not a Python keyword"
+_LABEL_RULE = "at most 32 ASCII letters, digits or _, not starting with _"
+MAX_TEXT = 500              # characters of a description, unit or source
+MAX_FILE_BYTES = 1 << 20    # a robot file is at most 1 MiB
+MAX_WHEELS = 32
+MAX_PASSIVE_CASTORS = 32
+MAX_PARAMETERS = 256
+# Parameter names that would shadow a function or constant in expressions.
+_RESERVED_NAMES = RESERVED_NAMES
 # Suffixes of the speed and acceleration symbols made for every coordinate.
 _RESERVED_SUFFIXES = ("_dot", "_ddot")
 
@@ -127,28 +142,83 @@ def builtin_robots() -> list[str]:
 def load_robot(name_or_path: str | Path = "amigobot") -> RobotSpec:
     """Load a built-in robot by name or a robot file by path, validated."""
     text, label = _read(name_or_path)
+    return parse_robot(_toml(text, label), label)
+
+
+def _toml(text: str, label: str) -> dict:
+    """The TOML document; its own errors (with line and column) as a RobotFileError."""
     try:
-        raw = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise RobotFileError(label, "", f"not valid TOML: {exc}") from None
-    return parse_robot(raw, label)
+    except RecursionError:
+        raise RobotFileError(label, "", "not valid TOML: arrays or tables nested too "
+                             "deeply") from None
+    except ValueError as exc:         # an integer beyond Python's int-from-text limit
+        raise RobotFileError(label, "", f"not valid TOML: a number has too many digits "
+                             f"({type(exc).__name__})") from None
 
 
 def _read(name_or_path: str | Path) -> tuple[str, str]:
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists():
-        if not path.is_file():
-            raise RobotFileError(str(path), "", "no such file")
-        try:
-            return path.read_text(encoding="utf-8"), str(path)
-        except (OSError, UnicodeDecodeError) as exc:
-            raise RobotFileError(str(path), "", f"cannot read: {exc}") from None
+        return _read_file(path), str(path)
     name = str(name_or_path)
     if name not in builtin_robots():
         raise RobotFileError(name, "", "no such file and no built-in robot of that name "
                              f"(built-in: {', '.join(builtin_robots())})")
     res = resources.files("appell.robots") / "data" / f"{name}.toml"
     return res.read_text(encoding="utf-8"), f"{name}.toml"
+
+
+def _read_file(path: Path) -> str:
+    """The text of a regular file of at most MAX_FILE_BYTES, UTF-8.
+
+    A FIFO or a device would block or never end: the file is checked with ``stat``
+    before it is opened, opened without blocking, and checked again once open (it may
+    have been swapped in between); at most one byte more than the limit is read.
+    """
+    label = str(path)
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        raise RobotFileError(label, "", "no such file") from None
+    except (OSError, ValueError) as exc:
+        raise RobotFileError(label, "", f"cannot read: {getattr(exc, 'strerror', None) or exc}"
+                             ) from None
+    _check_regular(info, label)
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+    try:
+        fd = os.open(path, flags)
+        with os.fdopen(fd, "rb") as f:
+            _check_regular(os.fstat(f.fileno()), label)
+            data = f.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise RobotFileError(label, "", f"cannot read: {exc.strerror or exc}") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise RobotFileError(label, "", f"the file is larger than {MAX_FILE_BYTES} bytes "
+                             "(1 MiB), the limit for a robot file")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        column = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise RobotFileError(label, "", f"cannot read: not UTF-8 text (byte "
+                             f"{data[exc.start]:#04x} at line {line}, column {column})") from None
+
+
+def _check_regular(info: os.stat_result, label: str) -> None:
+    if stat.S_ISDIR(info.st_mode):
+        raise RobotFileError(label, "", "no such file (it is a directory)")
+    if not stat.S_ISREG(info.st_mode):
+        kind = ("a FIFO" if stat.S_ISFIFO(info.st_mode) else
+                "a character device" if stat.S_ISCHR(info.st_mode) else
+                "a block device" if stat.S_ISBLK(info.st_mode) else
+                "a socket" if stat.S_ISSOCK(info.st_mode) else "not a file")
+        raise RobotFileError(label, "", f"not a regular file ({kind})")
+    if info.st_size > MAX_FILE_BYTES:
+        raise RobotFileError(label, "", f"the file is {info.st_size} bytes, larger than "
+                             f"{MAX_FILE_BYTES} bytes (1 MiB), the limit for a robot file")
 
 
 # ----------------------------------------------------------------------------
@@ -163,7 +233,7 @@ class _Reader:
         self.values: dict[sp.Symbol, float] = {}
 
     def fail(self, key: str, reason: str):
-        raise RobotFileError(self.file, key, reason)
+        raise RobotFileError(self.file, _printable(key), reason)
 
     def table(self, raw: Any, key: str, required: set[str], optional: set[str]) -> dict:
         if not isinstance(raw, dict):
@@ -181,21 +251,37 @@ class _Reader:
         return raw
 
     def identifier(self, raw: Any, key: str) -> str:
+        """A name that becomes a symbol (or the model's name): NAME_PATTERN, no keyword."""
         s = self.string(raw, key)
-        if not s.isidentifier() or keyword.iskeyword(s):
-            self.fail(key, f"{s!r} is not a valid name (letters, digits, underscore)")
+        if not NAME_PATTERN.fullmatch(s) or keyword.iskeyword(s):
+            self.fail(key, f"{quote(s, 40)} is not a valid name ({_NAME_RULE})")
         return s
 
     def label(self, raw: Any, key: str) -> str:
         """A wheel or castor name: it becomes part of symbol names (T1, T01)."""
         s = self.string(raw, key)
-        if not s or not s.replace("_", "a").isalnum() or not s.isascii():
-            self.fail(key, f"{s!r} is not a valid name (letters, digits, underscore)")
+        if not LABEL_PATTERN.fullmatch(s):
+            self.fail(key, f"{quote(s, 40)} is not a valid name ({_LABEL_RULE})")
+        return s
+
+    def text(self, raw: Any, key: str) -> str:
+        """Free text (description, unit, source): bounded, without control characters."""
+        s = self.string(raw, key)
+        if len(s) > MAX_TEXT:
+            self.fail(key, f"is {len(s)} characters long (at most {MAX_TEXT})")
+        bad = next((c for c in s if unicodedata.category(c).startswith("C")), None)
+        if bad is not None:
+            self.fail(key, f"contains the control character {bad!r} (no newlines, tabs, "
+                      "NUL, escapes or other control and format characters)")
         return s
 
     def number(self, raw: Any, key: str) -> float:
         if isinstance(raw, bool) or not isinstance(raw, (int, float)):
             self.fail(key, f"must be a number, got {_kind(raw)}")
+        if isinstance(raw, int) and abs(raw) >= 10 ** MAX_LITERAL_DIGITS:
+            digits = int(raw.bit_length() * math.log10(2)) + 1     # never str(): 10**4300
+            self.fail(key, f"the integer has about {digits} digits (at most "
+                      f"{MAX_LITERAL_DIGITS}; write large values as floats, 1e30)")
         if not math.isfinite(raw):
             self.fail(key, f"must be finite, got {raw}")
         return float(raw)
@@ -212,22 +298,16 @@ class _Reader:
         if not isinstance(raw, str):
             return sp.nsimplify(self.number(raw, key), rational=True)
         try:
-            e = parse_expr(raw, local_dict=dict(self.symbols), global_dict=dict(_PARSER_GLOBALS),
-                           transformations=standard_transformations)
-        except Exception as exc:  # SymPy raises many kinds for bad text
-            hint = " (write powers with **, not ^)" if "^" in raw else ""
-            self.fail(key, f"cannot parse expression {raw!r}: {type(exc).__name__}: {exc}{hint}")
+            e = parse_expression(raw, self.symbols)     # parsed, never evaluated as code
+        except ExpressionError as exc:
+            self.fail(key, str(exc))
         if not isinstance(e, sp.Expr):
-            self.fail(key, f"{raw!r} is not a scalar expression")
-        functions = sorted({str(f.func) for f in e.atoms(AppliedUndef)})
-        if functions:
-            self.fail(key, f"unknown function(s) {', '.join(functions)} in {raw!r} "
-                      f"(functions: {', '.join(sorted(set(_FUNCTIONS) - {'pi'}))})")
+            self.fail(key, f"{quote(raw)} is not a scalar expression")
         unknown = sorted(str(s) for s in e.free_symbols if s not in self.values)
         if unknown:
-            self.fail(key, f"unknown symbol(s) {', '.join(unknown)} in {raw!r}: "
+            self.fail(key, f"unknown symbol(s) {', '.join(unknown)} in {quote(raw)}: "
                       "define them in [parameters]")
-        return sp.nsimplify(e, rational=True)
+        return e
 
     def vector2(self, raw: Any, key: str) -> tuple[sp.Expr, sp.Expr]:
         if not isinstance(raw, list) or len(raw) != 2:
@@ -235,7 +315,12 @@ class _Reader:
         return self.expr(raw[0], f"{key}[0]"), self.expr(raw[1], f"{key}[1]")
 
     def value(self, e: sp.Expr, key: str) -> float:
-        v = complex(e.subs(self.values).evalf())
+        """The value with the parameters', in machine floats (never SymPy's evalf, whose
+        precision grows with the numbers: exp(exp(exp(9))) would not return)."""
+        try:
+            v = evaluate(e, self.values)
+        except ExpressionError as exc:
+            self.fail(key, f"does not evaluate to a finite real number: {exc}")
         if abs(v.imag) > 1e-12 or not math.isfinite(v.real):
             self.fail(key, f"does not evaluate to a finite real number (got {v})")
         return v.real
@@ -262,14 +347,26 @@ def _join(key: str, sub: str) -> str:
     return f"{key}.{sub}" if key else sub
 
 
+def _printable(key: str, limit: int = 100) -> str:
+    """A dotted key fit for a one-line message: control characters escaped, cut short."""
+    out = "".join(c if c.isprintable() else repr(c)[1:-1] for c in key)
+    return out if len(out) <= limit else out[:limit] + "..."
+
+
+def _bounded(rd: _Reader, raw: list, key: str, limit: int, what: str) -> list:
+    if len(raw) > limit:
+        rd.fail(key, f"has {len(raw)} {what} (at most {limit})")
+    return raw
+
+
 def parse_robot(raw: dict, file: str = "<robot>") -> RobotSpec:
     """Validate a parsed TOML document and build a :class:`RobotSpec`."""
     rd = _Reader(file)
     rd.table(raw, "", {"robot", "parameters", "chassis", "wheel"}, {"passive_castor", "limits"})
     robot = rd.table(raw["robot"], "robot", {"name"},
                      {"description", "pose", "independent_speeds"})
-    name = rd.string(robot["name"], "robot.name")
-    description = rd.string(robot.get("description", ""), "robot.description")
+    name = rd.identifier(robot["name"], "robot.name")
+    description = rd.text(robot.get("description", ""), "robot.description")
 
     parameters = _parameters(rd, raw["parameters"])
     chassis = _chassis(rd, raw["chassis"])
@@ -277,11 +374,13 @@ def parse_robot(raw: dict, file: str = "<robot>") -> RobotSpec:
     wheels_raw = raw["wheel"]
     if not isinstance(wheels_raw, list) or not wheels_raw:
         rd.fail("wheel", "must be a non-empty array of tables ([[wheel]])")
+    _bounded(rd, wheels_raw, "wheel", MAX_WHEELS, "wheels")
     wheels = tuple(_wheel(rd, w, f"wheel[{i}]") for i, w in enumerate(wheels_raw))
 
     castors_raw = raw.get("passive_castor", [])
     if not isinstance(castors_raw, list):
         rd.fail("passive_castor", "must be an array of tables ([[passive_castor]])")
+    _bounded(rd, castors_raw, "passive_castor", MAX_PASSIVE_CASTORS, "passive castors")
     castors = tuple(_support(rd, c, f"passive_castor[{i}]") for i, c in enumerate(castors_raw))
 
     pose_raw = robot.get("pose", ["x_A", "y_A", "beta"])
@@ -344,18 +443,20 @@ def _limits(rd: _Reader, raw: Any, values) -> dict[str, float]:
 def _parameters(rd: _Reader, raw: Any) -> dict[str, Parameter]:
     if not isinstance(raw, dict) or not raw:
         rd.fail("parameters", "must be a non-empty table of parameters")
+    if len(raw) > MAX_PARAMETERS:
+        rd.fail("parameters", f"has {len(raw)} parameters (at most {MAX_PARAMETERS})")
     out = {}
     for name, entry in raw.items():
         key = f"parameters.{name}"
         rd.identifier(name, key)
         if name in _RESERVED_NAMES:
-            rd.fail(key, f"{name!r} is reserved in expressions (parser and functions: "
-                    f"{', '.join(sorted(_RESERVED_NAMES))}); choose another name")
+            rd.fail(key, f"{name!r} is reserved in expressions (functions and constants: "
+                    f"{', '.join(sorted(_RESERVED_NAMES, key=str.lower))}); choose another name")
         t = rd.table(entry, key, {"value", "unit", "description", "source"}, set())
         value = rd.number(t["value"], f"{key}.value")
-        unit = rd.string(t["unit"], f"{key}.unit")
-        desc = rd.string(t["description"], f"{key}.description")
-        source = rd.string(t["source"], f"{key}.source")
+        unit = rd.text(t["unit"], f"{key}.unit")
+        desc = rd.text(t["description"], f"{key}.description")
+        source = rd.text(t["source"], f"{key}.source")
         if not source.strip():
             rd.fail(f"{key}.source", "must say where the value comes from")
         if name == "g" and value <= 0:
