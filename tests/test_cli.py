@@ -141,7 +141,12 @@ def test_robots_lists_the_builtin_robots():
 
 
 def test_usage_errors_exit_2_without_traceback():
-    for args in ([], ["derive", "--format", "pdf"], ["no_such_command"]):
+    bare = appell()
+    assert bare.returncode == 2 and "usage: appell" in bare.stderr
+    assert all(c in bare.stderr for c in ("derive", "simulate", "emulate"))  # the commands
+    for args, prog in ((["derive", "--format", "pdf"], "appell derive"),
+                       (["no_such_command"], "appell")):
         result = appell(*args)
         assert result.returncode == 2 and "Traceback" not in result.stderr
-        assert "usage: appell" in result.stderr
+        assert result.stderr.startswith("appell: error: ") and result.stderr.count("\n") == 1
+        assert f"(see '{prog} --help')" in result.stderr

@@ -13,21 +13,38 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from .errors import AppellError
-from .files import write_text
+from .options import MAX_SEED, finite, fraction, integer, nonnegative, positive
+
+METHODS = ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA", "rk4")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its errors as the one ``appell: error:`` line every error gets."""
+
+    def error(self, message):
+        sys.stderr.write(f"appell: error: {message} (see '{self.prog} --help')\n")
+        sys.exit(2)
+
+
+def _seed(p) -> None:
+    p.add_argument("--seed", type=integer(0, MAX_SEED), default=0,
+                   help="random seed of the draws (default 0)")
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="appell", description="Exact dynamic models of wheeled "
-                                "mobile robots by Appell's and Maggi's equations.")
+    p = _Parser(prog="appell", description="Exact dynamic models of wheeled "
+                "mobile robots by Appell's and Maggi's equations.")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     d = sub.add_parser("derive", help="derive and print a robot's model M, C, F, Q")
     d.add_argument("robot", nargs="?", default="amigobot",
                    help="built-in robot name or path to a robot file (default: amigobot)")
-    d.add_argument("--format", choices=["text", "latex", "json"], default="text")
-    d.add_argument("--output", "-o", type=Path, help="write to FILE instead of standard output")
+    d.add_argument("--format", choices=["text", "latex", "json"],
+                   help="text (default), latex or json; with --output, the file's extension "
+                   "(.txt, .tex, .json) chooses it")
+    d.add_argument("--output", "-o", metavar="FILE",
+                   help="write to FILE (.txt, .tex or .json) instead of standard output")
     v = sub.add_parser("verify", help="check the model against Lagrange's and Kane's equations")
     v.add_argument("robot", nargs="?", default="amigobot")
     v.add_argument("--numeric", action="store_true",
@@ -40,12 +57,14 @@ def _parser() -> argparse.ArgumentParser:
                    help="built-in robot name or path to a robot file (default: amigobot)")
     e.add_argument("--host", default="127.0.0.1",
                    help="address to listen on (default 127.0.0.1: this machine only)")
-    e.add_argument("--port", type=int, default=8101,
+    e.add_argument("--port", type=integer(0, 65535), default=8101,
                    help="TCP port of the first robot (default 8101); robot i listens on PORT+i")
-    e.add_argument("--robots", type=int, default=1, help="how many robots (default 1)")
-    e.add_argument("--log", type=Path, help="CSV of commanded and actual wheel speeds, "
-                   "torques, pose and recovered friction forces, every 10 ms")
-    e.add_argument("--duration", type=float, help="stop after this many seconds")
+    e.add_argument("--robots", type=integer(1, 100), default=1,
+                   help="how many robots (default 1, at most 100)")
+    e.add_argument("--log", metavar="CSV", help="CSV of commanded and actual wheel speeds, "
+                   "torques, pose and recovered friction forces, every 10 ms (written when "
+                   "the emulator stops)")
+    e.add_argument("--duration", type=positive, help="stop after this many seconds")
     e.add_argument("--quiet", action="store_true", help="do not log client events")
     sub.add_parser("robots", help="list the built-in robots")
     return p
@@ -54,11 +73,12 @@ def _parser() -> argparse.ArgumentParser:
 def _motion_options(p, what: str) -> None:
     p.add_argument("robot", nargs="?", default="amigobot",
                    help="built-in robot name or path to a robot file (default: amigobot)")
-    p.add_argument("--output", "-o", type=Path, help=f"write the {what} (CSV, SI units) to FILE")
-    p.add_argument("--plot", type=Path, help="draw path, speeds, torques and friction use "
+    p.add_argument("--output", "-o", metavar="CSV",
+                   help=f"write the {what} (CSV, SI units) to FILE ('-': standard output)")
+    p.add_argument("--plot", metavar="FILE", help="draw path, speeds, torques and friction use "
                    "(.png, .pdf or .svg)")
-    p.add_argument("--contacts", type=Path, help="write the recovered contact forces, normal "
-                   "loads and friction use to a CSV")
+    p.add_argument("--contacts", metavar="CSV", help="write the recovered contact forces, "
+                   "normal loads and friction use to a CSV")
     p.add_argument("--no-load-transfer", action="store_true",
                    help="use the static normal loads instead of Newton-Euler along the motion")
     p.add_argument("--backend", choices=["auto", "c", "numpy"], default="auto")
@@ -70,34 +90,36 @@ def _motion_parsers(sub) -> None:
     s.add_argument("--torques", required=True,
                    help="constant drive torques 'M1,M2' in N m, or a CSV table with columns "
                    "t and one per input (interpolated linearly)")
-    s.add_argument("--duration", type=float, default=10.0, help="seconds (default 10)")
-    s.add_argument("--dt", type=float, default=0.01,
-                   help="output sampling, and the step of --method rk4 (default 0.01 s)")
-    s.add_argument("--method", default="DOP853",
-                   help="DOP853 (default), RK45, Radau, ... (scipy solve_ivp) or rk4")
+    s.add_argument("--duration", type=positive, default=10.0, help="seconds (default 10)")
+    s.add_argument("--dt", type=positive, default=0.01,
+                   help="output sampling, and the step of --method rk4 (default 0.01 s); "
+                   "--duration must be a whole number of steps")
+    s.add_argument("--method", default="DOP853", choices=METHODS,
+                   help="DOP853 (default), RK45, RK23, Radau, BDF, LSODA (scipy solve_ivp) "
+                   "or rk4")
     s.add_argument("--initial", default="",
                    help="start values NAME=VALUE,... of coordinates and speeds (default 0)")
-    s.add_argument("--sign-smoothing", type=float, default=1e-4, metavar="SPEED",
+    s.add_argument("--sign-smoothing", type=nonnegative, default=1e-4, metavar="SPEED",
                    help="rolling resistance sign(w) -> tanh(w/SPEED), in rad/s, so that the "
                    "integrator steps over w = 0 (default 1e-4; 0 = the exact sign)")
-    s.add_argument("--batch", type=int, metavar="N",
+    s.add_argument("--batch", type=integer(1, 10**8), metavar="N",
                    help="simulate N robots at once (RK4 steps of --dt, constant torques); "
                    "--output gets each robot's final state and parameters")
-    s.add_argument("--vary", type=float, default=0.0, metavar="FRACTION",
+    s.add_argument("--vary", type=fraction, default=0.0, metavar="FRACTION",
                    help="with --batch: draw each mass and inertia within +-FRACTION")
-    s.add_argument("--seed", type=int, default=0, help="with --batch --vary: random seed")
+    _seed(s)
     i = sub.add_parser("inverse", help="inverse dynamics: the torques a prescribed motion needs")
     _motion_options(i, "motion t, q, u and the torques")
     i.add_argument("--trajectory", default="figure8",
                    help="figure8 (default), circle, line, or a CSV: timed waypoints t,x,y "
                    "(a path), or t and the wheel angles (e.g. t,alpha1,alpha2)")
-    i.add_argument("--duration", type=float, help="seconds (default: the path's own)")
-    i.add_argument("--dt", type=float, default=0.01, help="sampling (default 0.01 s)")
-    i.add_argument("--size", type=float, help="figure8: half-width a in m (default 1)")
-    i.add_argument("--period", type=float, help="figure8: period in s (default 20)")
-    i.add_argument("--radius", type=float, help="circle: radius in m (default 0.5)")
-    i.add_argument("--speed", type=float, help="circle, line: speed in m/s")
-    i.add_argument("--heading", type=float, help="line: heading in rad (default 0)")
+    i.add_argument("--duration", type=positive, help="seconds (default: the path's own)")
+    i.add_argument("--dt", type=positive, default=0.01, help="sampling (default 0.01 s)")
+    i.add_argument("--size", type=positive, help="figure8: half-width a in m (default 1)")
+    i.add_argument("--period", type=positive, help="figure8: period in s (default 20)")
+    i.add_argument("--radius", type=positive, help="circle: radius in m (default 0.5)")
+    i.add_argument("--speed", type=positive, help="circle, line: speed in m/s")
+    i.add_argument("--heading", type=finite, help="line: heading in rad (default 0)")
 
 
 def _control_options(p) -> None:
@@ -105,16 +127,17 @@ def _control_options(p) -> None:
                    help="built-in robot name or path to a robot file (default: amigobot)")
     p.add_argument("--trajectory", default="figure8",
                    help="figure8 (default), circle, line, or a CSV of timed waypoints t,x,y")
-    p.add_argument("--mismatch", type=float, default=0.0, metavar="F",
+    p.add_argument("--mismatch", type=fraction, default=0.0, metavar="F",
                    help="draw each mass and inertia of the simulated plant within +-F "
                    "(e.g. 0.2); the controller keeps the nominal model")
-    p.add_argument("--seed", type=int, default=0, help="random seed of the draws (default 0)")
-    p.add_argument("--period", type=float, default=0.01,
+    _seed(p)
+    p.add_argument("--period", type=positive, default=0.01,
                    help="control sample period in s, zero-order hold (default 0.01)")
-    p.add_argument("--duration", type=float, help="seconds of the path (default: its own)")
-    p.add_argument("--k-p", dest="k_p", type=float, help="wheel-angle gain, 1/s^2 (default 25)")
-    p.add_argument("--k-d", dest="k_d", type=float, help="wheel-speed gain, 1/s (default 10)")
-    p.add_argument("--adapt", type=float, help="adaptation rate of the adaptive controller "
+    p.add_argument("--duration", type=positive, help="seconds of the path (default: its own)")
+    p.add_argument("--k-p", dest="k_p", type=positive,
+                   help="wheel-angle gain, 1/s^2 (default 25)")
+    p.add_argument("--k-d", dest="k_d", type=positive, help="wheel-speed gain, 1/s (default 10)")
+    p.add_argument("--adapt", type=positive, help="adaptation rate of the adaptive controller "
                    "(default 200)")
 
 
@@ -123,42 +146,58 @@ def _control_parsers(sub) -> None:
     _control_options(t)
     t.add_argument("--controller", default="computed-torque",
                    help="computed-torque (default), adaptive, pd or kinematic")
-    t.add_argument("--plot", type=Path, help="path, errors, torques, friction use (.png/.pdf/.svg)")
-    t.add_argument("--animate", type=Path, help="a GIF of the robot following the path")
-    t.add_argument("--output", "-o", type=Path, help="the run as CSV (SI units)")
+    t.add_argument("--plot", metavar="FILE",
+                   help="path, errors, torques, friction use (.png/.pdf/.svg)")
+    t.add_argument("--animate", metavar="GIF", help="a GIF of the robot following the path")
+    t.add_argument("--output", "-o", metavar="CSV",
+                   help="the run as CSV (SI units; '-': standard output)")
     t.add_argument("--format", choices=["text", "json"], default="text")
-    t.add_argument("--pose-noise", type=float, default=0.0, metavar="M",
+    t.add_argument("--pose-noise", type=nonnegative, default=0.0, metavar="M",
                    help="measurement noise on x, y (standard deviation, m)")
-    t.add_argument("--heading-noise", type=float, default=0.0, metavar="RAD")
-    t.add_argument("--speed-noise", type=float, default=0.0, metavar="RAD_PER_S")
-    t.add_argument("--encoder-ticks", type=int, metavar="N",
+    t.add_argument("--heading-noise", type=nonnegative, default=0.0, metavar="RAD")
+    t.add_argument("--speed-noise", type=nonnegative, default=0.0, metavar="RAD_PER_S")
+    t.add_argument("--encoder-ticks", type=integer(1, 2**30), metavar="N",
                    help="quantize the wheel angles to N ticks per turn (speeds from ticks)")
     s = sub.add_parser("study", help="Monte Carlo of controllers over parameter uncertainty "
                        "(Dask)")
     _control_options(s)
     s.add_argument("--controller", default="computed-torque,adaptive",
                    help="comma-separated controllers (default computed-torque,adaptive)")
-    s.add_argument("--samples", type=int, default=100, help="plants drawn (default 100)")
+    s.add_argument("--samples", type=integer(1, 10**6), default=100,
+                   help="plants drawn (default 100, at most 10^6)")
     s.add_argument("--scheduler", default=None,
                    help="a Dask scheduler ADDRESS; default: a LocalCluster on this machine; "
                    "'single' runs in this process")
     s.add_argument("--kp-grid", help="also vary the wheel-angle gain over these values")
     s.add_argument("--no-slip-check", action="store_true",
                    help="skip the friction-force recovery (faster)")
-    s.add_argument("--plot", type=Path, help="error distribution per controller")
-    s.add_argument("--output", "-o", type=Path, help="every run's parameters and metrics (CSV)")
+    s.add_argument("--plot", metavar="FILE", help="error distribution per controller")
+    s.add_argument("--output", "-o", metavar="CSV",
+                   help="every run's parameters and metrics (CSV; '-': standard output)")
 
 
-def write_output(text: str, path: Path | None) -> None:
-    """Write atomically: a failed run never leaves a half-written or emptied file."""
-    write_text(text, path)
+#: The format of ``appell derive`` that each output extension stands for.
+DERIVE_EXTENSIONS = {".txt": "text", ".tex": "latex", ".json": "json"}
 
 
 def _derive(args) -> int:
     from . import derive, load_robot
+    from .files import Outputs, check_target
     from .printing import FORMATS
-    model = derive(load_robot(args.robot))
-    write_output(FORMATS[args.format](model), args.output)
+    target = check_target(args.output, "--output", tuple(DERIVE_EXTENSIONS), stdout=True)
+    fmt = args.format or "text"
+    if target is not None and target.path is not None:
+        implied = DERIVE_EXTENSIONS[target.path.suffix.lower()]
+        if args.format is not None and args.format != implied:
+            raise AppellError(f"--output {args.output}: the extension says {implied}, "
+                              f"--format says {args.format}")
+        fmt = implied
+    text = FORMATS[fmt](derive(load_robot(args.robot)))
+    if target is None:
+        sys.stdout.write(text)
+    else:
+        with Outputs() as outputs:
+            outputs.add_text(target, text)
     return 0
 
 
@@ -170,28 +209,32 @@ def _verify(args) -> int:
     return 0 if report.ok else 1
 
 
+def _report(text: str, args) -> int:
+    """The report in words: on standard output, or standard error when the data went
+    there (``--output -``)."""
+    stream = sys.stderr if getattr(args, "output", None) == "-" else sys.stdout
+    stream.write(text)
+    return 0
+
+
 def _simulate(args) -> int:
     from .motion import run_simulate
-    sys.stdout.write(run_simulate(args))
-    return 0
+    return _report(run_simulate(args), args)
 
 
 def _inverse(args) -> int:
     from .motion import run_inverse
-    sys.stdout.write(run_inverse(args))
-    return 0
+    return _report(run_inverse(args), args)
 
 
 def _track(args) -> int:
     from .control.commands import run_track
-    sys.stdout.write(run_track(args))
-    return 0
+    return _report(run_track(args), args)
 
 
 def _study(args) -> int:
     from .control.commands import run_study
-    sys.stdout.write(run_study(args))
-    return 0
+    return _report(run_study(args), args)
 
 
 def _emulate(args) -> int:
@@ -199,10 +242,11 @@ def _emulate(args) -> int:
     import logging
 
     from .emulator.server import serve
-    if args.robots < 1 or not 0 <= args.port <= 65535 - args.robots + 1:
-        raise AppellError("--robots must be at least 1 and --port + --robots - 1 a valid port")
-    if args.duration is not None and args.duration <= 0:
-        raise AppellError("--duration must be positive")
+    from .files import CSV, check_targets
+    if args.port and args.port + args.robots - 1 > 65535:
+        raise AppellError(f"--port {args.port} + --robots {args.robots} - 1 is not a valid "
+                          "port (at most 65535)")
+    log = check_targets(args, {"log": CSV})["log"]
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
                         format="appell emulate: %(message)s", stream=sys.stderr)
 
@@ -212,7 +256,7 @@ def _emulate(args) -> int:
         print(f"appell emulate: {emu.world.spec.name} x {len(ports)} listening on {where}",
               flush=True)
     try:
-        asyncio.run(serve(args.robot, args.robots, args.host, args.port, args.log,
+        asyncio.run(serve(args.robot, args.robots, args.host, args.port, log,
                           args.duration, ready))
     except OSError as exc:
         raise AppellError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}"
@@ -228,7 +272,11 @@ def _robots(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    if not (sys.argv[1:] if argv is None else argv):
+        parser.print_help(sys.stderr)          # bare `appell`: the commands
+        return 2
+    args = parser.parse_args(argv)
     try:
         commands = {"derive": _derive, "verify": _verify, "simulate": _simulate,
                     "inverse": _inverse, "track": _track, "study": _study, "emulate": _emulate,

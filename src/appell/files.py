@@ -1,53 +1,262 @@
-"""Writing output files atomically: a failed run never leaves a half-written or emptied file."""
+"""Writing output files safely: checked before a run, written whole, never a special file.
+
+Two levels:
+
+* :func:`replace_atomically` (the Python API's writers use it): one file, made by
+  writing a temporary beside it and renaming it over the target, so a failure never
+  leaves a half-written or emptied file.
+* :class:`Outputs` (the commands use it): every output of a command checked with
+  :func:`check_target` before the run starts, staged after the run has succeeded and
+  renamed into place together, so a run that fails anywhere, even while drawing its
+  last plot, leaves every existing file as it was.
+
+A target that exists must be a regular file.  A symbolic link is followed to the
+regular file it names, which is replaced and the link kept; a link to a missing file
+or to anything other than a regular file is refused.  A directory, FIFO, device or
+socket is never replaced.  ``-`` (where a command allows it) means standard output.
+"""
 from __future__ import annotations
 
 import csv
 import io
 import os
+import shutil
+import stat
 import sys
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import AppellError
+from .tables import kind_of
+
+STDOUT = "-"
 
 
-def replace_atomically(path: Path | str, write, suffix: str = ".tmp") -> None:
+@dataclass(frozen=True)
+class Target:
+    """Where one output goes: ``path`` is the regular file replaced (a symbolic link
+    resolved), or None for standard output; ``name`` is what the user wrote."""
+    name: str
+    path: Path | None
+    option: str = ""
+
+    def __str__(self) -> str:
+        return "standard output" if self.path is None else self.name
+
+
+def _fail(option: str, name: str, reason: str):
+    where = f"{option} {name}" if option else name
+    raise AppellError(f"{where}: cannot write: {reason}")
+
+
+def resolve_target(name: str | Path, option: str = "") -> Path:
+    """The regular file that writing ``name`` replaces (or creates), after every check
+    that can be made before writing: the directory exists and is writable, and an
+    existing target is a regular file or a symbolic link to one."""
+    name = str(name)
+    if not name or "\0" in name:
+        _fail(option, repr(name), "not a file name")
+    path = Path(name)
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        _fail(option, name, exc.strerror or str(exc))
+    if st is not None and stat.S_ISLNK(st.st_mode):
+        real = Path(os.path.realpath(path))
+        try:
+            target = os.stat(real)
+        except OSError:
+            _fail(option, name, f"a symbolic link to {real}, which does not exist "
+                  "(appell follows links only to existing regular files)")
+        if not stat.S_ISREG(target.st_mode):
+            _fail(option, name, f"a symbolic link to {real}, which is {kind_of(target.st_mode)}")
+        path = real
+    elif st is not None and not stat.S_ISREG(st.st_mode):
+        _fail(option, name, f"it is {kind_of(st.st_mode)}, not a regular file")
+    directory = path.parent if str(path.parent) else Path(".")
+    if not directory.is_dir():
+        _fail(option, name, f"the directory {directory} does not exist")
+    if not os.access(directory, os.W_OK | os.X_OK):
+        _fail(option, name, f"the directory {directory} is not writable")
+    return path
+
+
+def check_target(name, option: str, extensions: tuple[str, ...], stdout: bool = False
+                 ) -> Target | None:
+    """Check an output option before a run: None when not given; ``-`` for standard
+    output where ``stdout`` allows it; else the extension must be one of ``extensions``."""
+    if name is None:
+        return None
+    name = str(name)
+    if name == STDOUT:
+        if not stdout:
+            raise AppellError(f"{option}: '-' (standard output) is not possible here; "
+                              "give a file name")
+        return Target(name, None, option)
+    path = resolve_target(name, option)
+    suffix = Path(name).suffix.lower()
+    if extensions and suffix not in extensions:
+        shown = ", ".join(extensions)
+        raise AppellError(f"{option} {name}: unknown extension {suffix or '(none)'!r}; "
+                          f"use {shown}")
+    return Target(name, path, option)
+
+
+def _default_mode() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask              # as an ordinary open() would, not mkstemp's 0600
+
+
+def _stage(path: Path | None, write) -> str:
+    """Write a temporary with ``write(temporary_path)`` beside ``path`` (or in the temporary
+    directory for standard output); its name ends in the target's extension."""
+    directory = (path.parent if str(path.parent) else Path(".")) if path else None
+    suffix = ".tmp" + (path.suffix if path else "")
+    prefix = f".{path.name}." if path else "appell-stdout."
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix=prefix, suffix=suffix)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.chmod(tmp, _default_mode())
+    except BaseException:
+        discard(tmp)
+        raise
+    return tmp
+
+
+def discard(tmp: str) -> None:
+    """Remove a staged temporary (gone already is fine)."""
+    try:
+        os.unlink(tmp)
+    except OSError:
+        pass
+
+
+def _install(tmp: str, target: Target) -> None:
+    if target.path is None:
+        sys.stdout.flush()
+        with open(tmp, "rb") as f:
+            shutil.copyfileobj(f, sys.stdout.buffer)
+        sys.stdout.buffer.flush()
+        discard(tmp)
+        return
+    resolve_target(target.path, target.option)     # still a regular file (or absent)?
+    os.replace(tmp, target.path)
+
+
+def open_staged(target: Target):
+    """(file, temporary path) of a text file to write bit by bit (a run log) and then
+    :func:`install`: the target is replaced only when the writing is done."""
+    tmp = _stage(target.path, lambda tmp: None)
+    try:
+        return open(tmp, "w", newline="", encoding="utf-8"), tmp
+    except OSError as exc:
+        discard(tmp)
+        _fail(target.option, target.name, exc.strerror or str(exc))
+
+
+def install(tmp: str, target: Target) -> None:
+    """Put a staged temporary in place of its target."""
+    try:
+        _install(tmp, target)
+    except OSError as exc:
+        discard(tmp)
+        _fail(target.option, target.name, exc.strerror or str(exc))
+
+
+class Outputs:
+    """The outputs of one command, written together once the run has succeeded.
+
+        outputs = Outputs()
+        outputs.add(target, lambda tmp: figure.savefig(tmp))   # staged, nothing replaced
+        outputs.commit()                                       # all renamed into place
+
+    :meth:`add` writes a temporary at once (so a failing writer fails before any file
+    is replaced); :meth:`commit` renames them all; :meth:`abort` (also on leaving a
+    ``with`` block by an exception) removes them.
+    """
+
+    def __init__(self):
+        self._staged: list[tuple[str, Target]] = []
+
+    def add(self, target: Target | None, write) -> None:
+        if target is None:
+            return
+        try:
+            self._staged.append((_stage(target.path, write), target))
+        except OSError as exc:
+            self.abort()
+            _fail(target.option, target.name, exc.strerror or str(exc))
+        except BaseException:
+            self.abort()
+            raise
+
+    def add_text(self, target: Target | None, text: str) -> None:
+        def write(tmp):
+            with open(tmp, "w", encoding="utf-8", newline="") as f:
+                f.write(text)
+        self.add(target, write)
+
+    def commit(self) -> list[Target]:
+        done = []
+        try:
+            while self._staged:
+                tmp, target = self._staged.pop(0)
+                install(tmp, target)
+                done.append(target)
+        finally:
+            self.abort()
+        return done
+
+    def abort(self) -> None:
+        for tmp, _ in self._staged:
+            discard(tmp)
+        self._staged.clear()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, value, tb):
+        if kind is None:
+            self.commit()
+        else:
+            self.abort()
+        return False
+
+
+def distinct(*targets: Target | None) -> None:
+    """Two options must not name the same file."""
+    seen: dict[Path, Target] = {}
+    for t in targets:
+        if t is None or t.path is None:
+            continue
+        key = t.path.resolve()
+        if key in seen:
+            raise AppellError(f"{seen[key].option} and {t.option} both write {t.name}")
+        seen[key] = t
+
+
+def replace_atomically(path: Path | str, write) -> None:
     """Make ``path`` by ``write(temporary_path)`` then a rename: never half-written.
 
-    A failure leaves no temporary behind and raises AppellError naming the path.
+    A failure leaves no temporary behind and raises AppellError naming the path; a
+    target that is not a regular file (or a link to one) is refused.
     """
-    path = Path(path)
-    directory = path.parent if str(path.parent) else Path(".")
-    tmp = None
-    try:
-        fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=suffix)
-        os.close(fd)
-        write(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)    # as an ordinary open() would, not mkstemp's 0600
-        os.replace(tmp, path)
-        tmp = None
-    except OSError as exc:
-        raise AppellError(f"cannot write {path}: {exc.strerror or exc}") from None
-    finally:
-        if tmp is not None:              # e.g. FILE is a directory: leave no temporary behind
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
+    with Outputs() as outputs:
+        outputs.add(Target(str(path), resolve_target(path)), write)
 
 
 def write_text(text: str, path: Path | str | None) -> None:
-    """Write ``text`` to ``path`` (standard output when None), atomically."""
-    if path is None:
+    """Write ``text`` to ``path`` (standard output when None or '-'), atomically."""
+    if path is None or str(path) == STDOUT:
         sys.stdout.write(text)
         return
-
-    def write(tmp):
-        with open(tmp, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
-    replace_atomically(path, write)
+    with Outputs() as outputs:
+        outputs.add_text(Target(str(path), resolve_target(path)), text)
 
 
 def csv_text(columns, rows) -> str:
@@ -60,3 +269,19 @@ def csv_text(columns, rows) -> str:
 
 def write_csv(columns, rows, path) -> None:
     write_text(csv_text(columns, rows), path)
+
+
+CSV = (".csv",)
+PLOT = (".png", ".pdf", ".svg")
+GIF = (".gif",)
+
+
+def check_targets(args, kinds: dict[str, tuple[str, ...]]) -> dict[str, Target | None]:
+    """Check every output option of a command before its run: ``kinds`` maps an
+    attribute of ``args`` (``output`` for ``--output``) to its extensions.  Only
+    ``--output`` may be ``-`` (standard output)."""
+    targets = {attr: check_target(getattr(args, attr, None), "--" + attr.replace("_", "-"),
+                                  extensions, stdout=attr == "output")
+               for attr, extensions in kinds.items()}
+    distinct(*targets.values())
+    return targets

@@ -13,55 +13,70 @@ from scipy.integrate import simpson
 from .errors import AppellError
 
 
-def _prepare(args):
-    from . import derive, load_robot
+def _prepare(args, spec):
+    from . import derive
     from .numeric import compile_model
-    model = derive(load_robot(args.robot))
+    model = derive(spec)
     return model, compile_model(model, backend=args.backend)
 
 
-def _numbers(text: str, option: str) -> list[float]:
-    try:
-        return [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise AppellError(f"{option}: {text!r} is not a comma-separated list of numbers") from None
+def _targets(args):
+    """Every output checked before the run (appell.files)."""
+    from .files import CSV, PLOT, check_targets
+    return check_targets(args, {"output": CSV, "plot": PLOT, "contacts": CSV})
+
+
+def _input_names(spec) -> list[str]:
+    return [w.torque for w in spec.wheels if w.driven]
+
+
+def _sample_bytes(spec) -> int:
+    """Memory one recorded sample costs along the way: the motion, the recovered
+    contact forces, the CSV text and the plot (a generous estimate)."""
+    columns = 1 + 2 * len(spec.coordinate_names) + len(_input_names(spec))
+    contacts = 4 * len(spec.wheels) + len(spec.passive_castors)
+    return 8 * 12 * (columns + contacts) + 24 * columns
+
+
+def check_run_size(spec, samples: int, what: str, advice: str) -> None:
+    """A single run of ``samples`` recorded samples fits the limits (appell.options)."""
+    from .options import check_memory, check_samples
+    check_samples(samples, what, advice)
+    check_memory(samples * _sample_bytes(spec), what, advice)
 
 
 def parse_torques(text: str, input_names):
     """'0.05,0.02' -> constants; otherwise the path of a CSV torque table."""
-    try:
-        values = [float(v) for v in text.split(",")]
-    except ValueError:
-        path = Path(text)
-        if not path.is_file():
-            raise AppellError(f"--torques: {text!r} is neither numbers ({','.join(input_names)}) "
-                              "nor an existing CSV file") from None
-        return path
-    if len(values) != len(input_names):
-        raise AppellError(f"--torques: expected {len(input_names)} values "
-                          f"({', '.join(input_names)}), got {len(values)}")
-    return values
+    from .options import number_list
+    if Path(text).suffix.lower() == ".csv" or Path(text).exists():
+        if not Path(text).exists():
+            raise AppellError(f"--torques: {text!r} is neither numbers "
+                              f"({','.join(input_names)}) nor an existing CSV file")
+        return Path(text)
+    return number_list(text, "--torques", len(input_names), names=list(input_names))
 
 
 def parse_initial(text: str, compiled) -> tuple[np.ndarray, np.ndarray]:
     """'beta=0.3,alpha1_dot=2' -> (q0, u0); everything else 0."""
+    from .options import number_list
     q0, u0 = np.zeros(compiled.n), np.zeros(compiled.m)
-    for item in filter(None, (s.strip() for s in text.split(","))):
+    items = list(filter(None, (s.strip() for s in text.split(","))))
+    if len(items) > compiled.n + compiled.m:
+        raise AppellError(f"--initial: {len(items)} values for {compiled.n + compiled.m} "
+                          "coordinates and speeds")
+    for item in items:
         name, eq, value = item.partition("=")
         name = name.strip()
         if not eq:
-            raise AppellError(f"--initial: {item!r} is not NAME=VALUE")
-        try:
-            v = float(value)
-        except ValueError:
-            raise AppellError(f"--initial: {name} = {value!r} is not a number") from None
+            raise AppellError(f"--initial: {item[:40]!r} is not NAME=VALUE")
+        v = number_list(value, f"--initial {name[:40]}", 1)[0]
         if name in compiled.coordinate_names:
             q0[compiled.coordinate_names.index(name)] = v
         elif name in compiled.speed_names:
             u0[compiled.speed_names.index(name)] = v
         else:
-            raise AppellError(f"--initial: {name!r} is not a coordinate or independent speed "
-                              f"of {compiled.name} ({', '.join(compiled.coordinate_names)}; "
+            raise AppellError(f"--initial: {name[:40]!r} is not a coordinate or independent "
+                              f"speed of {compiled.name} ({', '.join(compiled.coordinate_names)}; "
                               f"{', '.join(compiled.speed_names)})")
     return q0, u0
 
@@ -86,8 +101,9 @@ def pose_lines(compiled, motion) -> list[str]:
     return [f"final pose: {final} (m, rad); path length {length:.4g} m"]
 
 
-def _finish(args, model, compiled, motion, head: list[str], reference=None) -> str:
+def _finish(args, targets, model, compiled, motion, head: list[str], reference=None) -> str:
     from .contact import contact_forces, slip_report
+    from .files import Outputs, csv_text
     lines = list(head)
     lines += pose_lines(compiled, motion)
     for j, name in enumerate(motion.input_names):
@@ -97,32 +113,51 @@ def _finish(args, model, compiled, motion, head: list[str], reference=None) -> s
     lines += energy_lines(compiled, motion)
     forces = contact_forces(model, compiled, motion, load_transfer=not args.no_load_transfer)
     lines.append(slip_report(forces).rstrip())
-    if args.output:
-        motion.to_csv(args.output)
-        lines.append(f"wrote {args.output} ({len(motion.t)} rows: {','.join(motion.columns)})")
-    if args.contacts:
-        forces.to_csv(args.contacts)
-        lines.append(f"wrote {args.contacts} (contact forces)")
-    if args.plot:
-        from .plotting import plot_motion
-        plot_motion(motion, forces, reference, title=head[0], path=args.plot)
-        lines.append(f"wrote {args.plot}")
+    with Outputs() as outputs:          # every file, or none: after the whole run
+        outputs.add_text(targets["output"], csv_text(motion.columns, motion.table()))
+        outputs.add(targets["contacts"], forces.to_csv)
+        if targets["plot"]:
+            from .plotting import plot_motion
+            outputs.add(targets["plot"], lambda tmp: plot_motion(
+                motion, forces, reference, title=head[0], path=tmp))
+    if targets["output"]:
+        lines.append(f"wrote {targets['output']} ({len(motion.t)} rows: "
+                     f"{','.join(motion.columns)})")
+    if targets["contacts"]:
+        lines.append(f"wrote {targets['contacts']} (contact forces)")
+    if targets["plot"]:
+        lines.append(f"wrote {targets['plot']}")
     return "\n".join(lines) + "\n"
 
 
 def run_simulate(args) -> str:
+    from . import load_robot
+    from .options import MAX_ROBOT_STEPS, check_memory, whole_steps
     from .simulate import simulate
-    if args.duration <= 0 or args.dt <= 0:
-        raise AppellError("--duration and --dt must be positive")
-    if args.sign_smoothing < 0:
-        raise AppellError("--sign-smoothing must not be negative")
-    model, compiled = _prepare(args)
-    torques = parse_torques(args.torques, compiled.input_names)
+    targets = _targets(args)
+    if args.batch is not None and (targets["plot"] or targets["contacts"]):
+        raise AppellError("--plot and --contacts are for single runs; use --output with --batch")
+    spec = load_robot(args.robot)
+    steps = whole_steps(args.duration, args.dt, "--duration", "--dt")
+    torques = parse_torques(args.torques, _input_names(spec))
+    if args.batch is None:
+        check_run_size(spec, steps + 1, f"--duration {args.duration:g} at --dt {args.dt:g}",
+                       "raise --dt or shorten --duration")
+    else:
+        if isinstance(torques, Path):
+            raise AppellError("--batch takes constant --torques, not a table")
+        if args.batch * steps > MAX_ROBOT_STEPS:
+            raise AppellError(f"--batch {args.batch} x {steps} steps is {args.batch * steps:.3g} "
+                              f"robot-steps, more than the limit of {MAX_ROBOT_STEPS:.0e}; "
+                              "lower --batch, raise --dt or shorten --duration")
+        per_robot = 8 * (6 * len(spec.coordinate_names) + 3 * len(spec.parameters) + 8) + 400
+        check_memory(args.batch * per_robot, f"--batch {args.batch}", "lower --batch")
+    model, compiled = _prepare(args, spec)
     q0, u0 = parse_initial(args.initial, compiled)
     if "sign_smoothing_speed" in compiled.parameter_names:
         compiled = compiled.with_parameters(sign_smoothing_speed=args.sign_smoothing)
     if args.batch is not None:
-        return _simulate_batch(args, model, compiled, torques, q0, u0)
+        return _simulate_batch(args, targets, model, compiled, torques, q0, u0)
     motion = simulate(compiled, q0, u0, torques, args.duration, method=args.method,
                       dt=args.dt)
     what = (f"torques from {torques}" if isinstance(torques, Path) else "torques " +
@@ -132,18 +167,14 @@ def run_simulate(args) -> str:
               else "")
     head = [f"appell simulate {compiled.name}: {args.duration:g} s by {args.method}, {what}"
             f" ({compiled.backend} backend{smooth})"]
-    return _finish(args, model, compiled, motion, head)
+    return _finish(args, targets, model, compiled, motion, head)
 
 
-def _simulate_batch(args, model, compiled, torques, q0, u0) -> str:
+def _simulate_batch(args, targets, model, compiled, torques, q0, u0) -> str:
     import time
 
-    from .files import write_csv
+    from .files import Outputs, csv_text
     from .simulate import draw_parameters, inertial_parameters, simulate_batch
-    if args.batch < 1:
-        raise AppellError("--batch must be at least 1")
-    if isinstance(torques, Path):
-        raise AppellError("--batch takes constant --torques, not a table")
     varied = inertial_parameters(model) if args.vary else ()
     P = draw_parameters(compiled, varied, args.vary, args.batch, args.seed, model=model)
     clock = time.perf_counter()
@@ -153,7 +184,7 @@ def _simulate_batch(args, model, compiled, torques, q0, u0) -> str:
     steps = args.batch * int(round(args.duration / args.dt))
     lines = [f"appell simulate {compiled.name}: {args.batch} robots, {args.duration:g} s in "
              f"RK4 steps of {args.dt:g} s ({compiled.backend} backend): {steps:.3g} "
-             f"robot-steps in {wall:.3g} s ({steps / wall:.3g} robot-steps/s)"]
+             f"robot-steps in {wall:.3g} s ({steps / max(wall, 1e-9):.3g} robot-steps/s)"]
     if varied:
         lines.append(f"each of {', '.join(varied)} drawn within +-{args.vary:g} "
                      f"(seed {args.seed}); normal loads from the statics of each draw")
@@ -168,61 +199,63 @@ def _simulate_batch(args, model, compiled, torques, q0, u0) -> str:
         lines.append(f"{int(runs.failed.sum())} robot(s) stopped early (non-finite state or "
                      f"singular M): rows {np.flatnonzero(runs.failed)[:10].tolist()}")
     lines.append("(contact forces and slip are checked for single runs, not batches)")
-    if args.output:
+    if targets["output"]:
         shown = list(varied) + ([s.normal_load.name for s in model.system.supports]
                                 if varied else [])
         cols, rows = runs.final_table(
             {n: P[:, compiled.parameter_names.index(n)] for n in shown})
-        write_csv(cols, rows, args.output)
-        lines.append(f"wrote {args.output} ({args.batch} rows: {','.join(cols)})")
-    if args.plot:
-        raise AppellError("--plot is for single runs; use --output with --batch")
+        with Outputs() as outputs:
+            outputs.add_text(targets["output"], csv_text(cols, rows))
+        lines.append(f"wrote {targets['output']} ({args.batch} rows: {','.join(cols)})")
     return "\n".join(lines) + "\n"
 
 
-def _trajectory(args, compiled):
+def _trajectory(args, spec):
     """(kind, object, words): a PlanarPath, or (t, angles) wheel trajectories from a CSV."""
     from .paths import PATHS, path_from
+    from .tables import read_table
     options = {k: getattr(args, k) for k in ("size", "period", "radius", "speed", "heading")
                if getattr(args, k) is not None}
     name = args.trajectory
     if name in PATHS:
         shown = ", ".join(f"{k} {v:g}" for k, v in options.items())
         return "path", path_from(name, **options), f"{name}{' (' + shown + ')' if shown else ''}"
-    file = Path(name)
-    if not file.is_file() or options:
+    if options or not (Path(name).suffix.lower() == ".csv" or Path(name).exists()):
         path_from(name, **options)             # the error that says what is wrong
-    header = file.read_text(encoding="utf-8", errors="replace").splitlines()[:1]
-    columns = [c.strip() for c in header[0].split(",")] if header else []
-    wheels = [s[:-4] for s in compiled.speed_names]
-    if "x" in columns and "y" in columns:
-        return "path", path_from(file), f"waypoints from {file}"
-    if all(w in columns for w in wheels):
-        data = _wheel_table(file, columns, wheels)
-        return "wheels", data, f"wheel trajectories from {file}"
-    raise AppellError(f"{file}: a trajectory CSV needs columns t,x,y (waypoints) or "
-                      f"t,{','.join(wheels)} (wheel angles); found {','.join(columns)}")
-
-
-def _wheel_table(file: Path, columns, wheels):
-    try:
-        table = np.loadtxt(file, delimiter=",", skiprows=1, ndmin=2)
-    except ValueError as exc:
-        raise AppellError(f"{file}: bad number in the wheel table ({exc})") from None
-    if "t" not in columns:
-        raise AppellError(f"{file}: no column t")
-    return table[:, columns.index("t")], table[:, [columns.index(w) for w in wheels]]
+    wheels = [w.angle for w in spec.wheels if w.driven]
+    header = read_table(name, [], "trajectory table", min_rows=0).header
+    if {"t", "x", "y"} <= set(header):
+        return "path", path_from(name), f"waypoints from {name}"
+    if {"t", *wheels} <= set(header):
+        from .tables import check_increasing
+        table = read_table(name, ["t", *wheels], "wheel-angle table", min_rows=2)
+        check_increasing(table, "t")
+        angles = np.column_stack([table.column(w) for w in wheels])
+        return "wheels", (table.column("t"), angles), f"wheel trajectories from {name}"
+    raise AppellError(f"{name}: a trajectory CSV needs columns t,x,y (waypoints) or "
+                      f"t,{','.join(wheels)} (wheel angles); found "
+                      f"{','.join(h[:40] for h in header[:20])}")
 
 
 def run_inverse(args) -> str:
+    from . import load_robot
     from .inverse import inverse_path, inverse_wheels
-    if args.dt <= 0 or (args.duration is not None and args.duration <= 0):
-        raise AppellError("--duration and --dt must be positive")
-    model, compiled = _prepare(args)
-    kind, traj, words = _trajectory(args, compiled)
-    reference = None
+    from .options import whole_steps
+    targets = _targets(args)
+    spec = load_robot(args.robot)
+    kind, traj, words = _trajectory(args, spec)
     if kind == "path":
         duration = args.duration if args.duration is not None else traj.duration
+        steps = whole_steps(duration, args.dt, "--duration" if args.duration else
+                            "the path's duration", "--dt")
+        samples = steps + 1
+    else:
+        samples = len(traj[0])
+    check_run_size(spec, samples, f"{words} at --dt {args.dt:g}" if kind == "path" else words,
+                   "raise --dt or shorten --duration" if kind == "path" else "use fewer rows")
+    model, compiled = _prepare(args, spec)
+    reference = None
+    if kind == "path":
         motion = inverse_path(compiled, traj, duration=duration, dt=args.dt)
         reference = traj.position(np.linspace(0, duration, 400))
     else:
@@ -230,4 +263,4 @@ def run_inverse(args) -> str:
         motion = inverse_wheels(compiled, t, angles)
     head = [f"appell inverse {compiled.name}: {words}, {motion.t[-1]:g} s sampled every "
             f"{args.dt:g} s ({compiled.backend} backend)"]
-    return _finish(args, model, compiled, motion, head, reference)
+    return _finish(args, targets, model, compiled, motion, head, reference)

@@ -88,7 +88,6 @@ def save(fig, path) -> None:
     if fmt not in ("png", "pdf", "svg"):
         raise AppellError(f"{path}: plot format must be .png, .pdf or .svg")
     try:
-        replace_atomically(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110),
-                           suffix=f".{fmt}")
+        replace_atomically(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110))
     finally:
         plt.close(fig)

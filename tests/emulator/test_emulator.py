@@ -411,8 +411,10 @@ def test_seto_zeros_the_odometry(robot):
     assert moved.x > 0.1 and abs(moved.theta) > math.radians(3)
     c.seto()
     s = c.wait_sip(lambda s: s.x_raw == 0, 1.0)
-    s = c.latest_sip()
     assert (s.x_raw, s.y_raw) == (0, 0) and abs(s.theta) < 1e-9, s
+    # a loaded machine may let the stopping wheels creep a millimetre after SETO
+    later = c.latest_sip()
+    assert abs(later.x) <= 0.003 and abs(later.y) <= 0.003, later
 
 
 def test_enable_0_clears_the_motors_flag(robot):

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 from ..errors import AppellError
 from .controllers import CONTROLLERS, Gains
@@ -12,49 +13,60 @@ def gains_from(args) -> Gains:
     values = {k: getattr(args, k) for k in ("k_p", "k_d", "adapt") if getattr(args, k, None)
               is not None}
     for k, v in values.items():
-        if not v > 0:
+        if not (v > 0 and math.isfinite(v)):
             raise AppellError(f"--{k.replace('_', '-')} must be positive, got {v:g}")
     return Gains(**{**g.__dict__, **values})
 
 
 def _check(args):
+    """The numbers that go together: a whole number of control periods, bounded runs."""
+    from ..options import MAX_SAMPLES, whole_steps
     if not 0 <= args.mismatch < 1:
         raise AppellError(f"--mismatch must be in [0, 1), got {args.mismatch:g}")
-    if args.period <= 0:
+    if not (args.period > 0 and math.isfinite(args.period)):
         raise AppellError("--period must be positive")
+    if args.duration is not None:
+        steps = whole_steps(args.duration, args.period, "--duration", "--period")
+        if steps > MAX_SAMPLES:
+            raise AppellError(f"--duration {args.duration:g} is {steps} control periods, more "
+                              f"than the limit of {MAX_SAMPLES}; raise --period or shorten "
+                              "--duration")
+
+
+def _targets(args, kinds):
+    from ..files import check_targets
+    return check_targets(args, kinds)
 
 
 def run_track(args) -> str:
-    from ..files import write_csv
+    from ..files import CSV, GIF, PLOT, Outputs, csv_text
     from .loop import Sensing
     from .tracking import summary, tracking_experiment
     _check(args)
     if args.controller not in CONTROLLERS:
         raise AppellError(f"--controller: unknown {args.controller!r}; choose one of "
                           f"{', '.join(CONTROLLERS)}")
+    targets = _targets(args, {"output": CSV, "plot": PLOT, "animate": GIF})
     sensing = Sensing(pose_noise=args.pose_noise, heading_noise=args.heading_noise,
                       speed_noise=args.speed_noise, encoder_ticks=args.encoder_ticks,
                       seed=args.seed)
     exp = tracking_experiment(args.robot, args.trajectory, args.controller,
                               mismatch=args.mismatch, seed=args.seed, period=args.period,
                               duration=args.duration, gains=gains_from(args), sensing=sensing)
-    written = []
-    if args.output:
-        motion = exp.result.motion
-        ref = exp.result.reference
-        cols = motion.columns + [f"{n}_ref" for n in motion.q_names[:3]] + ["position_error"]
-        import numpy as np
-        rows = np.column_stack([motion.table(), ref.q[:, :3], exp.result.position_error])
-        write_csv(cols, rows, args.output)
-        written.append(args.output)
-    if args.plot:
-        from .plots import plot_tracking
-        plot_tracking(exp, args.plot)
-        written.append(args.plot)
-    if args.animate:
-        from .plots import animate
-        animate(exp, args.animate)
-        written.append(args.animate)
+    with Outputs() as outputs:          # every file, or none: after the whole run
+        if targets["output"]:
+            import numpy as np
+            motion, ref = exp.result.motion, exp.result.reference
+            cols = motion.columns + [f"{n}_ref" for n in motion.q_names[:3]] + ["position_error"]
+            rows = np.column_stack([motion.table(), ref.q[:, :3], exp.result.position_error])
+            outputs.add_text(targets["output"], csv_text(cols, rows))
+        if targets["plot"]:
+            from .plots import plot_tracking
+            outputs.add(targets["plot"], lambda tmp: plot_tracking(exp, tmp))
+        if targets["animate"]:
+            from .plots import animate
+            outputs.add(targets["animate"], lambda tmp: animate(exp, tmp))
+    written = [t for t in targets.values() if t is not None]
     if args.format == "json":
         text = json.dumps({**exp.metrics, "notes": list(exp.notes),
                            "plant_parameters": exp.plant_parameters}, indent=2) + "\n"
@@ -64,30 +76,33 @@ def run_track(args) -> str:
 
 
 def run_study(args) -> str:
+    from ..files import CSV, PLOT, Outputs
+    from ..options import number_list
     from .study import plot_study, run_study
     _check(args)
     controllers = tuple(c.strip() for c in args.controller.split(",") if c.strip())
     unknown = [c for c in controllers if c not in CONTROLLERS]
     if unknown or not controllers:
-        raise AppellError(f"--controller: unknown {', '.join(unknown) or '(none)'}; choose "
-                          f"from {', '.join(CONTROLLERS)}")
-    if args.samples < 1:
-        raise AppellError("--samples must be at least 1")
+        raise AppellError(f"--controller: unknown {', '.join(u[:40] for u in unknown) or '(none)'}"
+                          f"; choose from {', '.join(CONTROLLERS)}")
+    if not 1 <= args.samples <= 10**6:
+        raise AppellError("--samples must be from 1 to 1000000")
     grid = None
     if args.kp_grid:
-        try:
-            grid = [{"k_p": float(v)} for v in args.kp_grid.split(",")]
-        except ValueError:
-            raise AppellError(f"--kp-grid: {args.kp_grid!r} is not a list of numbers") from None
+        gains = number_list(args.kp_grid, "--kp-grid", check=lambda v: v > 0, max_count=100)
+        grid = [{"k_p": v} for v in gains]
+    runs = args.samples * len(controllers) * (len(grid) if grid else 1)
+    if runs > 10**6:
+        raise AppellError(f"--samples x controllers x --kp-grid is {runs} runs, more than the "
+                          "limit of 1000000")
+    targets = _targets(args, {"output": CSV, "plot": PLOT})
     result = run_study(args.robot, args.trajectory, controllers, samples=args.samples,
                        mismatch=args.mismatch, seed=args.seed, gains_grid=grid,
                        scheduler=args.scheduler, check_slip=not args.no_slip_check,
                        duration=args.duration, period=args.period)
     lines = [result.summary().rstrip()]
-    if args.output:
-        result.to_csv(args.output)
-        lines.append(f"wrote {args.output}")
-    if args.plot:
-        plot_study(result, args.plot)
-        lines.append(f"wrote {args.plot}")
+    with Outputs() as outputs:
+        outputs.add(targets["output"], result.to_csv)
+        outputs.add(targets["plot"], lambda tmp: plot_study(result, tmp))
+    lines += [f"wrote {t}" for t in targets.values() if t is not None]
     return "\n".join(lines) + "\n"

@@ -255,7 +255,7 @@ def animate(exp, path, fps: float = 20, seconds: float | None = None) -> Path:
     images = _render(exp, frames)
     replace_atomically(path, lambda tmp: images[0].save(
         tmp, format="GIF", save_all=True, append_images=images[1:],
-        duration=round(1000 / fps), loop=0), suffix=".gif")
+        duration=round(1000 / fps), loop=0))
     return path
 
 

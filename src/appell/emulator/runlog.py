@@ -1,7 +1,8 @@
 """The emulator's run log: commanded and actual wheel speeds, torques, pose, friction forces.
 
-One row per robot every 10 ms, written in blocks of one second (each block
-flushed, so a killed emulator keeps what it logged).  The friction forces are
+One row per robot every 10 ms, written in blocks of one second to a temporary file
+beside the target (``.NAME.*.tmp.csv``, each block flushed, so a killed emulator keeps
+what it logged there); when the emulator stops, the log takes the target's name.  The friction forces are
 recovered along each block from the states and torques (appell.contact); the
 lateral split between the wheels is the one the contact module states.  That
 work runs in a thread of its own, so the event loop (physics, SIPs) does not wait.
@@ -15,7 +16,6 @@ import numpy as np
 
 from ..contact import contact_forces
 from ..contact.report import _functions
-from ..errors import AppellError
 from ..simulate.run import SimulationResult
 
 EVERY = 10          # physics ticks between rows (10 ms)
@@ -23,12 +23,16 @@ BLOCK = 100         # rows per robot between writes (1 s)
 
 
 class RunLog:
+    """The log of ``world`` into ``path`` (a path or a checked :class:`~appell.files.Target`),
+    written to a temporary beside it and put in its place by :meth:`close`."""
+
     def __init__(self, path, world):
-        self.world, self.path = world, path
-        try:
-            self.file = open(path, "w", newline="", encoding="utf-8")
-        except OSError as exc:
-            raise AppellError(f"--log {path}: cannot write: {exc.strerror}") from None
+        from ..files import Target, open_staged, resolve_target
+        self.world = world
+        self.target = path if isinstance(path, Target) else Target(
+            str(path), resolve_target(path, "--log"), "--log")
+        self.path = self.target.path
+        self.file, self.tmp = open_staged(self.target)
         self.out = csv.writer(self.file)
         cm = world.compiled
         self.wheels = [c.name for c in world.model.system.contacts]
@@ -88,6 +92,12 @@ class RunLog:
         if not self.file.closed:
             self.flush()
             self.worker.shutdown(wait=True)
-            for f in self.pending:
-                f.result()                  # a failure in the log thread surfaces here
             self.file.close()
+            from ..files import discard, install
+            try:
+                for f in self.pending:
+                    f.result()              # a failure in the log thread surfaces here
+            except BaseException:
+                discard(self.tmp)
+                raise
+            install(self.tmp, self.target)

@@ -8,7 +8,6 @@ omega = (x'y'' - y'x'') / v**2 and its derivative, which needs the jerk r'''.
 """
 from __future__ import annotations
 
-import csv
 import inspect
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
@@ -226,50 +225,17 @@ def waypoints(t, x, y) -> SplinePath:
     return SplinePath(spline, float(t[0]), float(t[-1] - t[0]))
 
 
-def _number(text: str, where: str, line: int, column: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise AppellError(f"{where}: line {line}, column {column!r}: "
-                          f"{text.strip()!r} is not a number") from None
-    if not np.isfinite(value):
-        raise AppellError(f"{where}: line {line}, column {column!r}: "
-                          f"{text.strip()!r} is not a finite number (NaN or infinity)")
-    return value
-
-
 def load_waypoints(path) -> SplinePath:
     """Quintic-spline path from a CSV file whose header names columns t, x, y.
 
     Other columns are ignored; whitespace around names and values and blank
-    lines are tolerated.  Errors name the file, the line and the column.
+    lines are tolerated.  Errors name the file, the line and the column
+    (:func:`appell.tables.read_table`).
     """
-    where = str(path)
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            reader = csv.reader(f)
-            rows = [(reader.line_num, r) for r in reader if any(c.strip() for c in r)]
-    except OSError as exc:
-        raise AppellError(f"{where}: cannot read: {exc.strerror or exc}") from None
-    if not rows:
-        raise AppellError(f"{where}: empty file, expected a header with columns t, x, y")
-    head_line, header = rows[0]
-    names = [h.strip() for h in header]
-    missing = [c for c in "txy" if c not in names]
-    if missing:
-        raise AppellError(f"{where}: line {head_line} (header): missing column(s) "
-                          f"{', '.join(missing)} (found: {', '.join(names)})")
-    index = {c: names.index(c) for c in "txy"}
-    data, lines = [], []
-    for line_no, row in rows[1:]:
-        for c, j in index.items():
-            if j >= len(row):
-                raise AppellError(f"{where}: line {line_no}: column {c!r} is missing "
-                                  f"(the row has {len(row)} fields)")
-        data.append([_number(row[index[c]], where, line_no, c) for c in "txy"])
-        lines.append(line_no)
-    t, x, y = np.array(data, dtype=float).reshape(-1, 3).T
-    _check_waypoints(t, x, y, where, lambda i: f"line {lines[i]}")
+    from ..tables import read_table
+    table = read_table(path, "txy", "waypoint table")
+    t, x, y = (table.column(c) for c in "txy")
+    _check_waypoints(t, x, y, table.file, lambda i: f"line {table.lines[i]}")
     return waypoints(t, x, y)
 
 
@@ -383,11 +349,29 @@ class FlatOutputs:
         return np.column_stack([self.xddot, self.yddot, self.omega_dot])
 
 
+#: The largest turn of the heading between two samples (rad): beyond it the unwrapped
+#: heading and every integral over the samples (work, energy) cannot be trusted.
+MAX_TURN_PER_SAMPLE = 0.5
+
+
+def _check_resolution(t, omega) -> None:
+    """The samples t must follow the heading: at most MAX_TURN_PER_SAMPLE between two."""
+    if len(t) < 2:
+        return
+    turn = np.abs(omega[:-1]) * np.diff(t)
+    i = int(np.argmax(turn))
+    if not turn[i] <= MAX_TURN_PER_SAMPLE:
+        raise AppellError(f"the path turns at {abs(omega[i]):.3g} rad/s at t = {t[i]:.6g} s: "
+                          f"{turn[i]:.3g} rad between samples {t[i + 1] - t[i]:g} s apart "
+                          f"(at most {MAX_TURN_PER_SAMPLE:g}); sample it more finely (--dt) or "
+                          "make it gentler (a larger radius or size, a lower speed)")
+
+
 def flat_outputs(path: PlanarPath, t, min_speed: float = MIN_SPEED) -> FlatOutputs:
     """Flat outputs of a differential drive following ``path`` at the sorted times t.
 
     beta is unwrapped along t, so t must sample the path finely enough that
-    the heading turns by less than pi between samples.  Raises AppellError at
+    the heading turns by at most MAX_TURN_PER_SAMPLE between samples (AppellError if not).  Raises AppellError at
     the first time the speed is below ``min_speed`` (m/s): there the heading,
     a flat output of the differential drive, is undefined.
     """
@@ -398,7 +382,9 @@ def flat_outputs(path: PlanarPath, t, min_speed: float = MIN_SPEED) -> FlatOutpu
     if slow.size:
         raise AppellError(f"path stops at t = {t[slow[0]]:.6g} s: the heading of a "
                           "differential-drive robot is undefined where its speed is zero")
+    omega = turn_rate(vel, acc)
+    _check_resolution(t, omega)
     return FlatOutputs(t=t, x=pos[:, 0], y=pos[:, 1], beta=heading(vel), v=v,
-                       v_dot=speed_rate(vel, acc), omega=turn_rate(vel, acc),
+                       v_dot=speed_rate(vel, acc), omega=omega,
                        omega_dot=turn_acceleration(vel, acc, jerk),
                        xdot=vel[:, 0], ydot=vel[:, 1], xddot=acc[:, 0], yddot=acc[:, 1])

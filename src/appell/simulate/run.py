@@ -7,7 +7,6 @@ state stops the run with a clear message.
 """
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -77,25 +76,11 @@ def torque_input(torques, input_names) -> Controller:
 
 
 def _table(path: Path, names) -> Controller:
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            rows = list(csv.reader(f))
-    except OSError as exc:
-        raise AppellError(f"{path}: cannot read: {exc.strerror}") from None
-    if not rows:
-        raise AppellError(f"{path}: empty torque table")
-    header = [h.strip() for h in rows[0]]
-    missing = [c for c in ["t", *names] if c not in header]
-    if missing:
-        raise AppellError(f"{path}: torque table lacks column(s) {', '.join(missing)} "
-                          f"(header: {', '.join(header)})")
-    try:
-        data = np.array([[float(r[header.index(c)]) for c in ["t", *names]] for r in rows[1:]])
-    except (ValueError, IndexError) as exc:
-        raise AppellError(f"{path}: torque table has a bad row: {exc}") from None
-    if len(data) < 1 or np.any(np.diff(data[:, 0]) <= 0):
-        raise AppellError(f"{path}: column t must increase strictly")
-    t_tab, values = data[:, 0], data[:, 1:]
+    from ..tables import check_increasing, read_table
+    table = read_table(path, ["t", *names], "torque table")
+    check_increasing(table, "t")
+    t_tab = table.column("t")
+    values = np.column_stack([table.column(c) for c in names])
     return lambda t, q, u: np.array([np.interp(t, t_tab, values[:, j])
                                      for j in range(values.shape[1])])
 

@@ -1,0 +1,133 @@
+"""Numbers from the command line, checked at the edge: finite, in range, consistent.
+
+Each ``argparse`` type here turns the text of an option into a number or refuses it
+with a message that argparse prefixes with the option's name.  The checks that
+involve several options (a whole number of steps, the memory and work a run will
+need) are functions called before any work starts.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+
+from .errors import AppellError
+
+#: The memory a single command may plan to hold, bytes (the machine may have less free).
+MEMORY_LIMIT = 4 * 2**30
+#: The most samples of one run (a motion, a tracking run) that a command records.
+MAX_SAMPLES = 2_000_000
+#: The most robot-steps of one ``simulate --batch`` (about an hour at 40 ns each).
+MAX_ROBOT_STEPS = 10**11
+MAX_SEED = 2**63 - 1
+_MAX_TEXT = 64          # characters of one number
+
+
+def _float(text: str) -> float:
+    if len(text) > _MAX_TEXT:
+        raise argparse.ArgumentTypeError(f"{text[:20]!r}... is too long for a number")
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
+
+
+def finite(text: str) -> float:
+    """Any finite number."""
+    return _float(text)
+
+
+def positive(text: str) -> float:
+    """A finite number > 0."""
+    value = _float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
+    return value
+
+
+def nonnegative(text: str) -> float:
+    """A finite number >= 0."""
+    value = _float(text)
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"must not be negative, got {text!r}")
+    return value
+
+
+def fraction(text: str) -> float:
+    """A number in [0, 1)."""
+    value = _float(text)
+    if not 0 <= value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 0 and below 1, got {text!r}")
+    return value
+
+
+def integer(low: int, high: int):
+    """An argparse type: a whole number in [low, high]."""
+    def parse(text: str) -> int:
+        if len(text) > _MAX_TEXT:
+            raise argparse.ArgumentTypeError(f"{text[:20]!r}... is too long for a number")
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be from {low} to {high}, got {value}")
+        return value
+    parse.__name__ = "integer"
+    return parse
+
+
+def number_list(text: str, option: str, count: int | None = None, *, names=None,
+                check=None, max_count: int = 1000) -> list[float]:
+    """'0.05,0.02' -> [0.05, 0.02]; every entry finite (and ``check(value)`` true).
+
+    ``names`` label the entries in messages (e.g. the inputs M1, M2)."""
+    items = text.split(",")
+    if len(items) > max_count:
+        raise AppellError(f"{option}: more than {max_count} values")
+    values = []
+    for i, item in enumerate(items):
+        label = names[i] if names and i < len(names) else f"value {i + 1}"
+        try:
+            values.append(_float(item.strip()))
+        except argparse.ArgumentTypeError as exc:
+            raise AppellError(f"{option}: {label}: {exc}") from None
+        if check is not None and not check(values[-1]):
+            raise AppellError(f"{option}: {label} = {item.strip()} is out of range")
+    if count is not None and len(values) != count:
+        shown = f" ({', '.join(names)})" if names else ""
+        raise AppellError(f"{option}: expected {count} values{shown}, got {len(values)}")
+    return values
+
+
+def whole_steps(duration: float, step: float, duration_option: str, step_option: str) -> int:
+    """The number of steps of ``step`` in ``duration``, which must be whole (to 1e-9)."""
+    ratio = duration / step
+    if ratio < 1 - 1e-9:
+        raise AppellError(f"{step_option} {step:g} is longer than {duration_option} "
+                          f"{duration:g}")
+    if ratio > MAX_SAMPLES * 1000:
+        raise AppellError(f"{duration_option} {duration:g} / {step_option} {step:g} is "
+                          f"{ratio:.3g} steps, far too many; raise {step_option}")
+    steps = round(ratio)
+    if abs(steps * step - duration) > 1e-9 * max(1.0, duration):
+        raise AppellError(f"{duration_option} {duration:g} is not a whole number of "
+                          f"{step_option} {step:g} steps ({ratio:.6g}); use for instance "
+                          f"{step_option} {duration / steps:.9g}")
+    return steps
+
+
+def check_samples(samples: float, what: str, advice: str) -> None:
+    """At most :data:`MAX_SAMPLES` recorded samples."""
+    if samples > MAX_SAMPLES:
+        raise AppellError(f"{what} would record {samples:.3g} samples, more than the limit of "
+                          f"{MAX_SAMPLES}; {advice}")
+
+
+def check_memory(nbytes: float, what: str, advice: str) -> None:
+    """Refuse a run that would need more than :data:`MEMORY_LIMIT` bytes."""
+    if nbytes > MEMORY_LIMIT:
+        raise AppellError(f"{what} would need about {nbytes / 2**30:.3g} GiB of memory, "
+                          f"more than the limit of {MEMORY_LIMIT / 2**30:g} GiB; {advice}")
