@@ -499,7 +499,7 @@ def _client(mode, scheduler, workers, stack: contextlib.ExitStack):
     if mode == "address":
         try:
             client = Client(scheduler, timeout="30s")
-        except OSError as exc:
+        except (OSError, ValueError, TypeError) as exc:     # ValueError: a bad address
             raise AppellError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
         return stack.enter_context(client)
     if isinstance(scheduler, Client):
