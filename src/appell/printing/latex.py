@@ -5,8 +5,13 @@ import re
 
 import sympy as sp
 
+from ..escaping import latex_text
 from ..symbolic.model import DynamicModel
 from .common import sections
+
+# Symbol names SymPy prints as they are (letters, digits, _ : alpha1 -> \alpha_{1}); any
+# other name (a model built in Python) is printed as escaped text, never as LaTeX source.
+_PLAIN_NAME = re.compile(r"[A-Za-z0-9_]+")
 
 
 def latex_names(model: DynamicModel) -> dict[sp.Symbol, str]:
@@ -23,7 +28,27 @@ def latex_names(model: DynamicModel) -> dict[sp.Symbol, str]:
         names[qd] = rf"\dot{{{head}}}" + (f"_{sub}" if sub else "")
     for a, q in zip(model.u_dot, model.u):
         names[a] = names[q].replace(r"\dot", r"\ddot", 1)
+    for s in _symbols(model):
+        if not _PLAIN_NAME.fullmatch(s.name):
+            names[s] = _text_symbol(s)
     return names
+
+
+def _symbols(model: DynamicModel) -> set[sp.Symbol]:
+    out = {p.symbol for p in model.parameters.values()}
+    out |= set(model.q) | set(model.qd) | set(model.u) | set(model.u_dot)
+    for _, _, A in sections(model):
+        out |= A.free_symbols
+    return out
+
+
+def _text_symbol(s: sp.Symbol) -> str:
+    return rf"\text{{{latex_text(s.name)}}}"
+
+
+def _symbol(s: sp.Symbol) -> str:
+    """sp.latex of a symbol with a plain name, else its name as escaped text."""
+    return sp.latex(s) if _PLAIN_NAME.fullmatch(s.name) else _text_symbol(s)
 
 
 def _index(A: sp.Matrix, i: int, j: int) -> str:
@@ -48,7 +73,7 @@ def to_latex(model: DynamicModel) -> str:
             rf"{key}_{{{_index(A, i, j)}}} &= {sp.latex(A[i, j], symbol_names=names)}"
             for i in range(A.rows) for j in range(A.cols)))
         body.append(r"\end{align*}")
-    rows = [rf"${sp.latex(p.symbol)}$ & {p.value:.6g} & {_escape(p.unit)} & "
+    rows = [rf"${_symbol(p.symbol)}$ & {p.value:.6g} & {_escape(p.unit)} & "
             rf"{_escape(p.description)} \\" for p in model.parameters.values()]
     body += [r"\paragraph{Parameters}", r"\begin{longtable}{llll}",
              r"symbol & value & unit & meaning \\ \hline", *rows, r"\end{longtable}"]
@@ -64,8 +89,5 @@ def to_latex(model: DynamicModel) -> str:
 
 
 def _escape(text: str) -> str:
-    for a, b in [("\\", r"\textbackslash{}"), ("&", r"\&"), ("%", r"\%"), ("$", r"\$"),
-                 ("#", r"\#"), ("_", r"\_"), ("{", r"\{"), ("}", r"\}"), ("^", r"\^{}"),
-                 ("~", r"\~{}")]:
-        text = text.replace(a, b)
-    return text
+    """Model text (name, unit, description) for LaTeX text mode: see appell.escaping."""
+    return latex_text(text)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import sympy as sp
 
+from ..escaping import plain_text
 from ..symbolic.model import DynamicModel
 from .common import sections
 
@@ -37,4 +38,6 @@ def to_text(model: DynamicModel) -> str:
                    f"  [{p.source}]")
     out += ["", "rolling resistance: sign(0) = 0, so it vanishes at rest (where the real "
             "force is anything within +-N f)"]
-    return "\n".join(out) + "\n"
+    # Names, units, descriptions and sources are the model's text: no control character
+    # (ESC, NUL, a newline inside a description) reaches the terminal as it is.
+    return "\n".join(plain_text(line) for line in out) + "\n"

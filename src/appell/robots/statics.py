@@ -28,4 +28,4 @@ def support_loads(weight: float, com_xy, supports) -> tuple[np.ndarray, bool]:
 
 
 def evaluate(expr, values) -> float:
-    return float(sp.sympify(expr).subs(values))
+    return float(sp.sympify(expr, strict=True).subs(values))

@@ -109,7 +109,7 @@ def inertial_parameters(model) -> tuple[str, ...]:
     """Names of the parameters the bodies' masses and inertias are made of (m1, Iz3, ...)."""
     symbols = set()
     for body in model.system.bodies:
-        symbols |= sp.sympify(body.mass).free_symbols | body.inertia.free_symbols
+        symbols |= sp.sympify(body.mass, strict=True).free_symbols | body.inertia.free_symbols
     return tuple(p.name for p in model.parameters.values() if p.symbol in symbols)
 
 

@@ -60,7 +60,7 @@ def is_zero(expr) -> bool:
 
 
 def _tidy(expr, readable):
-    e = sp.sympify(expr)
+    e = sp.sympify(expr, strict=True)   # never a string: nothing here parses text
     if e.is_Atom:
         return e
     symbols = e.free_symbols

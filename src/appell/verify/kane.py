@@ -123,7 +123,7 @@ class _Model:
 
 
 def _value(expr, spec: RobotSpec) -> float:
-    return float(sp.sympify(expr).subs(spec.values()))
+    return float(sp.sympify(expr, strict=True).subs(spec.values()))
 
 
 def _independent_rows(rows: sp.Matrix, dep_cols: list[int], spec: RobotSpec, coords,
