@@ -37,6 +37,7 @@ import ast
 import cmath
 import math
 import re
+import warnings
 from typing import Mapping
 
 import sympy as sp
@@ -143,7 +144,9 @@ def _check_text(text: str) -> None:
 
 def _syntax_tree(text: str) -> ast.Expression:
     try:
-        return ast.parse(text, mode="eval")
+        with warnings.catch_warnings():       # "invalid decimal literal" and the like
+            warnings.simplefilter("ignore")
+            return ast.parse(text, mode="eval")
     except SyntaxError as exc:
         where = f" at column {exc.offset}" if exc.offset else ""
         hint = " (write powers with **, not ^)" if "^" in text else ""
@@ -181,6 +184,8 @@ def _check_call(node: ast.Call, text: str) -> None:
     if node.keywords:
         raise _fail(text, f"keyword arguments are not allowed ({node.func.id}(...) takes "
                     "positional arguments)")
+    if any(isinstance(a, ast.Starred) for a in node.args):
+        raise _fail(text, f"*-unpacking is not allowed; {GRAMMAR}")
     name = node.func.id
     wanted = 2 if name in (_RATIONAL, *_TWO_ARGUMENTS) else 1
     if name in _CALLABLE or name == _RATIONAL:
@@ -299,8 +304,8 @@ class _Builder:
     def combine(self, op: ast.operator, a: sp.Expr, b: sp.Expr) -> sp.Expr:
         # Both sizes are bounded, so the result is cheap to make; then it is bounded too.
         result = {ast.Add: lambda: a + b, ast.Sub: lambda: a - b, ast.Mult: lambda: a * b,
-                  ast.Div: lambda: a / b}[type(op)]()
-        return self.bounded(result)
+                  ast.Div: lambda: a / b}[type(op)]
+        return self.bounded(self.compute(result))
 
     def power(self, base: sp.Expr, exponent: sp.Expr) -> sp.Expr:
         """base ** exponent: the exponent a finite number, |p| <= 16, the result's size
@@ -313,7 +318,7 @@ class _Builder:
                             f"(at most {MAX_EXPONENT} in magnitude)")
         if _bits(base) * max(1.0, abs(float(exponent))) > _MAX_BITS:
             raise self.fail(self.too_large())
-        return self.bounded(base ** exponent)
+        return self.bounded(self.compute(lambda: base ** exponent))
 
     def call(self, node: ast.Call) -> sp.Expr:
         name = node.func.id
@@ -330,7 +335,16 @@ class _Builder:
             raise self.fail(self.too_large())
         if name == "sqrt":
             return self.power(args[0], sp.S.Half)
-        return self.bounded(_CALLABLE[name](*args))
+        return self.bounded(self.compute(lambda: _CALLABLE[name](*args)))
+
+    def compute(self, step):
+        """One SymPy step; its arithmetic errors (0.0/0.0 raises, 0/0 does not) refused."""
+        try:
+            return step()
+        except ZeroDivisionError:
+            raise self.fail("it divides by zero") from None
+        except (ArithmeticError, TypeError) as exc:
+            raise self.fail(f"it cannot be computed ({type(exc).__name__})") from None
 
     def bounded(self, result: sp.Expr) -> sp.Expr:
         if _bits(result) > _MAX_BITS:
@@ -381,10 +395,11 @@ def evaluate(expr: sp.Expr, values: Mapping[sp.Symbol, float]) -> complex:
     ``evalf`` this can never take long: each node costs one float operation.
     """
     try:
-        result = _value(expr, values)
+        return _value(expr, values)
+    except ExpressionError:
+        raise
     except (OverflowError, ZeroDivisionError, ValueError) as exc:
-        raise ExpressionError(f"it cannot be evaluated in floating point ({exc})") from None
-    return result
+        raise ExpressionError(f"a step overflows or divides by zero ({exc})") from None
 
 
 def _value(e: sp.Basic, values) -> complex:
@@ -398,8 +413,10 @@ def _value(e: sp.Basic, values) -> complex:
         return _finite(complex(float(e)), e)
     if e is sp.I:
         return 1j
-    if e is sp.zoo or e is sp.nan:
-        raise ExpressionError(f"{e} is not finite")
+    if e is sp.zoo:
+        raise ExpressionError("it divides by zero")
+    if e is sp.nan:
+        raise ExpressionError("it is undefined (nan)")
     args = [_value(a, values) for a in e.args]
     if e.is_Add:
         out = sum(args, 0j)

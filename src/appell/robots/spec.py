@@ -315,12 +315,18 @@ class _Reader:
         return self.expr(raw[0], f"{key}[0]"), self.expr(raw[1], f"{key}[1]")
 
     def value(self, e: sp.Expr, key: str) -> float:
-        """The value with the parameters', in machine floats (never SymPy's evalf, whose
-        precision grows with the numbers: exp(exp(exp(9))) would not return)."""
+        """The value with the parameters' values put in.
+
+        First in machine floats (:func:`~appell.robots.expressions.evaluate`), which
+        cannot take long and refuses a value that overflows (``exp(exp(exp(9)))``, which
+        SymPy would evaluate at ever larger precision); then, every step known to be
+        finite, with SymPy, as the model will be evaluated.
+        """
         try:
-            v = evaluate(e, self.values)
+            evaluate(e, self.values)
         except ExpressionError as exc:
             self.fail(key, f"does not evaluate to a finite real number: {exc}")
+        v = complex(e.subs(self.values).evalf())
         if abs(v.imag) > 1e-12 or not math.isfinite(v.real):
             self.fail(key, f"does not evaluate to a finite real number (got {v})")
         return v.real
