@@ -279,8 +279,9 @@ class _Reader:
         if isinstance(raw, bool) or not isinstance(raw, (int, float)):
             self.fail(key, f"must be a number, got {_kind(raw)}")
         if isinstance(raw, int) and abs(raw) >= 10 ** MAX_LITERAL_DIGITS:
-            digits = int(raw.bit_length() * math.log10(2)) + 1     # never str(): 10**4300
-            self.fail(key, f"the integer has about {digits} digits (at most "
+            digits = (len(str(abs(raw))) if raw.bit_length() < 14000   # str() stops at
+                      else int(raw.bit_length() * math.log10(2)) + 1)    # 4300 digits
+            self.fail(key, f"the integer has {digits} digits (at most "
                       f"{MAX_LITERAL_DIGITS}; write large values as floats, 1e30)")
         if not math.isfinite(raw):
             self.fail(key, f"must be finite, got {raw}")
