@@ -88,3 +88,13 @@ def test_bad_wheel_trajectories_are_rejected(compiled):
         inverse_wheels(cm, np.zeros(10), np.zeros((10, 2)))
     with pytest.raises(AppellError, match="not among the coordinates"):
         inverse_path(cm, line(), initial={"beta": 1.0})
+
+
+def test_samples_too_coarse_for_the_turn_are_refused(compiled):
+    """A 1 mm circle at 0.2 m/s turns 2 rad between samples 10 ms apart: the heading cannot
+    be unwrapped and the energy integrals are wrong, so it is an error, not a result."""
+    tiny = circle(radius=1e-3, speed=0.2)
+    with pytest.raises(AppellError, match=r"2 rad between samples 0.01 s apart"):
+        inverse_path(compiled["amigobot"], tiny, duration=1.0, dt=0.01)
+    fine = inverse_path(compiled["amigobot"], tiny, duration=0.1, dt=1e-3)   # 0.2 rad: fine
+    np.testing.assert_allclose(np.diff(fine.q[:, 2]), 0.2, rtol=1e-9)

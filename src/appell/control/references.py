@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import AppellError
 from ..inverse import inverse_path
-from ..paths import flat_outputs
+from ..paths import check_resolution, flat_outputs
 from ..paths.planar import PlanarPath
 
 MAX_SLOWDOWN = 50.0
@@ -65,7 +65,7 @@ _UNITS = {"max_speed": "m/s", "max_acceleration": "m/s^2", "max_turn_rate": "rad
 
 
 def _sample(compiled, path, period, duration):
-    motion = inverse_path(compiled, path, duration=duration, dt=period)
+    motion = inverse_path(compiled, path, duration=duration, dt=period, check_sampling=False)
     flat = flat_outputs(path, motion.t)
     return motion, flat
 
@@ -106,6 +106,7 @@ def feasible_reference(compiled, path: PlanarPath, limits: dict | None = None,
         k *= need * 1.001
     else:
         raise AppellError(f"the path could not be made feasible for {compiled.name}")
+    check_resolution(flat)              # the feasible path, sampled at the control period
     if k > 1.0:
         notes.append(f"slowed down {k:.3f} times (duration {base * k:.4g} s) so that every "
                      "limit holds")

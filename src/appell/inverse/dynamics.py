@@ -22,7 +22,7 @@ from scipy.integrate import solve_ivp
 from scipy.interpolate import make_interp_spline
 
 from ..errors import AppellError
-from ..paths import flat_outputs
+from ..paths import check_resolution, flat_outputs
 from ..paths.planar import heading, turn_rate
 from ..simulate.run import SimulationResult
 
@@ -77,16 +77,19 @@ def _result(compiled, t, q, u, udot) -> SimulationResult:
 
 
 def inverse_path(compiled, path, duration: float | None = None, dt: float = 0.01,
-                 initial: dict | None = None) -> SimulationResult:
+                 initial: dict | None = None, check_sampling: bool = True) -> SimulationResult:
     """Torques that make the robot's reference point follow ``path`` (a PlanarPath).
 
     ``initial`` gives start values of the coordinates that are not the pose
     (wheel angles, castor swivels; default 0).  Samples every ``dt`` over
-    ``duration`` (default: the path's own).
+    ``duration`` (default: the path's own), which must follow the heading
+    (:func:`appell.paths.check_resolution`, unless ``check_sampling`` is False).
     """
     pose_idx, rest_idx = _pose_index(compiled)
     t = _time_grid(path.duration if duration is None else duration, dt)
     flat = flat_outputs(path, t)
+    if check_sampling:
+        check_resolution(flat)
     names = compiled.coordinate_names
     initial = dict(initial or {})
     unknown = sorted(set(initial) - {names[i] for i in rest_idx})

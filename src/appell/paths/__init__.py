@@ -9,6 +9,7 @@ from .planar import (
     PlanarPath,
     SplinePath,
     builtin_path,
+    check_resolution,
     circle,
     figure_eight,
     flat_outputs,
@@ -19,5 +20,6 @@ from .planar import (
 )
 
 __all__ = ["MIN_SPEED", "PATHS", "Circle", "FigureEight", "FlatOutputs", "Line", "PlanarPath",
-           "SplinePath", "builtin_path", "circle", "figure_eight", "flat_outputs", "line",
+           "SplinePath", "builtin_path", "check_resolution", "circle", "figure_eight",
+           "flat_outputs", "line",
            "load_waypoints", "path_from", "waypoints"]

@@ -354,8 +354,11 @@ class FlatOutputs:
 MAX_TURN_PER_SAMPLE = 0.5
 
 
-def _check_resolution(t, omega) -> None:
-    """The samples t must follow the heading: at most MAX_TURN_PER_SAMPLE between two."""
+def check_resolution(flat: FlatOutputs) -> None:
+    """The samples must follow the heading: it turns at most MAX_TURN_PER_SAMPLE between two
+    (AppellError if not: the unwrapped heading and the integrals over the samples would be
+    wrong)."""
+    t, omega = flat.t, flat.omega
     if len(t) < 2:
         return
     turn = np.abs(omega[:-1]) * np.diff(t)
@@ -371,7 +374,8 @@ def flat_outputs(path: PlanarPath, t, min_speed: float = MIN_SPEED) -> FlatOutpu
     """Flat outputs of a differential drive following ``path`` at the sorted times t.
 
     beta is unwrapped along t, so t must sample the path finely enough that
-    the heading turns by at most MAX_TURN_PER_SAMPLE between samples (AppellError if not).  Raises AppellError at
+    the heading turns by less than pi between samples (:func:`check_resolution`).
+    Raises AppellError at
     the first time the speed is below ``min_speed`` (m/s): there the heading,
     a flat output of the differential drive, is undefined.
     """
@@ -383,7 +387,6 @@ def flat_outputs(path: PlanarPath, t, min_speed: float = MIN_SPEED) -> FlatOutpu
         raise AppellError(f"path stops at t = {t[slow[0]]:.6g} s: the heading of a "
                           "differential-drive robot is undefined where its speed is zero")
     omega = turn_rate(vel, acc)
-    _check_resolution(t, omega)
     return FlatOutputs(t=t, x=pos[:, 0], y=pos[:, 1], beta=heading(vel), v=v,
                        v_dot=speed_rate(vel, acc), omega=omega,
                        omega_dot=turn_acceleration(vel, acc, jerk),
