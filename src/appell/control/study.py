@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import AppellError
+from ..options import check_samples
 from .controllers import CONTROLLERS, Gains
 
 #: The columns every row starts with, before the gains, plant parameters and metrics.
@@ -430,7 +431,10 @@ def run_study(robot="amigobot", trajectory="figure8",
     robot_id = _resolve(robot)
     trajectory_id = _resolve(trajectory)
     spec = load_robot(robot_id)               # fail early on a wrong robot or path name
-    _path(trajectory_id, {})
+    path = _path(trajectory_id, {})
+    span = path.duration if duration is None else float(duration)
+    check_samples(span / period + 1, f"each run ({span:.4g} s at a period of {period:g} s)",
+                  "raise --period or shorten --duration")
     config = StudyConfig(robot_id, trajectory_id, float(period),
                          None if duration is None else float(duration), bool(check_slip),
                          tuple(options.items()), _gain_columns(settings))
