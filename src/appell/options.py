@@ -22,13 +22,18 @@ MAX_SEED = 2**63 - 1
 _MAX_TEXT = 64          # characters of one number
 
 
-def _float(text: str) -> float:
+def _convert(text: str, kind, words: str):
+    """``kind(text)`` for text of at most _MAX_TEXT characters, else ArgumentTypeError."""
     if len(text) > _MAX_TEXT:
         raise argparse.ArgumentTypeError(f"{text[:20]!r}... is too long for a number")
     try:
-        value = float(text)
+        return kind(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        raise argparse.ArgumentTypeError(f"{text!r} is not {words}") from None
+
+
+def _float(text: str) -> float:
+    value = _convert(text, float, "a number")
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
     return value
@@ -66,12 +71,7 @@ def fraction(text: str) -> float:
 def integer(low: int, high: int):
     """An argparse type: a whole number in [low, high]."""
     def parse(text: str) -> int:
-        if len(text) > _MAX_TEXT:
-            raise argparse.ArgumentTypeError(f"{text[:20]!r}... is too long for a number")
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        value = _convert(text, int, "a whole number")
         if not low <= value <= high:
             raise argparse.ArgumentTypeError(f"must be from {low} to {high}, got {value}")
         return value
