@@ -42,10 +42,18 @@ def model(derived):
 
 @pytest.fixture
 def built(model, tmp_path):
-    """A fresh private cache with amigobot's library in it: (cache, library path)."""
+    """A fresh private cache with amigobot's library in it: (cache, library path).
+
+    This process has the library mapped; the tests change the file in place, which
+    would change the mapped code under the running process (and crash it at exit).
+    So the cache gets a copy of the library, a new file with the same bytes.
+    """
     cache = tmp_path / "cache"
-    cm = compile_model(model, backend="c", cache_dir=cache)
-    return cache, cm.library_path
+    lib = compile_model(model, backend="c", cache_dir=cache).library_path
+    copy = tmp_path / "copy.so"
+    shutil.copy2(lib, copy)
+    os.replace(copy, lib)
+    return cache, lib
 
 
 def udot(cm):
