@@ -109,7 +109,7 @@ def test_output_with_a_good_robot_writes_the_file(tmp_path):
     out.write_text("previous model\n", encoding="utf-8")
     result = appell("derive", "amigobot", "--format", "json", "--output", out)
     assert result.returncode == 0, result.stderr
-    assert result.stdout == "" and result.stderr == ""
+    assert result.stdout == f"wrote {out} (json)\n" and result.stderr == ""
     assert json.loads(out.read_text(encoding="utf-8"))["robot"] == "amigobot"
     assert [p.name for p in tmp_path.iterdir()] == ["model.json"]     # no temporary left
 
@@ -150,3 +150,22 @@ def test_usage_errors_exit_2_without_traceback():
         assert result.returncode == 2 and "Traceback" not in result.stderr
         assert result.stderr.startswith("appell: error: ") and result.stderr.count("\n") == 1
         assert f"(see '{prog} --help')" in result.stderr
+
+
+def test_the_output_extension_chooses_the_format(tmp_path):
+    for name, check in (("m.json", lambda t: json.loads(t)["robot"] == "amigobot"),
+                        ("m.tex", lambda t: t.startswith("\\documentclass")),
+                        ("m.txt", lambda t: "M[1,1] = " in t)):
+        result = appell("derive", "-o", name, cwd=tmp_path)
+        assert result.returncode == 0, result.stderr
+        assert check((tmp_path / name).read_text(encoding="utf-8")), name
+
+
+def test_version_and_unknown_options_of_a_subcommand():
+    import appell as package
+    result = appell("--version")
+    assert result.returncode == 0 and result.stdout.strip() == f"appell {package.__version__}"
+    result = appell("simulate", "--torques", "0,0", "--no-such-option")
+    assert result.returncode == 2 and result.stderr.count("\n") == 1
+    assert "unrecognized arguments: --no-such-option" in result.stderr
+    assert "(see 'appell simulate --help')" in result.stderr

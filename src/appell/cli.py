@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from . import __version__
 from .errors import AppellError
 from .options import MAX_SEED, finite, fraction, integer, nonnegative, positive
 
@@ -28,6 +29,11 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(2)
 
 
+def _robot(p) -> None:
+    p.add_argument("robot", nargs="?", default="amigobot",
+                   help="built-in robot name or path to a robot file (default: amigobot)")
+
+
 def _seed(p) -> None:
     p.add_argument("--seed", type=integer(0, MAX_SEED), default=0,
                    help="random seed of the draws (default 0)")
@@ -36,25 +42,24 @@ def _seed(p) -> None:
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="appell", description="Exact dynamic models of wheeled "
                 "mobile robots by Appell's and Maggi's equations.")
+    p.add_argument("--version", action="version", version=f"appell {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     d = sub.add_parser("derive", help="derive and print a robot's model M, C, F, Q")
-    d.add_argument("robot", nargs="?", default="amigobot",
-                   help="built-in robot name or path to a robot file (default: amigobot)")
+    _robot(d)
     d.add_argument("--format", choices=["text", "latex", "json"],
                    help="text (default), latex or json; with --output, the file's extension "
                    "(.txt, .tex, .json) chooses it")
     d.add_argument("--output", "-o", metavar="FILE",
                    help="write to FILE (.txt, .tex or .json) instead of standard output")
     v = sub.add_parser("verify", help="check the model against Lagrange's and Kane's equations")
-    v.add_argument("robot", nargs="?", default="amigobot")
+    _robot(v)
     v.add_argument("--numeric", action="store_true",
                    help="compare at 20 random points with 50 digits instead of simplifying")
     _motion_parsers(sub)
     _control_parsers(sub)
     e = sub.add_parser("emulate", help="serve the robot's own protocol (ARIA clients) with "
                        "the dynamic model behind it")
-    e.add_argument("robot", nargs="?", default="amigobot",
-                   help="built-in robot name or path to a robot file (default: amigobot)")
+    _robot(e)
     e.add_argument("--host", default="127.0.0.1",
                    help="address to listen on (default 127.0.0.1: this machine only)")
     e.add_argument("--port", type=integer(0, 65535), default=8101,
@@ -67,12 +72,12 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--duration", type=positive, help="stop after this many seconds")
     e.add_argument("--quiet", action="store_true", help="do not log client events")
     sub.add_parser("robots", help="list the built-in robots")
+    p.subcommands = dict(sub.choices)
     return p
 
 
 def _motion_options(p, what: str) -> None:
-    p.add_argument("robot", nargs="?", default="amigobot",
-                   help="built-in robot name or path to a robot file (default: amigobot)")
+    _robot(p)
     p.add_argument("--output", "-o", metavar="CSV",
                    help=f"write the {what} (CSV, SI units) to FILE ('-': standard output)")
     p.add_argument("--plot", metavar="FILE", help="draw path, speeds, torques and friction use "
@@ -81,7 +86,9 @@ def _motion_options(p, what: str) -> None:
                    "normal loads and friction use to a CSV")
     p.add_argument("--no-load-transfer", action="store_true",
                    help="use the static normal loads instead of Newton-Euler along the motion")
-    p.add_argument("--backend", choices=["auto", "c", "numpy"], default="auto")
+    p.add_argument("--backend", choices=["auto", "c", "numpy"], default="auto",
+                   help="generated C (c), NumPy (numpy), or C where a compiler is found "
+                   "(auto, the default)")
 
 
 def _motion_parsers(sub) -> None:
@@ -115,18 +122,36 @@ def _motion_parsers(sub) -> None:
                    "(a path), or t and the wheel angles (e.g. t,alpha1,alpha2)")
     i.add_argument("--duration", type=positive, help="seconds (default: the path's own)")
     i.add_argument("--dt", type=positive, default=0.01, help="sampling (default 0.01 s)")
-    i.add_argument("--size", type=positive, help="figure8: half-width a in m (default 1)")
-    i.add_argument("--period", type=positive, help="figure8: period in s (default 20)")
-    i.add_argument("--radius", type=positive, help="circle: radius in m (default 0.5)")
-    i.add_argument("--speed", type=positive, help="circle, line: speed in m/s")
-    i.add_argument("--heading", type=finite, help="line: heading in rad (default 0)")
+    _path_options(i, "--period", "--path-period")
+
+
+#: The options of the built-in paths (appell.paths), by the keyword each path takes.
+PATH_OPTIONS = ("size", "period", "radius", "speed", "heading")
+
+
+def _path_options(p, *period_flags) -> None:
+    """The built-in paths' options; the figure-eight's period is ``period_flags`` (track
+    and study use --period for the control period)."""
+    p.add_argument("--size", type=positive, help="figure8: half-width a in m (default 1)")
+    p.add_argument(*period_flags, dest="path_period", type=positive,
+                   help="figure8: period in s (default 20)")
+    p.add_argument("--radius", type=positive, help="circle: radius in m (default 0.5)")
+    p.add_argument("--speed", type=positive, help="circle, line: speed in m/s "
+                   "(default 0.2 and 0.3)")
+    p.add_argument("--heading", type=finite, help="line: heading in rad (default 0)")
+
+
+def path_options(args) -> dict[str, float]:
+    """The built-in path options given on the command line, by the paths' keywords."""
+    given = {k: getattr(args, "path_period" if k == "period" else k, None) for k in PATH_OPTIONS}
+    return {k: v for k, v in given.items() if v is not None}
 
 
 def _control_options(p) -> None:
-    p.add_argument("robot", nargs="?", default="amigobot",
-                   help="built-in robot name or path to a robot file (default: amigobot)")
+    _robot(p)
     p.add_argument("--trajectory", default="figure8",
                    help="figure8 (default), circle, line, or a CSV of timed waypoints t,x,y")
+    _path_options(p, "--path-period")
     p.add_argument("--mismatch", type=fraction, default=0.0, metavar="F",
                    help="draw each mass and inertia of the simulated plant within +-F "
                    "(e.g. 0.2); the controller keeps the nominal model")
@@ -151,11 +176,14 @@ def _control_parsers(sub) -> None:
     t.add_argument("--animate", metavar="GIF", help="a GIF of the robot following the path")
     t.add_argument("--output", "-o", metavar="CSV",
                    help="the run as CSV (SI units; '-': standard output)")
-    t.add_argument("--format", choices=["text", "json"], default="text")
+    t.add_argument("--format", choices=["text", "json"], default="text",
+                   help="the report as text (default) or JSON (strict: no NaN)")
     t.add_argument("--pose-noise", type=nonnegative, default=0.0, metavar="M",
                    help="measurement noise on x, y (standard deviation, m)")
-    t.add_argument("--heading-noise", type=nonnegative, default=0.0, metavar="RAD")
-    t.add_argument("--speed-noise", type=nonnegative, default=0.0, metavar="RAD_PER_S")
+    t.add_argument("--heading-noise", type=nonnegative, default=0.0, metavar="RAD",
+                   help="measurement noise on the heading (standard deviation, rad)")
+    t.add_argument("--speed-noise", type=nonnegative, default=0.0, metavar="RAD_PER_S",
+                   help="measurement noise on the wheel speeds (standard deviation, rad/s)")
     t.add_argument("--encoder-ticks", type=integer(1, 2**30), metavar="N",
                    help="quantize the wheel angles to N ticks per turn (speeds from ticks)")
     s = sub.add_parser("study", help="Monte Carlo of controllers over parameter uncertainty "
@@ -198,6 +226,8 @@ def _derive(args) -> int:
     else:
         with Outputs() as outputs:
             outputs.add_text(target, text)
+        if target.path is not None:
+            print(f"wrote {target} ({fmt})")
     return 0
 
 
@@ -276,7 +306,9 @@ def main(argv: list[str] | None = None) -> int:
     if not (sys.argv[1:] if argv is None else argv):
         parser.print_help(sys.stderr)          # bare `appell`: the commands
         return 2
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:                                # the subcommand's own usage, not the top's
+        parser.subcommands[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
     try:
         commands = {"derive": _derive, "verify": _verify, "simulate": _simulate,
                     "inverse": _inverse, "track": _track, "study": _study, "emulate": _emulate,

@@ -212,10 +212,10 @@ def _simulate_batch(args, targets, model, compiled, torques, q0, u0) -> str:
 
 def _trajectory(args, spec):
     """(kind, object, words): a PlanarPath, or (t, angles) wheel trajectories from a CSV."""
+    from .cli import path_options
     from .paths import PATHS, path_from
     from .tables import read_table
-    options = {k: getattr(args, k) for k in ("size", "period", "radius", "speed", "heading")
-               if getattr(args, k) is not None}
+    options = path_options(args)
     name = args.trajectory
     if name in PATHS:
         shown = ", ".join(f"{k} {v:g}" for k, v in options.items())

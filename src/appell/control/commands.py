@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import math
 
+from ..cli import path_options
 from ..errors import AppellError
 from .controllers import CONTROLLERS, Gains
 
@@ -52,7 +53,8 @@ def run_track(args) -> str:
                       seed=args.seed)
     exp = tracking_experiment(args.robot, args.trajectory, args.controller,
                               mismatch=args.mismatch, seed=args.seed, period=args.period,
-                              duration=args.duration, gains=gains_from(args), sensing=sensing)
+                              duration=args.duration, gains=gains_from(args), sensing=sensing,
+                              path_options=path_options(args))
     with Outputs() as outputs:          # every file, or none: after the whole run
         if targets["output"]:
             import numpy as np
@@ -99,7 +101,8 @@ def run_study(args) -> str:
     result = run_study(args.robot, args.trajectory, controllers, samples=args.samples,
                        mismatch=args.mismatch, seed=args.seed, gains_grid=grid,
                        scheduler=args.scheduler, check_slip=not args.no_slip_check,
-                       duration=args.duration, period=args.period)
+                       duration=args.duration, period=args.period,
+                       path_options=path_options(args))
     lines = [result.summary().rstrip()]
     with Outputs() as outputs:
         outputs.add(targets["output"], result.to_csv)

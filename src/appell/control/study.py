@@ -183,10 +183,12 @@ class StudyConfig:
     check_slip: bool = True
     options: tuple[tuple[str, object], ...] = ()
     gain_columns: tuple[str, ...] = ()
+    path_options: tuple[tuple[str, float], ...] = ()     # size, radius, ... of a built-in path
 
 
 @functools.lru_cache(maxsize=8)
-def _context(robot: str, trajectory: str, period: float, duration: float | None):
+def _context(robot: str, trajectory: str, period: float, duration: float | None,
+             path_options: tuple = ()):
     """(spec, model, compiled, reference), built once per process and study setup."""
     from .. import derive, load_robot
     from ..numeric import compile_model
@@ -195,7 +197,8 @@ def _context(robot: str, trajectory: str, period: float, duration: float | None)
     spec = load_robot(robot)
     model = derive(spec)
     compiled = compile_model(model)
-    reference = feasible_reference(compiled, _path(trajectory, {}), dict(spec.limits),
+    reference = feasible_reference(compiled, _path(trajectory, dict(path_options)),
+                                   dict(spec.limits),
                                    period=period, duration=duration)
     return spec, model, compiled, reference
 
@@ -222,7 +225,8 @@ def run_chunk(config: StudyConfig, tasks: Sequence[StudyTask]) -> dict:
     from .tracking import tracking_experiment
     try:
         spec, model, compiled, reference = _context(config.robot, config.trajectory,
-                                                    config.period, config.duration)
+                                                    config.period, config.duration,
+                                                    config.path_options)
     except AppellError as exc:
         return {"rows": [], "seconds": [], "fatal": str(exc)}
     options = dict(config.options)
@@ -386,7 +390,8 @@ def run_study(robot="amigobot", trajectory="figure8",
               mismatch: float = 0.3, seed: int = 0, gains_grid=None, scheduler=None,
               workers: int | None = None, chunk: int | None = None, progress: bool = True,
               check_slip: bool = True, duration: float | None = None, period: float = 0.01,
-              options: Mapping | None = None) -> StudyResult:
+              options: Mapping | None = None, path_options: Mapping | None = None
+              ) -> StudyResult:
     """A Monte Carlo over parameter uncertainty (and optionally a gains grid).
 
     ``robot``: a built-in name or a robot file; ``trajectory``: figure8, circle,
@@ -395,7 +400,8 @@ def run_study(robot="amigobot", trajectory="figure8",
     ``gains_grid``: see :func:`gains_settings`.  ``duration`` of the unscaled path
     (default its own) and control ``period`` as for feasible_reference;
     ``check_slip``: count slip events (the contact forces along every run);
-    ``options``: more tracking_experiment keywords (sensing, start_offset, transient).
+    ``options``: more tracking_experiment keywords (sensing, start_offset, transient);
+    ``path_options``: the built-in path's size, period, radius, speed, heading.
 
     ``scheduler``: None or "local" (a ``dask.distributed.LocalCluster`` of
     ``workers`` processes, default ``os.cpu_count()``, one thread each, closed
@@ -431,13 +437,14 @@ def run_study(robot="amigobot", trajectory="figure8",
     robot_id = _resolve(robot)
     trajectory_id = _resolve(trajectory)
     spec = load_robot(robot_id)               # fail early on a wrong robot or path name
-    path = _path(trajectory_id, {})
+    path_options = tuple(sorted(dict(path_options or {}).items()))
+    path = _path(trajectory_id, dict(path_options))
     span = path.duration if duration is None else float(duration)
     check_samples(span / period + 1, f"each run ({span:.4g} s at a period of {period:g} s)",
                   "raise --period or shorten --duration")
     config = StudyConfig(robot_id, trajectory_id, float(period),
                          None if duration is None else float(duration), bool(check_slip),
-                         tuple(options.items()), _gain_columns(settings))
+                         tuple(options.items()), _gain_columns(settings), path_options)
     mode, label = _mode(scheduler)
     timing = {"experiments": len(tasks)}
     if mode == "single":                      # one experiment at a time: chunk is moot
