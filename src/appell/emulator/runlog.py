@@ -1,11 +1,18 @@
 """The emulator's run log: commanded and actual wheel speeds, torques, pose, friction forces.
 
-One row per robot every 10 ms, written in blocks of one second to a temporary file
-beside the target (``.NAME.*.tmp.csv``, each block flushed, so a killed emulator keeps
-what it logged there); when the emulator stops, the log takes the target's name.  The friction forces are
-recovered along each block from the states and torques (appell.contact); the
-lateral split between the wheels is the one the contact module states.  That
+One row per robot every ``every`` ms of physics (default 10 ms), written in blocks of
+about one second to a temporary file beside the target (``.NAME.*.tmp.csv``, each block
+flushed, so a killed emulator keeps what it logged there); when the emulator stops, the
+log takes the target's name.  The friction forces are recovered along each block from
+the states and torques (appell.contact; each row on its own, so the rate does not change
+them); the lateral split between the wheels is the one the contact module states.  That
 work runs in a thread of its own, so the event loop (physics, SIPs) does not wait.
+
+Numbers are written with 6 significant digits (``%.6g``), magnitudes below 1e-9 (in SI
+units: a nanometre per second, a nanonewton) as ``0``, and the time ``t`` in seconds to
+the millisecond.  A row of the AmigoBot takes 60 bytes standing still and 130-140 bytes
+moving, so the log grows by 20-50 MB per robot-hour at the default 10 ms (100 rows per second), 2-5 MB at
+``every=100`` and 0.2-0.5 MB at ``every=1000``; idle robots are logged like moving ones.
 """
 from __future__ import annotations
 
@@ -18,15 +25,25 @@ from ..contact import contact_forces
 from ..contact.report import _functions
 from ..simulate.run import SimulationResult
 
-EVERY = 10          # physics ticks between rows (10 ms)
-BLOCK = 100         # rows per robot between writes (1 s)
+EVERY = 10          # physics ticks (ms) between rows, by default
+BLOCK_TICKS = 1000  # physics ticks (1 s) between writes, at least one row
+TINY = 1e-9         # magnitudes below it are written as 0
+
+
+def number(value) -> str:
+    """``value`` as the log writes it: 6 significant digits, tiny magnitudes as 0."""
+    value = float(value)
+    if abs(value) < TINY:
+        return "0"
+    return f"{value:.6g}"
 
 
 class RunLog:
     """The log of ``world`` into ``path`` (a path or a checked :class:`~appell.files.Target`),
     written to a temporary beside it and put in its place by :meth:`close`."""
 
-    def __init__(self, path, world):
+    def __init__(self, path, world, every: int = EVERY):
+        every = _every(every)
         from ..files import Target, open_staged, resolve_target
         self.world = world
         self.target = path if isinstance(path, Target) else Target(
@@ -41,6 +58,8 @@ class RunLog:
                            "odometry_x_m", "odometry_y_m", "odometry_theta_rad",
                            *[f"{k}_{w}_N" for w in self.wheels for k in ("T", "T0")],
                            *[f"N_{s.name}_N" for s in world.model.system.supports]])
+        self.every = every
+        self.block = max(1, BLOCK_TICKS // self.every)
         self.rows = [[] for _ in world.robots]
         self.ticks = 0
         _functions(world.model)          # build the friction functions now, not mid-run
@@ -49,7 +68,7 @@ class RunLog:
 
     def tick(self) -> None:
         self.ticks += 1
-        if self.ticks % EVERY:
+        if self.ticks % self.every:
             return
         w = self.world
         for robot in w.robots:
@@ -57,7 +76,7 @@ class RunLog:
             fw, odo = robot.firmware, robot.odometry
             self.rows[i].append((w.time, *fw.wheel_setpoints, w.x[i].copy(), w.tau[i].copy(),
                                  (odo.x, odo.y, odo.theta)))
-        if len(self.rows[0]) >= BLOCK:
+        if len(self.rows[0]) >= self.block:
             self.flush()
 
     def flush(self) -> None:
@@ -83,9 +102,9 @@ class RunLog:
                 x = row[3]
                 friction = [v for j in range(len(self.wheels))
                             for v in (forces.longitudinal[k, j], forces.lateral[k, j])]
-                self.out.writerow([f"{row[0]:.3f}", i, row[1], row[2], x[n] * r, x[n + 1] * r,
-                                   *row[4], *x[w.pose], *row[5], *friction,
-                                   *forces.normal[k]])
+                values = [row[1], row[2], x[n] * r, x[n + 1] * r, *row[4], *x[w.pose],
+                          *row[5], *friction, *forces.normal[k]]
+                self.out.writerow([f"{row[0]:.3f}", i, *map(number, values)])
         self.file.flush()
 
     def close(self) -> None:
@@ -101,3 +120,11 @@ class RunLog:
                 discard(self.tmp)
                 raise
             install(self.tmp, self.target)
+
+
+def _every(every) -> int:
+    """The row interval in ms: a positive whole number."""
+    if isinstance(every, bool) or int(every) != every or every < 1:
+        raise ValueError(f"the run log's interval must be a whole number of ms >= 1, "
+                         f"not {every!r}")
+    return int(every)

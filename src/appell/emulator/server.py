@@ -42,10 +42,12 @@ class Connection:
 
 
 class Emulator:
-    """``count`` robots of ``robot`` on ``host``:``port``, ``port`` + 1, ..."""
+    """``count`` robots of ``robot`` on ``host``:``port``, ``port`` + 1, ...; with
+    ``log_path``, a run log (:class:`~appell.emulator.runlog.RunLog`) with a row per robot
+    every ``log_every`` ms."""
 
     def __init__(self, robot="amigobot", count: int = 1, host: str = "127.0.0.1",
-                 port: int = 8101, log_path=None, name: str = "appell"):
+                 port: int = 8101, log_path=None, name: str = "appell", log_every: int = 10):
         self.world = World(robot, count)
         self.host, self.port, self.count, self.name = host, port, count, name
         self.connections: list[Connection] = []
@@ -56,7 +58,7 @@ class Emulator:
         self.logger = None
         if log_path is not None:
             from .runlog import RunLog
-            self.logger = RunLog(log_path, self.world)
+            self.logger = RunLog(log_path, self.world, every=log_every)
         self._tasks: list[asyncio.Task] = []
         self._clients: set[asyncio.Task] = set()
 
@@ -319,13 +321,13 @@ def _wrap(a: float) -> float:
 
 
 async def serve(robot="amigobot", count=1, host="127.0.0.1", port=8101, log_path=None,
-                duration: float | None = None, ready=None) -> Emulator:
+                duration: float | None = None, ready=None, log_every: int = 10) -> Emulator:
     """Run the emulator until cancelled (or for ``duration`` s); ``ready(emulator)`` is
-    called once it listens."""
+    called once it listens.  ``log_every``: ms between the run log's rows per robot."""
     import sys
     # the log thread holds the GIL for at most 1 ms at a time (default 5 ms): SIPs stay on time
     sys.setswitchinterval(0.001)
-    emu = Emulator(robot, count, host, port, log_path)
+    emu = Emulator(robot, count, host, port, log_path, log_every=log_every)
     await emu.start()
     if ready is not None:
         ready(emu)
