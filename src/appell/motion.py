@@ -134,6 +134,7 @@ def run_simulate(args) -> str:
     from . import load_robot
     from .options import MAX_ROBOT_STEPS, check_memory, whole_steps
     from .simulate import simulate
+    from .simulate.run import StallError
     targets = _targets(args)
     if args.batch is not None and (targets["plot"] or targets["contacts"]):
         raise AppellError("--plot and --contacts are for single runs; use --output with --batch")
@@ -158,8 +159,12 @@ def run_simulate(args) -> str:
         compiled = compiled.with_parameters(sign_smoothing_speed=args.sign_smoothing)
     if args.batch is not None:
         return _simulate_batch(args, targets, model, compiled, torques, q0, u0)
-    motion = simulate(compiled, q0, u0, torques, args.duration, method=args.method,
-                      dt=args.dt)
+    try:
+        motion = simulate(compiled, q0, u0, torques, args.duration, method=args.method,
+                          dt=args.dt)
+    except StallError as exc:           # the advice in the CLI's own words
+        raise StallError(exc.t, exc.evaluations, "smooth it with --sign-smoothing 1e-4 (the "
+                         "default) or use --method rk4") from None
     what = (f"torques from {torques}" if isinstance(torques, Path) else "torques " +
             ", ".join(f"{n} = {v:g}" for n, v in zip(compiled.input_names, torques)) + " N m")
     smooth = (f"; rolling-resistance sign smoothed below {args.sign_smoothing:g} rad/s"
@@ -187,7 +192,8 @@ def _simulate_batch(args, targets, model, compiled, torques, q0, u0) -> str:
              f"robot-steps in {wall:.3g} s ({steps / max(wall, 1e-9):.3g} robot-steps/s)"]
     if varied:
         lines.append(f"each of {', '.join(varied)} drawn within +-{args.vary:g} "
-                     f"(seed {args.seed}); normal loads from the statics of each draw")
+                     f"(seed {args.seed}; a draw that makes a body's inertia unphysical is "
+                     "drawn again); normal loads from the statics of each draw")
     ok = ~runs.failed
     for name in (compiled.pose_names or compiled.coordinate_names[:3]):
         j = compiled.coordinate_names.index(name)

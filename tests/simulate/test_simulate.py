@@ -166,4 +166,27 @@ def test_drawn_parameters_carry_their_own_normal_loads(amigobot):
         assert row[idx["N1"]] + row[idx["N2"]] + row[idx["N3"]] == pytest.approx(weight, 1e-12)
     nominal = draw_parameters(cm, names, 0.3, 5, seed=2)          # without the model
     assert np.all(nominal[:, idx["N1"]] == cm.parameters["N1"])
-    assert np.array_equal(nominal[:, idx["m3"]], P[:, idx["m3"]])
+    physical = nominal[:, idx["Iz1"]] <= 2 * nominal[:, idx["Ix1"]]   # others drawn again
+    assert np.array_equal(nominal[physical][:, idx["m3"]], P[physical][:, idx["m3"]])
+
+
+def test_drawn_robots_are_physical_and_the_others_unchanged(derived):
+    """--vary 0.5 on AmigoBot draws Iz1 > 2 Ix1 (a wheel no solid can be) in about 40 % of
+    the rows; those rows are drawn again, every other row is the plain draw."""
+    from appell.numeric import compile_model
+    from appell.simulate import draw_parameters, inertial_parameters
+    from appell.simulate.batch import unphysical_rows
+    model = derived("amigobot")
+    compiled = compile_model(model, backend="numpy")
+    names = inertial_parameters(model)
+    plain = draw_parameters(compiled, names, 0.5, 500, seed=3)
+    checked = draw_parameters(compiled, names, 0.5, 500, seed=3, model=model)
+    col = {n: compiled.parameter_names.index(n) for n in names}
+    bad = plain[:, col["Iz1"]] > 2 * plain[:, col["Ix1"]]
+    assert 100 < bad.sum() < 400
+    assert np.array_equal(unphysical_rows(model, compiled, plain), np.flatnonzero(bad))
+    assert np.all(checked[:, col["Iz1"]] <= 2 * checked[:, col["Ix1"]])
+    np.testing.assert_array_equal(checked[~bad][:, list(col.values())],
+                                  plain[~bad][:, list(col.values())])
+    again = draw_parameters(compiled, names, 0.5, 500, seed=3, model=model)
+    np.testing.assert_array_equal(again, checked)                  # reproducible

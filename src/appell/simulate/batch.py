@@ -113,13 +113,21 @@ def inertial_parameters(model) -> tuple[str, ...]:
     return tuple(p.name for p in model.parameters.values() if p.symbol in symbols)
 
 
+#: Rounds of redrawing the rows whose bodies came out unphysical, before giving up.
+REDRAW_ROUNDS = 100
+
+
 def draw_parameters(compiled, names, spread: float, count: int, seed: int = 0,
                     model=None) -> np.ndarray:
     """(count, n_parameters) rows: each named parameter scaled by a factor drawn uniformly
     in [1 - spread, 1 + spread] (seeded, reproducible); the others at their values.
 
-    With the DynamicModel ``model`` the normal loads (parameters of their own) follow the
-    drawn masses through the robot's statics; without it they stay nominal.
+    With the DynamicModel ``model``, every row is a physical robot: a row in which a
+    body's inertia tensor breaks a triangle inequality that it obeys at the nominal
+    values (for a wheel: spin inertia <= 2 x diametral inertia) is drawn again, from the
+    same random stream, until it does (:func:`unphysical_rows`); and the normal loads
+    (parameters of their own) follow the drawn masses through the robot's statics.
+    Without ``model`` the rows are not checked and the loads stay nominal.
     """
     if not 0 <= spread < 1:
         raise AppellError(f"the spread must be in [0, 1), got {spread:g}")
@@ -127,10 +135,22 @@ def draw_parameters(compiled, names, spread: float, count: int, seed: int = 0,
     if unknown:
         raise AppellError(f"{compiled.name}: no parameter {', '.join(unknown)}")
     rng = np.random.default_rng(seed)
-    rows = np.tile(compiled.parameter_vector, (count, 1))
-    for name in names:
-        rows[:, compiled.parameter_names.index(name)] *= rng.uniform(1 - spread, 1 + spread,
-                                                                     count)
+    columns = [compiled.parameter_names.index(name) for name in names]
+    nominal = compiled.parameter_vector
+    rows = np.tile(nominal, (count, 1))
+    redraw = np.arange(count)
+    for _ in range(REDRAW_ROUNDS):
+        for j in columns:
+            rows[redraw, j] = nominal[j] * rng.uniform(1 - spread, 1 + spread, len(redraw))
+        if model is None or not names:
+            break
+        redraw = redraw[unphysical_rows(model, compiled, rows[redraw])]
+        if not redraw.size:
+            break
+    else:
+        raise AppellError(f"{compiled.name}: {len(redraw)} draw(s) within +-{spread:g} break "
+                          f"an inertia tensor's triangle inequality {REDRAW_ROUNDS} times in a "
+                          "row; lower the spread")
     if model is not None and names:
         from ..contact import static_normal_loads
         index = {n: i for i, n in enumerate(compiled.parameter_names)}
@@ -140,3 +160,38 @@ def draw_parameters(compiled, names, spread: float, count: int, seed: int = 0,
             for name, value in loads.items():
                 row[index[name]] = value
     return rows
+
+
+def unphysical_rows(model, compiled, rows) -> np.ndarray:
+    """Indices of the parameter ``rows`` in which some body's central inertia tensor, with
+    principal moments a <= b <= c, has a + b < c where its nominal tensor has a + b >= c
+    (a planar body given only its yaw inertia is not held to it)."""
+    tensors = _inertia_function(model, tuple(compiled.parameter_names))
+    nominal = _triangle_slack(tensors(compiled.parameter_vector))
+    binding = nominal >= -1e-12 * np.abs(nominal).max(initial=1.0)
+    slack = np.array([_triangle_slack(tensors(row)) for row in rows]).reshape(len(rows), -1)
+    return np.flatnonzero(np.any(binding & (slack < 0), axis=1))
+
+
+def _triangle_slack(tensors) -> np.ndarray:
+    """a + b - c of each body's principal moments a <= b <= c."""
+    out = []
+    for tensor in tensors:
+        a, b, c = np.linalg.eigvalsh(np.asarray(tensor, dtype=float))
+        out.append(a + b - c)
+    return np.array(out)
+
+
+def _inertia_function(model, names):
+    """f(parameter vector) -> the bodies' central inertia tensors (3 x 3 arrays)."""
+    key = (id(model), names)
+    if key not in _INERTIA_FUNCTIONS:
+        symbols = [model.parameters[n].symbol if n in model.parameters else sp.Dummy(n)
+                   for n in names]
+        tensors = [sp.Matrix(body.inertia) for body in model.system.bodies]
+        f = sp.lambdify(symbols, tensors, modules="numpy")
+        _INERTIA_FUNCTIONS[key] = (model, lambda p: f(*p))
+    return _INERTIA_FUNCTIONS[key][1]
+
+
+_INERTIA_FUNCTIONS: dict = {}

@@ -25,6 +25,16 @@ class SimulationError(AppellError):
     """The state became non-finite or diverged."""
 
 
+class StallError(SimulationError):
+    """The adaptive integrator stalled at time ``t`` (after ``evaluations`` right-hand sides)."""
+
+    def __init__(self, t: float, evaluations: int, advice: str):
+        self.t, self.evaluations = t, evaluations
+        super().__init__(f"the integrator stalled at t = {t:.6g} s after {evaluations} "
+                         "evaluations (a wheel speed crossing zero or held near rest makes "
+                         f"the rolling resistance's sign(speed) chatter); {advice}")
+
+
 @dataclass(frozen=True, eq=False)
 class SimulationResult:
     t: np.ndarray          # (N,)
@@ -129,11 +139,8 @@ def simulate(compiled, q0, u0, torques, duration: float, *, method: str = "DOP85
             nonlocal evaluations
             evaluations += 1
             if evaluations > max_evaluations:
-                raise SimulationError(
-                    f"the integrator stalled at t = {t:.6g} s after {max_evaluations} "
-                    "evaluations (a wheel speed crossing zero or held near rest makes the "
-                    "rolling resistance's sign(speed) chatter); smooth it with "
-                    "compiled.with_parameters(sign_smoothing_speed=1e-4) or use method='rk4'")
+                raise StallError(t, max_evaluations, "smooth it with compiled.with_parameters("
+                                 "sign_smoothing_speed=1e-4) or use method='rk4'")
             check(t, x)
             return rhs(t, x)
 
