@@ -1,6 +1,6 @@
 """Derivation time: appell (Appell + Maggi) against SymPy's KanesMethod, same run.
 
-    python benchmarks/derive_vs_kane.py [--repeat 3] [--trailers 5] [--trailer-limit 300]
+    python benchmarks/derive_vs_kane.py [--repeat 3] [--trailers 3] [--trailer-limit 300]
         [--sympy-trigsimp]
 
 Both sides end with the same fully simplified result: appell's model, and
@@ -8,6 +8,12 @@ Kane's reduced mass matrix and forcing passed through the same canonical
 simplifier (checked equal).  ``--sympy-trigsimp`` also times Kane simplified
 with ``sympy.trigsimp`` instead, as a SymPy user would (AmigoBot only: slow).
 Each timing starts from empty SymPy and appell caches; the best of ``--repeat`` runs counts.
+
+Then the tractor pulling N = 1 ... ``--trailers`` trailers (``--trailers 0``: none), each
+derived once; the family stops early once one derivation takes longer than
+``--trailer-limit`` seconds.  How long (2-core VM, see BENCHMARKS.md): the two robots
+take about 15 s at ``--repeat 3``; N = 1, 2, 3 take about 3 s, 20 s and 4 min; N = 4 over
+half an hour.  With no flags (up to N = 3) the script takes about 5 minutes.
 """
 from __future__ import annotations
 
@@ -37,12 +43,17 @@ def best_time(fn, repeat: int):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--trailers", type=int, default=5)
+    ap.add_argument("--repeat", type=int, default=3, help="timed runs per robot; the best counts")
+    ap.add_argument("--trailers", type=int, default=3,
+                    help="largest number of trailers N of the tractor family, 0: none "
+                         "(N = 3 takes about 4 min, N = 4 over half an hour)")
     ap.add_argument("--trailer-limit", type=float, default=300.0,
                     help="stop the trailer family once one derivation takes longer (s)")
-    ap.add_argument("--sympy-trigsimp", action="store_true")
+    ap.add_argument("--sympy-trigsimp", action="store_true",
+                    help="also time Kane simplified by sympy.trigsimp (AmigoBot, about 5 s)")
     args = ap.parse_args()
+    if args.trailers < 0 or args.repeat < 1:
+        ap.error("--trailers must be >= 0 and --repeat >= 1")
     print(f"# appell {appell.__version__}, SymPy {sp.__version__}, Python "
           f"{platform.python_version()}, {platform.machine()}")
     print("\n| robot | appell derive (s) | Kane + same simplification (s) | Kane / appell |")
@@ -61,6 +72,8 @@ def main() -> None:
         same = kane_equations_agree(model, spec, "symbolic", kane=kane)
         print(f"| amigobot, Kane + sympy.trigsimp | {t_appell:.2f} | {t:.2f} | "
               f"{t / t_appell:.2f} (same result: {same}) |")
+    if args.trailers == 0:
+        return
     print("\n| tractor + N trailers | coordinates | appell derive (s) |")
     print("|---|---|---|")
     for n in range(1, args.trailers + 1):

@@ -51,7 +51,12 @@ def ns_per_call(fn, seconds: float, per_call: int = 1) -> float:
 
 
 def kane_rhs(spec, model):
-    """u-dot from SymPy's KanesMethod, lambdified over q, u, tau, p."""
+    """u-dot from SymPy's KanesMethod, lambdified over q, u, tau, p.
+
+    ``p`` holds the model's own parameters (``model.parameters``, in that order): the
+    compiled model's vector has more (``sign_smoothing_speed``, added by the code
+    generator), so take the values by name (:func:`kane_parameters`).
+    """
     kane = kane_model(spec)
     by_name = {s.name: s for s in kane.mass_matrix.free_symbols | kane.forcing.free_symbols}
     def args(symbols):
@@ -63,6 +68,12 @@ def kane_rhs(spec, model):
         M, f = fn(q, u, tau, p)
         return np.linalg.solve(np.asarray(M, dtype=float), np.asarray(f, dtype=float).ravel())
     return rhs
+
+
+def kane_parameters(model, compiled) -> np.ndarray:
+    """The compiled model's values of the model's own parameters, in ``kane_rhs``'s order."""
+    values = compiled.parameters
+    return np.array([values[name] for name in model.parameters], dtype=float)
 
 
 def bench_robot(name: str, args, cache: str, rng) -> list[tuple[str, float]]:
@@ -103,7 +114,7 @@ def bench_robot(name: str, args, cache: str, rng) -> list[tuple[str, float]]:
                              args.seconds, per_call=small)))
     if not args.no_kane:
         rhs = kane_rhs(spec, model)
-        p = c.parameter_vector
+        p = kane_parameters(model, c)
         assert np.allclose(rhs(q, u, tau, p), c.forward_dynamics(q, u, tau)[1],
                            rtol=1e-9, atol=0), name
         rows.append(("SymPy `KanesMethod` + `lambdify` + `numpy.linalg.solve` (u-dot only)",
