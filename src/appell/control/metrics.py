@@ -1,6 +1,8 @@
 """How well a tracking run went: errors, torques, energy, saturation and slip, as numbers."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.integrate import trapezoid
 
@@ -21,20 +23,28 @@ def tracking_metrics(result, model=None, transient: float = 0.0,
     motion and ``slip_events`` counts the intervals where a wheel leaves its
     friction cone (None without a model); ``plant`` is its CompiledModel (else
     compiled here with the plant's parameters).
+
+    Every number is finite, so the metrics are strict JSON: a value that is not
+    (no samples after ``transient``, a run that diverged) is None (``null``).
+    ``peak_friction_use``, present with a model, is the largest |T| / (mu N) of the
+    wheels that have a ``friction_coefficient``; None when no wheel has one (the
+    robot file gives no friction cone to measure against) or when a wheel lost its
+    load (N <= 0: the ratio is unbounded; ``slip_events`` counts it).
     """
     t = result.motion.t
     keep = t >= transient
     e, h, tau = result.position_error[keep], result.heading_error[keep], result.motion.tau
     out = {
         "controller": result.controller,
-        "rms_position_error_m": float(np.sqrt(np.mean(e ** 2))),
-        "max_position_error_m": float(np.max(e)),
-        "rms_heading_error_rad": float(np.sqrt(np.mean(h ** 2))),
-        "rms_torque_Nm": float(np.sqrt(np.mean(tau ** 2))),
-        "peak_torque_Nm": float(np.max(np.abs(tau))),
-        "energy_J": energy_used(result.motion),
-        "saturated_fraction": float(np.mean(result.saturated)),
-        "final_position_error_m": float(result.position_error[-1]),
+        "rms_position_error_m": _rms(e),
+        "max_position_error_m": _finite(np.max(e)) if e.size else None,
+        "rms_heading_error_rad": _rms(h),
+        "rms_torque_Nm": _rms(tau),
+        "peak_torque_Nm": _finite(np.max(np.abs(tau))) if tau.size else None,
+        "energy_J": _finite(energy_used(result.motion)),
+        "saturated_fraction": _finite(np.mean(result.saturated)) if result.saturated.size
+        else None,
+        "final_position_error_m": _finite(result.position_error[-1]),
         "transient_s": float(transient),
         "slip_events": None,
     }
@@ -43,8 +53,27 @@ def tracking_metrics(result, model=None, transient: float = 0.0,
         forces = contact_forces(model, plant or _plant(result, model), result.motion,
                                 load_transfer=load_transfer)
         out["slip_events"] = len(slip_events(forces))
-        out["peak_friction_use"] = float(np.nanmax(forces.friction_use))
+        out["peak_friction_use"] = peak_friction_use(forces)
     return out
+
+
+def peak_friction_use(forces) -> float | None:
+    """The largest |T| / (mu N) over the wheels with a friction coefficient, or None
+    (none has one, or the peak is not finite); no reduction over all-NaN columns."""
+    given = np.isfinite(forces.mu)
+    if not given.any() or len(forces.t) == 0:
+        return None
+    return _finite(np.max(forces.friction_use[:, given]))
+
+
+def _finite(value) -> float | None:
+    """``value`` as a float, or None when it is NaN or infinite (not JSON)."""
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def _rms(values) -> float | None:
+    return _finite(np.sqrt(np.mean(np.square(values)))) if np.size(values) else None
 
 
 def _plant(result, model):

@@ -91,6 +91,15 @@ def _path(trajectory, options):
     return path_from(trajectory, **options)
 
 
+def _num(value, scale: float = 1.0, digits: int = 4) -> str:
+    """A metric for the summary; None (not a finite number, see tracking_metrics): n/a."""
+    return "n/a" if value is None else f"{value * scale:.{digits}g}"
+
+
+def _any_friction_coefficient(model) -> bool:
+    return any(s.friction_coefficient is not None for s in model.system.supports)
+
+
 def summary(exp: Experiment) -> str:
     m = exp.metrics
     lines = [f"appell track: {m['controller']} on {exp.model.name}, mismatch "
@@ -101,12 +110,18 @@ def summary(exp: Experiment) -> str:
         lines.append("  plant: " + ", ".join(f"{k} = {v:.4g}" for k, v in
                                              exp.plant_parameters.items()))
     lines.append(f"  position error after {m['transient_s']:g} s: RMS "
-                 f"{m['rms_position_error_m'] * 1e3:.4g} mm, max "
-                 f"{m['max_position_error_m'] * 1e3:.4g} mm; heading RMS "
-                 f"{m['rms_heading_error_rad']:.3g} rad")
-    lines.append(f"  torque RMS {m['rms_torque_Nm']:.4g} N m, peak {m['peak_torque_Nm']:.4g} "
-                 f"N m; energy {m['energy_J']:.4g} J")
+                 f"{_num(m['rms_position_error_m'], 1e3)} mm, max "
+                 f"{_num(m['max_position_error_m'], 1e3)} mm; heading RMS "
+                 f"{_num(m['rms_heading_error_rad'], digits=3)} rad")
+    lines.append(f"  torque RMS {_num(m['rms_torque_Nm'])} N m, peak "
+                 f"{_num(m['peak_torque_Nm'])} N m; energy {_num(m['energy_J'])} J")
     if m.get("slip_events") is not None:
-        lines.append(f"  slip events: {m['slip_events']} (peak friction use "
-                     f"{m['peak_friction_use']:.3f})")
+        peak = m.get("peak_friction_use")
+        if peak is not None:
+            why = f"peak friction use {peak:.3f}"
+        elif _any_friction_coefficient(exp.model):
+            why = "peak friction use unbounded: a wheel lost its load"
+        else:
+            why = "no friction_coefficient in the robot file: the friction cone is not checked"
+        lines.append(f"  slip events: {m['slip_events']} ({why})")
     return "\n".join(lines) + "\n"
