@@ -1,8 +1,8 @@
 """An independent client of the AmigoBot / Pioneer wire protocol, for testing the emulator.
 
-Written only from the protocol facts (``/work/shared/aria-protocol.md``: framing,
+Written only from the protocol facts in ``docs/emulator-protocol.md`` (framing,
 checksum, argument encodings, handshake, the standard SIP of the ``amigo-sh``
-parameter file, the config packet), *not* from ``appell.emulator``: nothing here
+parameter file, the config packet, the commands), *not* from ``appell.emulator``: nothing here
 imports the emulator, so the tests check the server against the spec rather than
 against its own codec.  Blocking sockets; one reader thread per client
 time-stamps every packet as it arrives (``time.monotonic()``) and queues it.

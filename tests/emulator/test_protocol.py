@@ -635,3 +635,14 @@ def test_command_ids():
     assert P.Command.VEL2 == 32 and P.Command.SIM_SET_POSE == 224 and P.Command.GYRO == 58
     assert (P.SYNC0, P.SYNC1, P.SYNC2) == (0, 1, 2)
     assert len({int(c) for c in P.Command}) == len(P.Command)
+
+
+def test_the_docs_test_vectors():
+    """docs/emulator-protocol.md's whole packets, as the codec builds them."""
+    import re
+    from pathlib import Path
+    doc = (Path(__file__).parents[2] / "docs" / "emulator-protocol.md").read_text("utf-8")
+    rows = dict(re.findall(r"^\| (PULSE|CLOSE|ENABLE 1|VEL −300) \| `([0-9a-f ]+)` \|$", doc,
+                           re.M))
+    assert rows == {"PULSE": PULSE.hex(" "), "CLOSE": CLOSE.hex(" "),
+                    "ENABLE 1": ENABLE_1.hex(" "), "VEL −300": VEL_M300.hex(" ")}
