@@ -1,0 +1,111 @@
+"""The README's and docs' code blocks, executed: the documentation cannot drift from the code.
+
+Each document's blocks run in order in one fresh working directory, so a file that one
+block writes (``amigobot.json``) is there for the next.  The directory starts with the
+files the documents assume a user has: ``robots/my_robot.toml`` and ``robots/my.toml``
+(the minimal robot of docs/robot-file.md, taken from that document) and ``waypoints.csv``.
+
+* ``sh`` blocks: every line that starts with ``appell`` runs through ``appell.cli.main``
+  and must exit 0 with no traceback or warning; a ``> FILE`` redirection is honoured.
+  The install lines (``python3 -m venv ...``) are what CI itself runs, so they are not
+  run again here.  Long documented sizes are made small (:data:`SMALLER`), and
+  ``appell emulate`` gets ``--duration 1 --port 0`` (a free port, one second).
+* ``python`` blocks run as written.
+"""
+from __future__ import annotations
+
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+
+from appell.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCUMENTS = ["README.md", *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "docs").glob("*.md"))]
+#: (pattern, replacement): the documented sizes that take minutes, made small.
+SMALLER = [(r"--samples \d+", "--samples 2"), (r"--batch \d+", "--batch 10")]
+_BLOCK = re.compile(r"^```(\w*)\n(.*?)^```", re.S | re.M)
+
+
+def blocks(document: str) -> list[tuple[str, str]]:
+    """(language, text) of every fenced code block of ``document``."""
+    return [(m.group(1), m.group(2)) for m in _BLOCK.finditer((ROOT / document).read_text(
+        encoding="utf-8"))]
+
+
+def _minimal_robot() -> str:
+    toml = [text for lang, text in blocks("docs/robot-file.md") if lang == "toml"]
+    assert toml, "docs/robot-file.md lost its minimal example"
+    return toml[0]
+
+
+def _setup(directory: Path) -> None:
+    (directory / "robots").mkdir()
+    for name in ("my_robot.toml", "my.toml"):
+        (directory / "robots" / name).write_text(_minimal_robot(), encoding="utf-8")
+    rows = ["t,x,y"] + [f"{2.0 * i},{0.4 * i},{0.1 * (i % 3)}" for i in range(8)]
+    (directory / "waypoints.csv").write_text("\n".join(rows) + "\n", encoding="utf-8")
+
+
+def shell_commands(text: str) -> list[str]:
+    """The ``appell`` command lines of a sh block, comments dropped, sizes made small."""
+    out = []
+    for line in text.splitlines():
+        line = re.split(r"\s#\s", line, maxsplit=1)[0].strip()
+        if not line.startswith("appell"):
+            continue
+        for pattern, small in SMALLER:
+            line = re.sub(pattern, small, line)
+        if line.split()[:2] == ["appell", "emulate"]:
+            line = re.sub(r"--port \d+", "", line) + " --duration 1 --port 0"
+        out.append(line)
+    return out
+
+
+def _run(line: str, directory: Path, capsys) -> None:
+    words = shlex.split(line)
+    target = None
+    if ">" in words:
+        target = directory / words[words.index(">") + 1]
+        words = words[:words.index(">")]
+    status = main(words[1:])
+    out, err = capsys.readouterr()
+    assert status == 0, f"{line}: exit {status}\n{err}"
+    assert "Traceback" not in err and "Warning" not in err, f"{line}:\n{err}"
+    if target is not None:
+        target.write_text(out, encoding="utf-8")
+
+
+def _cases():
+    for document in DOCUMENTS:
+        if any(lang in ("sh", "python") for lang, _ in blocks(document)):
+            yield document
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("document", list(_cases()))
+def test_every_code_block_runs(document, tmp_path, monkeypatch, capsys):
+    _setup(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    ran = 0
+    for number, (lang, text) in enumerate(blocks(document)):
+        if lang == "sh":
+            for line in shell_commands(text):
+                _run(line, tmp_path, capsys)
+                ran += 1
+        elif lang == "python":
+            exec(compile(text, f"{document} block {number}", "exec"), {"__name__": "__docs__"})
+            capsys.readouterr()
+            ran += 1
+    assert ran > 0
+
+
+def test_the_readme_commands_are_all_found():
+    """The command-line block of the README is what the test above runs: every line."""
+    lines = [c for lang, t in blocks("README.md") if lang == "sh" for c in shell_commands(t)]
+    assert len(lines) >= 15 and all(c.startswith("appell ") for c in lines)
+    assert any(c.startswith("appell emulate") and c.endswith("--duration 1 --port 0")
+               for c in lines)
+    assert not any(re.search(r"--samples (?!2\b)\d", c) for c in lines)
