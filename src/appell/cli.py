@@ -67,8 +67,10 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--robots", type=integer(1, 100), default=1,
                    help="how many robots (default 1, at most 100)")
     e.add_argument("--log", metavar="CSV", help="CSV of commanded and actual wheel speeds, "
-                   "torques, pose and recovered friction forces, every 10 ms (written when "
-                   "the emulator stops)")
+                   "torques, pose and recovered friction forces (written when the emulator "
+                   "stops; 20-50 MB per robot-hour at the default rate)")
+    e.add_argument("--log-every", type=integer(1, 60_000), default=10, metavar="MS",
+                   help="milliseconds between the log's rows of each robot (default 10)")
     e.add_argument("--duration", type=positive, help="stop after this many seconds")
     e.add_argument("--quiet", action="store_true", help="do not log client events")
     sub.add_parser("robots", help="list the built-in robots")
@@ -287,7 +289,7 @@ def _emulate(args) -> int:
               flush=True)
     try:
         asyncio.run(serve(args.robot, args.robots, args.host, args.port, log,
-                          args.duration, ready))
+                          args.duration, ready, log_every=args.log_every))
     except OSError as exc:
         raise AppellError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}"
                           ) from None
