@@ -1,8 +1,18 @@
 import functools
+import os
 
 import pytest
+from hypothesis import HealthCheck, settings
 
 import appell
+
+# No test may depend on the machine's speed: Hypothesis gets no deadline and no health
+# check that times example generation, suite-wide (a test's own @settings inherits
+# these; one that lists suppress_health_check itself must list these too).
+settings.register_profile("appell", deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow,
+                                                 HealthCheck.data_too_large])
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "appell"))
 
 
 @functools.lru_cache(maxsize=None)

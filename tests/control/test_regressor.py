@@ -139,10 +139,11 @@ def test_regressor_function_is_fast(derived):
     reg = _reg(model)
     f = regressor_function(reg, model)
     state = next(_states(model, 1))
-    start = time.perf_counter()
+    # this thread's CPU time, not the wall clock: a loaded machine's other work is not counted
+    start = time.thread_time()
     for _ in range(200):
         f(*state)
-    assert (time.perf_counter() - start) / 200 < 1e-3      # about 20 us here; 10 ms for a 100 Hz loop
+    assert (time.thread_time() - start) / 200 < 1e-3      # about 20 us here; 10 ms for a 100 Hz loop
 
 
 def test_default_known_is_the_geometry(derived):

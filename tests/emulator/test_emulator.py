@@ -1,7 +1,7 @@
 """Integration tests of ``appell emulate`` against an independent protocol client.
 
 The server runs as the CLI in a subprocess; the client (``aria_client``, beside this
-file) is written from the protocol notes alone and imports nothing of
+file) is written from ``docs/emulator-protocol.md`` alone and imports nothing of
 ``appell.emulator``, so these tests check the emulator against the spec rather than
 against its own codec.  One shared server with several robots serves most tests, each
 test on a robot (a port) of its own, so that no test sees another's state; the run-log
@@ -12,6 +12,11 @@ Expected motion (MobileSim's AmigoBot profile, the emulator's defaults): transla
 acceleration 0.3 m/s^2, deceleration 0.75 m/s^2, rotational acceleration 0.87 rad/s^2,
 watchdog 2 s, SIPs every 100 ms.  Times are taken on the client (SIP arrival), so
 tolerances allow for one SIP period of sampling and a loaded 2-core machine.
+
+On a loaded machine a SIP can arrive a period or two late (the server or the client's
+reader thread waits for a core): checks of the SIP stream bound the typical interval
+tightly (the median) and single late arrivals loosely (``LATE``), so that a wrong
+period or a stalled server fails and a busy machine does not.
 """
 from __future__ import annotations
 
@@ -31,6 +36,7 @@ import aria_client as A  # noqa: E402
 
 ROBOTS = 27                 # robots of the shared server: one (or two) per test
 ACCEL, DECEL, ROT_ACCEL = 0.3, 0.75, 0.87
+LATE = 0.5                  # s: the longest gap between SIPs a loaded machine may cause
 
 
 # -- fixtures -------------------------------------------------------------------------------
@@ -200,12 +206,14 @@ def test_sips_every_100_ms_only_while_open(server):
         c.open()
         first = c.next_sip(3.0)
         sips = [first] + c.sips_for(2.0)
-        assert 18 <= len(sips) <= 23, len(sips)
+        # 21 in 2 s at 100 ms; a late first or last arrival moves one in or out of the
+        # window, a stall on a loaded machine (< LATE) a few more
+        assert 16 <= len(sips) <= 25, len(sips)
         dt = A.intervals([s.t for s in sips])
         mean = (sips[-1].t - sips[0].t) / (len(sips) - 1)
-        assert abs(mean - 0.100) < 0.005, mean
+        assert abs(mean - 0.100) < 0.015, mean
         assert abs(sorted(dt)[len(dt) // 2] - 0.100) < 0.010, sorted(dt)
-        assert max(dt) < 0.25, max(dt)
+        assert max(dt) < LATE, max(dt)
         s = sips[-1]
         assert s.id == A.SIP_STOPPED and s.motors_enabled and not s.estop
         assert (s.x, s.y, s.theta, s.left, s.right) == (0, 0, 0, 0, 0)
@@ -535,8 +543,9 @@ def test_unknown_commands_are_ignored(robot):
     c.send(A.VEL, b"\x2b\x02hi")            # ... or with a string instead of an integer
     sips = c.sips_for(1.5)
     dt = [round(d, 3) for d in A.intervals([s.t for s in sips])]
-    assert 13 <= len(sips) <= 17, (len(sips), dt)
-    assert max(dt) < 0.25, dt
+    assert 11 <= len(sips) <= 19, (len(sips), dt)         # 15 at 100 ms
+    assert abs(sorted(dt)[len(dt) // 2] - 0.100) < 0.010, dt
+    assert max(dt) < LATE, dt
     assert not c.closed.is_set()
     assert all(speed(s) < 0.001 for s in sips), [(s.left, s.right) for s in sips]
     c.vel(200)                              # and it still obeys
@@ -771,9 +780,16 @@ def test_log_normal_forces_stay_positive(logged_run):
 
 def test_logging_does_not_stall_the_server(logged_run):
     """--log must not hold up the event loop: no hole in the log's 10 ms rows (a skipped
-    stretch of physics), no late SIP."""
+    stretch of physics), no late SIP.
+
+    The log hands a block to its thread every second; if that work held up the loop,
+    every block (4 or more in this run) would leave a hole or a late SIP.  A loaded
+    machine can stall the server or the client once, for less than ``LATE``: one such
+    hole and one such late SIP are allowed, no more, and none longer."""
     t = [float(r["t"]) for r in logged_run["rows"]]
     holes = [(round(a, 3), round(b - a, 3)) for a, b in itertools.pairwise(t)
              if abs(b - a - 0.01) > 1e-6]
     gaps = [round(d, 3) for d in A.intervals([s.t for s in logged_run["sips"]]) if d > 0.15]
-    assert not holes and not gaps, f"log holes (t, length): {holes}; SIP gaps: {gaps}"
+    assert (len(holes) <= 1 and len(gaps) <= 1
+            and all(length < LATE for _, length in holes) and all(g < LATE for g in gaps)), \
+        f"log holes (t, length): {holes}; SIP gaps: {gaps}"

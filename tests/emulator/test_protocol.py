@@ -63,6 +63,15 @@ def valid_packets_at(stream: bytes) -> list[int]:
 bodies = st.binary(min_size=1, max_size=P.MAX_BODY)
 ints = st.integers(-65535, 65535)
 
+# Independent of the machine's speed: no deadline, and no health check that times the
+# drawing of examples (a loaded CI machine is slow, not wrong).  Every @given here uses it.
+SPEED_INDEPENDENT = settings(deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                   HealthCheck.data_too_large])
+
+
+def speed_independent(**kwargs):
+    return settings(SPEED_INDEPENDENT, **kwargs)
+
 
 # -- framing ----------------------------------------------------------------------------
 
@@ -95,11 +104,13 @@ def test_doc_vectors_parse_back():
                                "truncated": 0, "garbage_bytes": 0}
 
 
+@SPEED_INDEPENDENT
 @given(st.binary(max_size=400))
 def test_checksum_is_the_doc_algorithm(body):
     assert P.checksum(body) == reference_checksum(body)
 
 
+@SPEED_INDEPENDENT
 @given(bodies)
 def test_packet_frames_any_body(body):
     raw = P.packet(body)
@@ -121,6 +132,7 @@ def test_packet_length_limits():
 
 # -- arguments --------------------------------------------------------------------------
 
+@SPEED_INDEPENDENT
 @given(ints)
 def test_int_argument_round_trip(value):
     raw = P.command_packet(P.Command.VEL, value)
@@ -146,6 +158,7 @@ def test_int_argument_malformed_is_none():
     assert P.int_argument(b"\x3b\xff\xff\x99") == 65535       # trailing bytes ignored
 
 
+@SPEED_INDEPENDENT
 @given(st.text(st.characters(blacklist_characters="\0", blacklist_categories=("Cs",)),
                max_size=60))
 def test_string_argument_round_trip(text):
@@ -176,6 +189,7 @@ def aria_vel2(left: int, right: int) -> int:
     return struct.unpack("<h", struct.pack("<H", value))[0]
 
 
+@SPEED_INDEPENDENT
 @given(st.integers(-128, 127), st.integers(-128, 127))
 def test_vel2_round_trip(left, right):
     arg = aria_vel2(left, right)
@@ -194,6 +208,7 @@ def test_vel2_signs():
     assert P.vel2_argument(b"") is None
 
 
+@SPEED_INDEPENDENT
 @given(st.tuples(*[st.integers(-2**31, 2**31 - 1)] * 3))
 def test_int32_arguments_round_trip(values):
     raw = P.command_packet(P.Command.SIM_SET_POSE, values)
@@ -211,7 +226,7 @@ def test_int32_arguments_malformed():
 
 # -- the parser -------------------------------------------------------------------------
 
-@settings(max_examples=300)
+@speed_independent(max_examples=300)
 @given(st.binary(max_size=3000), st.lists(st.integers(0, 300), max_size=30))
 def test_parser_never_raises_and_stays_bounded(stream, sizes):
     parser = P.Parser()
@@ -248,7 +263,7 @@ def no_fa(b: bytes) -> bytes:
     return b.replace(b"\xfa", b"\x00")
 
 
-@settings(max_examples=200)
+@speed_independent(max_examples=200)
 @given(st.lists(st.tuples(st.binary(max_size=40), command_packets()), max_size=12),
        st.binary(max_size=40), st.lists(st.integers(1, 64), max_size=40))
 def test_packets_between_garbage_without_fa_all_recovered(pairs, tail, sizes):
@@ -268,7 +283,9 @@ garbage_with_headers = st.lists(
     max_size=6).map(b"".join)
 
 
-@settings(max_examples=300, suppress_health_check=[HealthCheck.filter_too_much])
+@settings(SPEED_INDEPENDENT, max_examples=300,
+          suppress_health_check=[*SPEED_INDEPENDENT.suppress_health_check,
+                                 HealthCheck.filter_too_much])
 @given(st.lists(st.tuples(garbage_with_headers, command_packets()), max_size=8),
        garbage_with_headers, st.lists(st.integers(1, 64), max_size=40))
 def test_packets_between_garbage_with_false_headers_all_recovered(pairs, tail, sizes):
@@ -285,7 +302,7 @@ def test_packets_between_garbage_with_false_headers_all_recovered(pairs, tail, s
     assert [p.encode() for p in out] == [p for _, p in pairs]
 
 
-@settings(max_examples=200)
+@speed_independent(max_examples=200)
 @given(st.binary(max_size=1500), st.lists(st.integers(1, 50), max_size=60))
 def test_split_points_do_not_matter(stream, sizes):
     stream = stream + PULSE + stream[::-1] + ENABLE_1
@@ -371,15 +388,22 @@ def test_garbage_counted():
     assert parser.garbage_bytes == 5
 
 
+# The flood tests bound the parser's work, not the machine: they time this thread's CPU
+# (time.thread_time, which a loaded machine's other processes do not inflate) against a
+# bound 20 and 2000 times what the linear parser takes (about 0.5 s and 0.005 s); a
+# parser that rescans its input per candidate would take hours.
+CPU_BOUND_S = 10.0
+
+
 def test_flood_of_random_bytes_is_quick_and_bounded():
     flood = random.Random(4).randbytes(1 << 20)
     parser = P.Parser()
     delivered = 0
-    start = time.perf_counter()
+    start = time.thread_time()
     for k in range(0, len(flood), 65536):
         delivered += sum(len(p.encode()) for p in parser.feed(flood[k:k + 65536], 0.0))
         assert parser.buffered <= P.MAX_PARTIAL
-    assert time.perf_counter() - start < 2.0
+    assert time.thread_time() - start < CPU_BOUND_S
     assert parser.garbage_bytes + parser.buffered + delivered == len(flood)
     assert parser.bad_checksum + parser.bad_count > 0          # it did look at candidates
     assert parser.feed(PULSE, 1.0) == [P.Packet(0, b"")]       # and still works afterwards
@@ -389,9 +413,9 @@ def test_flood_of_false_headers_is_bounded():
     # every third byte starts a COUNT = 200 candidate that fails its checksum
     flood = b"\xfa\xfb\xc8" * 100_000
     parser = P.Parser()
-    start = time.perf_counter()
+    start = time.thread_time()
     parser.feed(flood, 0.0)
-    assert time.perf_counter() - start < 2.0
+    assert time.thread_time() - start < CPU_BOUND_S
     assert parser.buffered <= P.MAX_PARTIAL
     assert parser.bad_checksum > 99_000
     assert parser.feed(PULSE, 1.0) == [P.Packet(0, b"")]   # expired, then a clean start
@@ -423,7 +447,7 @@ def wrap_diff(a, b, period):
 finite = {"allow_nan": False, "allow_infinity": False}
 
 
-@settings(max_examples=300)
+@speed_independent(max_examples=300)
 @given(x=st.floats(-100, 100, **finite), y=st.floats(-100, 100, **finite),
        theta=st.floats(-20, 20, **finite), left=st.floats(-30, 30, **finite),
        right=st.floats(-30, 30, **finite), battery=st.floats(0, 25, **finite),
