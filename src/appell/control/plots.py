@@ -14,13 +14,14 @@ contact points) following the reference.  matplotlib with the Agg backend.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import AppellError
 from ..files import replace_atomically
-from ..plotting import _pyplot, friction_panel, save
+from ..plotting import _pyplot, clear_legends, friction_panel, save, wheel_labels
 
 MAX_FRAMES = 200         # frames of a GIF when its length is not given (a few hundred kB)
 GIF_DPI = 80
@@ -36,7 +37,8 @@ def plot_tracking(exp, path=None, forces=None):
     Panels: path, position error (log scale), heading error, torques (applied and
     commanded, the motor limit, clipped instants marked), friction-cone use
     |T| / (mu N) per wheel and, for the adaptive controller, the parameter
-    estimates divided by the plant's true base parameters.  ``forces``:
+    estimates divided by the plant's true base parameters, with what each base
+    parameter theta_j is (:func:`theta_definitions`).  ``forces``:
     ContactForces of the run (computed from the plant's parameters when None).
     Returns the matplotlib Figure (closed once saved).
     """
@@ -46,20 +48,26 @@ def plot_tracking(exp, path=None, forces=None):
     layout = [["path", "path"], ["position", "heading"], ["torque", "friction"]]
     heights = [1.4, 1, 1]
     if adaptive:
-        layout.append(["estimates", "estimates"])
-        heights.append(1)
+        definitions = _wrapped(theta_definitions(exp))
+        layout += [["estimates", "estimates"], ["theta", "theta"]]
+        heights += [1, 0.08 + 0.05 * (len(definitions) + 1)]
     fig, ax = plt.subplot_mosaic(layout, figsize=(11, 3.2 * sum(heights)),
                                  height_ratios=heights, layout="constrained")
+    forces = forces if forces is not None else _forces(exp)
+    motion = result.motion
+    labels = wheel_labels(exp.model, motion.u_names, motion.input_names, forces.wheels)
     _path_panel(ax["path"], result)
     _error_panels(ax["position"], ax["heading"], result, exp.metrics)
-    _torque_panel(ax["torque"], result)
-    friction_panel(ax["friction"], forces if forces is not None else _forces(exp))
+    _torque_panel(ax["torque"], result, labels)
+    friction_panel(ax["friction"], forces, labels=labels)
     if adaptive:
         _estimates_panel(ax["estimates"], exp)
+        _definitions_panel(ax["theta"], definitions)
     m = exp.metrics
     fig.suptitle(f"{result.controller} on {exp.model.name}: mismatch {m['mismatch']:.0%} "
                  f"(seed {m['seed']}), RMS position error "
                  f"{m['rms_position_error_m'] * 1e3:.3g} mm after {m['transient_s']:g} s")
+    clear_legends(fig)
     if path is not None:
         save(fig, path)
     return fig
@@ -97,12 +105,16 @@ def _error_panels(a, b, result, metrics):
     b.set(xlabel="t [s]", ylabel="beta_ref - beta [rad]", title="heading error")
 
 
-def _torque_panel(a, result):
+def _torque_panel(a, result, labels):
+    """Applied torques solid (one colour per wheel), commanded dashed (gid
+    "commanded <input>"), the motor limit, the clipped instants."""
     motion, t = result.motion, result.motion.t
     for j, name in enumerate(motion.input_names):
-        a.plot(t, motion.tau[:, j], color=f"C{j}", lw=1.2, label=f"{name} applied")
+        a.plot(t, motion.tau[:, j], color=f"C{j}", lw=1.2, label=labels.get(name, name))
         a.plot(t, result.commanded[:, j], color=f"C{j}", lw=0.8, ls="--", alpha=0.7,
-               label=f"{name} commanded")
+               gid=f"commanded {name}")
+    a.plot([], [], color="0.3", lw=1.2, label="applied")
+    a.plot([], [], color="0.3", lw=0.8, ls="--", label="commanded")
     if result.torque_limit is not None:
         for sign in (1, -1):
             a.axhline(sign * result.torque_limit, color="red", ls=":", lw=1,
@@ -112,7 +124,7 @@ def _torque_panel(a, result):
         a.plot(t[rows], motion.tau[rows, cols], "x", color="red", ms=4,
                label=f"saturated ({int(result.saturated.sum())} instants)")
     a.set(xlabel="t [s]", ylabel="[N m]", title="wheel torques")
-    a.legend(fontsize=7, ncol=2)
+    a.legend(fontsize=7)
 
 
 def _forces(exp):
@@ -127,8 +139,7 @@ def normalised_estimates(exp) -> tuple[np.ndarray, tuple[str, ...]]:
 
     1 is the true value; a parameter whose true value is 0 is left as NaN.
     """
-    from .regressor import regressor
-    reg = regressor(exp.model)
+    reg = _regressor(exp.model)
     values = {n: p.value for n, p in exp.model.parameters.items()}
     true = reg.theta_values(values | exp.result.plant_parameters)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -136,17 +147,53 @@ def normalised_estimates(exp) -> tuple[np.ndarray, tuple[str, ...]]:
     return ratio, reg.names
 
 
+@lru_cache(maxsize=8)
+def _regressor(model):
+    from .regressor import regressor
+    return regressor(model)
+
+
+def _greek(name: str) -> str:
+    return name.replace("theta", "\N{GREEK SMALL LETTER THETA}", 1)
+
+
+def theta_definitions(exp) -> list[str]:
+    """What each base parameter of the adaptive controller is, one line each:
+    "θ1 = (2 Ix1 r^2 + ...)/l1^2" (products as spaces, powers as ^)."""
+    import sympy as sp
+    reg = _regressor(exp.model)
+    return [f"{_greek(n)} = " + sp.sstr(t).replace("**", "^").replace("*", " ")
+            for n, t in zip(reg.names, reg.theta)]
+
+
 def _estimates_panel(a, exp):
     ratio, names = normalised_estimates(exp)
     t = exp.result.motion.t
     for j, name in enumerate(names):
         a.plot(t, ratio[:, j], color=f"C{j}",
-               label=f"{name}: {ratio[0, j]:.3g} -> {ratio[-1, j]:.3g}")
+               label=f"{_greek(name)}: {ratio[0, j]:.3g} \N{RIGHTWARDS ARROW} {ratio[-1, j]:.3g}")
         a.plot(t[0], ratio[0, j], "o", color=f"C{j}", ms=5)
     a.plot([], [], "o", color="0.4", ms=5, label="initial (nominal model)")
     a.axhline(1.0, color="k", ls="--", lw=1, label="plant's true value")
-    a.set(xlabel="t [s]", ylabel="theta_hat / theta", title="parameter estimates")
+    a.set(xlabel="t [s]", ylabel="estimate / true value",
+          title="parameter estimates")
     a.legend(fontsize=8, ncol=3)
+
+
+def _wrapped(definitions: list[str], width: int = 150) -> list[str]:
+    import textwrap
+    lines = []
+    for d in definitions:
+        lines += textwrap.wrap(d, width, subsequent_indent="        ", break_on_hyphens=False)
+    return lines
+
+
+def _definitions_panel(a, lines: list[str]) -> None:
+    """The base parameters in the robot file's parameters, as text."""
+    a.set_axis_off()
+    a.text(0.0, 1.0, "the base parameters, in the robot file's parameters:\n"
+           + "\n".join(lines), transform=a.transAxes, va="top", ha="left", fontsize=8,
+           linespacing=1.35)
 
 
 # ----------------------------------------------------------------------------
@@ -259,15 +306,20 @@ def animate(exp, path, fps: float = 20, seconds: float | None = None) -> Path:
     return path
 
 
-def _render(exp, frames: list[Frame]) -> list:
-    """The frames as PIL images with one shared palette.
+# How the moving parts of the animation look, shared by the artists and the legend.
+_REFERENCE = dict(color="0.75", lw=3)
+_TRAIL = dict(color="C0", lw=1.2)
+_TARGET = dict(ls="", marker="x", color="red", ms=7, mew=2)
+_CHASSIS = dict(closed=True, fc="#9ecae1", ec="k")
 
-    The still parts (axes, reference path) are drawn once; each frame restores them
-    and draws only the moving artists (blitting): a few ms a frame instead of a
-    full figure draw.
-    """
+
+def animation_figure(exp, frames: list[Frame]):
+    """The animation's figure and its moving artists (trail, chassis, wheels, target,
+    clock) at the first frame, not drawn yet.  The legend names every mark (the red
+    cross is the reference point at time t) and sits below the axes, where the
+    robot never covers it."""
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Polygon
-    from PIL import Image
     plt = _pyplot()
     result = exp.result
     ix, iy, _ = _pose_columns(result)
@@ -276,22 +328,46 @@ def _render(exp, frames: list[Frame]) -> list:
     lo = np.minimum(ref.min(axis=0), q.min(axis=0)) - 1.5 * size
     hi = np.maximum(ref.max(axis=0), q.max(axis=0)) + 1.5 * size
     width = GIF_WIDTH
-    height = float(np.clip(width * (hi[1] - lo[1]) / (hi[0] - lo[0]) + 0.5, 2.5, width))
+    height = float(np.clip(width * (hi[1] - lo[1]) / (hi[0] - lo[0]) + 0.5, 2.5, width)) + 0.45
     fig, a = plt.subplots(figsize=(width, height), dpi=GIF_DPI, layout="constrained")
+    a.plot(ref[:, 0], ref[:, 1], zorder=1, **_REFERENCE)
+    a.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), aspect="equal", xlabel="x [m]",
+          ylabel="y [m]")
+    a.set_title(f"{result.controller} on {exp.model.name}", fontsize=10)
+    a.tick_params(labelsize=8)
+    a.legend(handles=[
+        Line2D([], [], label="reference path", **_REFERENCE),
+        Line2D([], [], label="reference point at t", **_TARGET),
+        Line2D([], [], label="robot's path so far", **_TRAIL),
+        Polygon([[0, 0]], label="robot (wheels black)", **_CHASSIS),
+    ], loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, fontsize=7, frameon=False)
+    moving = {
+        "trail": a.plot([], [], zorder=2, animated=True, **_TRAIL)[0],
+        "chassis": a.add_patch(Polygon(frames[0].chassis, zorder=3, animated=True,
+                                       **_CHASSIS)),
+        "wheels": [a.add_patch(Polygon(w, closed=True, fc="k", ec="k", zorder=4,
+                                       animated=True)) for w in frames[0].wheels],
+        "target": a.plot([], [], zorder=5, animated=True, **_TARGET)[0],
+        "clock": a.text(0.02, 0.97, "", transform=a.transAxes, va="top", fontsize=9,
+                        animated=True),
+    }
+    return fig, moving
+
+
+def _render(exp, frames: list[Frame]) -> list:
+    """The frames as PIL images with one shared palette.
+
+    The still parts (axes, reference path, legend) are drawn once; each frame
+    restores them and draws only the moving artists (blitting): a few ms a frame
+    instead of a full figure draw.
+    """
+    from PIL import Image
+    plt = _pyplot()
+    fig, moving = animation_figure(exp, frames)
+    a = fig.axes[0]
+    trail, chassis, wheels = moving["trail"], moving["chassis"], moving["wheels"]
+    target, clock = moving["target"], moving["clock"]
     try:
-        a.plot(ref[:, 0], ref[:, 1], color="0.75", lw=3, zorder=1)
-        a.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), aspect="equal", xlabel="x [m]",
-              ylabel="y [m]")
-        a.set_title(f"{result.controller} on {exp.model.name}", fontsize=10)
-        a.tick_params(labelsize=8)
-        trail, = a.plot([], [], color="C0", lw=1.2, zorder=2, animated=True)
-        chassis = a.add_patch(Polygon(frames[0].chassis, closed=True, fc="#9ecae1", ec="k",
-                                      zorder=3, animated=True))
-        wheels = [a.add_patch(Polygon(w, closed=True, fc="k", ec="k", zorder=4,
-                                      animated=True)) for w in frames[0].wheels]
-        target, = a.plot([], [], "x", color="red", ms=7, mew=2, zorder=5, animated=True)
-        clock = a.text(0.02, 0.97, "", transform=a.transAxes, va="top", fontsize=9,
-                       animated=True)
         canvas = fig.canvas
         canvas.draw()
         fig.set_layout_engine("none")

@@ -588,9 +588,10 @@ def _lost(task: StudyTask, config: StudyConfig, exc) -> dict:
 # -- the picture ---------------------------------------------------------------------
 def plot_study(result: StudyResult, path=None, title: str | None = None):
     """Error distribution per controller: histograms of the RMS position error (log
-    x axis, medians dashed) and the peak torques (box plots, the motor limit
-    dashed).  Saved to ``path`` (PNG, PDF or SVG) when given; returns the Figure."""
-    from ..plotting import _pyplot, save
+    x axis, medians dashed) and the peak torques (box plots over the range of the
+    peaks; the motor limit dashed when near them, else named in the legend as off the
+    axis).  Saved to ``path`` (PNG, PDF or SVG) when given; returns the Figure."""
+    from ..plotting import _pyplot, clear_legends, save
     plt = _pyplot()
     groups = result.groups()
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.5 + 0.25 * len(groups)),
@@ -614,6 +615,7 @@ def plot_study(result: StudyResult, path=None, title: str | None = None):
             else:
                 a.plot([], [], color=f"C{j}", label=tag)
         a.set_xscale("log")
+        _log_ticks(a.xaxis, lo, hi)
         a.legend(fontsize=8, loc="best")
     else:
         a.text(0.5, 0.5, "no successful run", ha="center", va="center", transform=a.transAxes)
@@ -635,17 +637,38 @@ def plot_study(result: StudyResult, path=None, title: str | None = None):
             every = max(1, t.size // 2000)
             a.plot(t[::every], j + jitter.uniform(-0.2, 0.2, t[::every].size), ".",
                    color=f"C{j}", ms=3, alpha=0.35)
+        values = np.concatenate([t for _, t in shown])
+        values = values[np.isfinite(values)]
+        lo, hi = (values.min(), values.max()) if values.size else (0.0, 1.0)
         limit = result.limits.get("max_wheel_torque")
+        near = bool(limit) and limit <= hi + 0.5 * max(hi - lo, 0.1 * abs(hi))
+        if near:
+            hi = max(hi, limit)
+        pad = max(0.06 * (hi - lo), 0.02 * max(abs(hi), 1e-12))
+        a.set_xlim(lo - pad, hi + pad)
         if limit:
-            a.axvline(limit, color="red", ls="--", lw=1, label=f"motor limit {limit:g} N m")
+            a.axvline(limit, color="red", ls="--", lw=1, label=f"motor limit {limit:g} N m"
+                      + ("" if near else " (off the axis, right)"))
             a.legend(fontsize=8, loc="best")
     a.set_yticks(range(len(groups)), [label for label, _ in groups])
     a.set_ylim(-0.5, len(groups) - 0.5)
     a.invert_yaxis()
-    a.set_xlim(left=0)
-    a.set(xlabel="peak wheel torque [N m]", title="peak torque")
+    a.set(xlabel="peak wheel torque [N m]", title="peak torque (box: quartiles)")
     fig.suptitle(title or f"{result.robot}, {result.trajectory}: {result.samples} plants within "
                  f"+-{result.mismatch:.0%} (seed {result.seed})")
+    clear_legends(fig)
     if path is not None:
         save(fig, path)
     return fig
+
+
+def _log_ticks(axis, lo: float, hi: float) -> None:
+    """Labels on a log axis that cannot run together: 1, 2, 5 per decade over up to
+    two decades, 1 and 3 up to four, every decade (or every n-th) beyond; written
+    as plain numbers (0.02, 0.5, 1e-05), unlabelled minor ticks."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    decades = np.log10(hi / lo) if hi > lo > 0 else 1.0
+    subs = (1.0, 2.0, 5.0) if decades <= 2.2 else (1.0, 3.0) if decades <= 4 else (1.0,)
+    axis.set_major_locator(LogLocator(base=10, subs=subs, numticks=8))
+    axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.3g}"))
+    axis.set_minor_formatter(NullFormatter())
