@@ -71,7 +71,8 @@ def run_track(args) -> str:
     written = [t for t in targets.values() if t is not None]
     if args.format == "json":
         text = json.dumps({**exp.metrics, "notes": list(exp.notes),
-                           "plant_parameters": exp.plant_parameters}, indent=2) + "\n"
+                           "plant_parameters": exp.plant_parameters}, indent=2,
+                          allow_nan=False) + "\n"     # strict JSON: never NaN or Infinity
     else:
         text = summary(exp) + "".join(f"wrote {w}\n" for w in written)
     return text

@@ -35,4 +35,4 @@ def model_to_dict(model: DynamicModel) -> dict:
 
 
 def to_json(model: DynamicModel) -> str:
-    return json.dumps(model_to_dict(model), indent=2) + "\n"
+    return json.dumps(model_to_dict(model), indent=2, allow_nan=False) + "\n"   # strict JSON
