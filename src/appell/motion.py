@@ -119,7 +119,7 @@ def _finish(args, targets, model, compiled, motion, head: list[str], reference=N
         if targets["plot"]:
             from .plotting import plot_motion
             outputs.add(targets["plot"], lambda tmp: plot_motion(
-                motion, forces, reference, title=head[0], path=tmp))
+                motion, forces, reference, title=head[0], path=tmp, model=model))
     if targets["output"]:
         lines.append(f"wrote {targets['output']} ({len(motion.t)} rows: "
                      f"{','.join(motion.columns)})")

@@ -406,6 +406,7 @@ def test_the_documented_bounds_are_the_code_s():
                      f"from −{ex.MAX_LITERAL_EXPONENT} to {ex.MAX_LITERAL_EXPONENT}",
                      f"≤ {ex.MAX_EXPONENT}", f"| {ex.MAX_NUMBER_DIGITS} digits",
                      f"at most **{spec.MAX_WHEELS} wheels**",
+                     f"at most **{spec.MAX_CASTOR_WHEELS} castor wheels**",
                      f"**{spec.MAX_PASSIVE_CASTORS} passive castors**",
                      f"**{spec.MAX_PARAMETERS} parameters**", "at most **1 MiB**",
                      f"at most **{spec.MAX_TEXT} characters**",

@@ -55,6 +55,8 @@ MAX_DEPTH = 100             # levels of the syntax tree (a + b + c ... counts on
 MAX_LITERAL_DIGITS = 30     # significant digits of one number literal
 MAX_LITERAL_EXPONENT = 400  # |e| of a literal's decimal exponent, 1e-400 .. 1e400
 MAX_EXPONENT = 16           # |p| of every power x**p
+MAX_EXPONENT_DENOMINATOR = 4   # q of a fractional exponent p/q: 1/2, 1/3, 3/4 (0.7071 is not)
+MAX_TERMS = 64              # terms of the expression multiplied out (the derivation's cost)
 MAX_NUMBER_DIGITS = 400     # digits of every number the expression makes
 _MAX_BITS = int(MAX_NUMBER_DIGITS * math.log2(10))
 
@@ -316,6 +318,12 @@ class _Builder:
         if abs(exponent) > MAX_EXPONENT:
             raise self.fail(f"the exponent {quote(str(exponent), 40)} is too large "
                             f"(at most {MAX_EXPONENT} in magnitude)")
+        exact = sp.nsimplify(exponent, rational=True)
+        if exact.q > MAX_EXPONENT_DENOMINATOR:
+            raise self.fail(f"the exponent {quote(str(exponent), 40)} is a fraction p/q with "
+                            f"q = {exact.q} (at most {MAX_EXPONENT_DENOMINATOR}: 1/2, 1/3, "
+                            "3/4, ...); fractional powers with long denominators make the "
+                            "derivation's simplification explode")
         if _bits(base) * max(1.0, abs(float(exponent))) > _MAX_BITS:
             raise self.fail(self.too_large())
         return self.bounded(self.compute(lambda: base ** exponent))
@@ -376,6 +384,33 @@ def _check_result(e: sp.Expr, text: str) -> None:
                         f"(at most {MAX_EXPONENT} in magnitude)")
     if _bits(e) > _MAX_BITS:
         raise _fail(text, f"a number in it would have more than {MAX_NUMBER_DIGITS} digits")
+    terms = _expanded_terms(e)
+    if terms > MAX_TERMS:
+        raise _fail(text, f"multiplied out it has about {terms if terms < 10**9 else 'over 1e9'}"
+                    f" terms (at most {MAX_TERMS}): powers of sums this large make the "
+                    "derivation's simplification explode")
+
+
+def _expanded_terms(e: sp.Expr) -> int:
+    """How many terms ``e`` has multiplied out (a bound: a power (a + b + ...)**p of t terms
+    has C(t + p - 1, p)); capped at 10**9 so that the count itself stays cheap."""
+    cap = 10**9
+    if e.is_Add:
+        return min(cap, sum(_expanded_terms(a) for a in e.args))
+    if e.is_Mul:
+        total = 1
+        for a in e.args:
+            total = min(cap, total * _expanded_terms(a))
+        return total
+    if e.is_Pow:
+        t, p = _expanded_terms(e.base), e.exp
+        if p.is_Integer and t > 1:
+            n = abs(int(p))
+            return min(cap, math.comb(t + n - 1, n))
+        return t
+    if e.args:
+        return min(cap, max(1, sum(_expanded_terms(a) for a in e.args)))
+    return 1
 
 
 # ----------------------------------------------------------------------------

@@ -49,7 +49,8 @@ _NAME_RULE = "a letter, then at most 31 ASCII letters, digits or _, not a Python
 _LABEL_RULE = "at most 32 ASCII letters, digits or _, not starting with _"
 MAX_TEXT = 500              # characters of a description, unit or source
 MAX_FILE_BYTES = 1 << 20    # a robot file is at most 1 MiB
-MAX_WHEELS = 32
+MAX_WHEELS = 16
+MAX_CASTOR_WHEELS = 6       # each adds two coordinates; six take about 20 s to derive
 MAX_PASSIVE_CASTORS = 32
 MAX_PARAMETERS = 256
 # Parameter names that would shadow a function or constant in expressions.
@@ -308,6 +309,7 @@ class _Reader:
         if unknown:
             self.fail(key, f"unknown symbol(s) {', '.join(unknown)} in {quote(raw)}: "
                       "define them in [parameters]")
+        self.value(e, key)                  # every expression: a finite real value
         return e
 
     def vector2(self, raw: Any, key: str) -> tuple[sp.Expr, sp.Expr]:
@@ -383,6 +385,11 @@ def parse_robot(raw: dict, file: str = "<robot>") -> RobotSpec:
         rd.fail("wheel", "must be a non-empty array of tables ([[wheel]])")
     _bounded(rd, wheels_raw, "wheel", MAX_WHEELS, "wheels")
     wheels = tuple(_wheel(rd, w, f"wheel[{i}]") for i, w in enumerate(wheels_raw))
+    castor_wheels = sum(w.kind == "castor" for w in wheels)
+    if castor_wheels > MAX_CASTOR_WHEELS:
+        rd.fail("wheel", f"has {castor_wheels} castor wheels (at most {MAX_CASTOR_WHEELS}: "
+                "each adds a swivel and a spin coordinate, and the derivation's time grows "
+                "fast with them)")
 
     castors_raw = raw.get("passive_castor", [])
     if not isinstance(castors_raw, list):
