@@ -169,3 +169,19 @@ def test_version_and_unknown_options_of_a_subcommand():
     assert result.returncode == 2 and result.stderr.count("\n") == 1
     assert "unrecognized arguments: --no-such-option" in result.stderr
     assert "(see 'appell simulate --help')" in result.stderr
+
+
+def test_sigterm_stops_the_emulator_and_puts_its_log_in_place(tmp_path):
+    import signal
+    proc = subprocess.Popen([sys.executable, "-m", "appell.cli", "emulate", "--port", "0",
+                             "--log", "run.csv", "--quiet"], cwd=tmp_path, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            stdin=subprocess.DEVNULL)
+    try:
+        assert "listening on" in proc.stdout.readline()
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=120) == 0, proc.stderr.read()
+    finally:
+        proc.kill()
+    assert [p.name for p in tmp_path.iterdir()] == ["run.csv"]     # no temporary left
+    assert (tmp_path / "run.csv").read_text().startswith("t,robot,")

@@ -10,11 +10,14 @@ from appell.errors import AppellError
 
 
 @pytest.mark.parametrize("parse, good, bad", [
-    (options.finite, ["0", "-1.5", "1e300"], ["nan", "inf", "-inf", "1e999", "x", "", "1" * 80]),
+    (options.finite, ["0", "-1.5", "1e300", " 2 "], ["nan", "inf", "-inf", "1e999", "x", "",
+                                                     "1" * 80, "1_0", "\uff11", "0x10"]),
+    (options.positive_at_most(100, "m/s"), ["100", "1e-3"], ["100.1", "1e300", "0"]),
     (options.positive, ["1e-300", "2"], ["0", "-0", "-1", "nan", "inf"]),
     (options.nonnegative, ["0", "3"], ["-1e-300", "nan"]),
     (options.fraction, ["0", "0.999"], ["1", "-0.1", "nan"]),
-    (options.integer(1, 10), ["1", "10"], ["0", "11", "1.5", "1e3", "nan", "9" * 100]),
+    (options.integer(1, 10), ["1", "10"], ["0", "11", "1.5", "1e3", "nan", "9" * 100, "1_0",
+                                           "\uff11"]),
 ])
 def test_option_types_accept_and_refuse(parse, good, bad):
     for text in good:

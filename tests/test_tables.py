@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import re
 
 import numpy as np
 import pytest
@@ -61,7 +62,7 @@ def test_special_and_huge_files_are_not_opened(tmp_path, monkeypatch):
     with pytest.raises(AppellError, match="more than the limit"):
         read_table(big, ["t"])
     monkeypatch.setattr(tables, "MAX_ROWS", 3)
-    with pytest.raises(AppellError, match="more than 3 rows"):
+    with pytest.raises(AppellError, match="more than the limit of 3 rows"):
         read_table(_file(tmp_path, "t\n" + "1\n" * 10), ["t"])
 
 
@@ -82,3 +83,20 @@ def test_any_bytes_give_a_table_or_one_clear_error(tmp_path, content):
         assert str(path) in str(exc) and "\n" not in str(exc)
     else:
         assert table.data.shape[1] == 2 and np.all(np.isfinite(table.data))
+
+
+@pytest.mark.parametrize("content, message", [
+    ("t,M1\n0,1_0\n", "'1_0' is not a number"),
+    ("t,M1\n0,\uff11\n", "is not a number"),                       # a full-width digit
+    ("t,M1\n0,1\n" + "," * (tables.MAX_LINE + 1) + "\n", "line 3: 65538 characters"),
+    ("t,M1\n\x0c\n0,x\n", "line 3, column 'M1'"),                   # \x0c does not end a line
+    ("t,M1\n0,1\r1,x\r", "line 3, column 'M1'"),                     # \r does
+])
+def test_numbers_are_ascii_and_lines_are_bounded_and_counted_right(tmp_path, content, message):
+    with pytest.raises(AppellError, match=re.escape(message)):
+        read_table(_file(tmp_path, content), ["t", "M1"])
+
+
+def test_a_byte_order_mark_is_not_part_of_the_first_name(tmp_path):
+    table = read_table(_file(tmp_path, "\ufefft,M1\n0,1\n".encode("utf-8")), ["t", "M1"])
+    assert table.header == ("t", "M1")

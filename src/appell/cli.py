@@ -16,9 +16,14 @@ import sys
 
 from . import __version__
 from .errors import AppellError
-from .options import MAX_SEED, finite, fraction, integer, nonnegative, positive
+from .options import MAX_SEED, finite, fraction, integer, nonnegative, positive, positive_at_most
 
 METHODS = ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA", "rk4")
+#: Physical bounds of the options (a wheeled robot's world), so that no option can push
+#: floating point into overflow: lengths, speeds and times.
+LENGTH = positive_at_most(1e4, "m")
+SPEED = positive_at_most(100.0, "m/s")
+TIME = positive_at_most(1e7, "s")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -27,6 +32,14 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message):
         sys.stderr.write(f"appell: error: {message} (see '{self.prog} --help')\n")
         sys.exit(2)
+
+
+def _host(text: str) -> str:
+    """A host name or address: printable ASCII, at most 253 characters (as DNS allows)."""
+    if not text or len(text) > 253 or not all(33 <= ord(c) < 127 for c in text):
+        raise argparse.ArgumentTypeError("must be a host name or address (printable ASCII, "
+                                         "at most 253 characters)")
+    return text
 
 
 def _robot(p) -> None:
@@ -60,7 +73,7 @@ def _parser() -> argparse.ArgumentParser:
     e = sub.add_parser("emulate", help="serve the robot's own protocol (ARIA clients) with "
                        "the dynamic model behind it")
     _robot(e)
-    e.add_argument("--host", default="127.0.0.1",
+    e.add_argument("--host", default="127.0.0.1", type=_host,
                    help="address to listen on (default 127.0.0.1: this machine only)")
     e.add_argument("--port", type=integer(0, 65535), default=8101,
                    help="TCP port of the first robot (default 8101); robot i listens on PORT+i")
@@ -71,7 +84,7 @@ def _parser() -> argparse.ArgumentParser:
                    "stops; 20-50 MB per robot-hour at the default rate)")
     e.add_argument("--log-every", type=integer(1, 60_000), default=10, metavar="MS",
                    help="milliseconds between the log's rows of each robot (default 10)")
-    e.add_argument("--duration", type=positive, help="stop after this many seconds")
+    e.add_argument("--duration", type=TIME, help="stop after this many seconds")
     e.add_argument("--quiet", action="store_true", help="do not log client events")
     sub.add_parser("robots", help="list the built-in robots")
     p.subcommands = dict(sub.choices)
@@ -99,8 +112,8 @@ def _motion_parsers(sub) -> None:
     s.add_argument("--torques", required=True,
                    help="constant drive torques 'M1,M2' in N m, or a CSV table with columns "
                    "t and one per input (interpolated linearly)")
-    s.add_argument("--duration", type=positive, default=10.0, help="seconds (default 10)")
-    s.add_argument("--dt", type=positive, default=0.01,
+    s.add_argument("--duration", type=TIME, default=10.0, help="seconds (default 10)")
+    s.add_argument("--dt", type=TIME, default=0.01,
                    help="output sampling, and the step of --method rk4 (default 0.01 s); "
                    "--duration must be a whole number of steps")
     s.add_argument("--method", default="DOP853", choices=METHODS,
@@ -122,8 +135,8 @@ def _motion_parsers(sub) -> None:
     i.add_argument("--trajectory", default="figure8",
                    help="figure8 (default), circle, line, or a CSV: timed waypoints t,x,y "
                    "(a path), or t and the wheel angles (e.g. t,alpha1,alpha2)")
-    i.add_argument("--duration", type=positive, help="seconds (default: the path's own)")
-    i.add_argument("--dt", type=positive, default=0.01, help="sampling (default 0.01 s)")
+    i.add_argument("--duration", type=TIME, help="seconds (default: the path's own)")
+    i.add_argument("--dt", type=TIME, default=0.01, help="sampling (default 0.01 s)")
     _path_options(i, "--period", "--path-period")
 
 
@@ -134,11 +147,11 @@ PATH_OPTIONS = ("size", "period", "radius", "speed", "heading")
 def _path_options(p, *period_flags) -> None:
     """The built-in paths' options; the figure-eight's period is ``period_flags`` (track
     and study use --period for the control period)."""
-    p.add_argument("--size", type=positive, help="figure8: half-width a in m (default 1)")
-    p.add_argument(*period_flags, dest="path_period", type=positive,
+    p.add_argument("--size", type=LENGTH, help="figure8: half-width a in m (default 1)")
+    p.add_argument(*period_flags, dest="path_period", type=TIME,
                    help="figure8: period in s (default 20)")
-    p.add_argument("--radius", type=positive, help="circle: radius in m (default 0.5)")
-    p.add_argument("--speed", type=positive, help="circle, line: speed in m/s "
+    p.add_argument("--radius", type=LENGTH, help="circle: radius in m (default 0.5)")
+    p.add_argument("--speed", type=SPEED, help="circle, line: speed in m/s "
                    "(default 0.2 and 0.3)")
     p.add_argument("--heading", type=finite, help="line: heading in rad (default 0)")
 
@@ -158,9 +171,9 @@ def _control_options(p) -> None:
                    help="draw each mass and inertia of the simulated plant within +-F "
                    "(e.g. 0.2); the controller keeps the nominal model")
     _seed(p)
-    p.add_argument("--period", type=positive, default=0.01,
+    p.add_argument("--period", type=TIME, default=0.01,
                    help="control sample period in s, zero-order hold (default 0.01)")
-    p.add_argument("--duration", type=positive, help="seconds of the path (default: its own)")
+    p.add_argument("--duration", type=TIME, help="seconds of the path (default: its own)")
     p.add_argument("--k-p", dest="k_p", type=positive,
                    help="wheel-angle gain, 1/s^2 (default 25)")
     p.add_argument("--k-d", dest="k_d", type=positive, help="wheel-speed gain, 1/s (default 10)")
@@ -272,6 +285,7 @@ def _study(args) -> int:
 def _emulate(args) -> int:
     import asyncio
     import logging
+    import signal
 
     from .emulator.server import serve
     from .files import CSV, check_targets
@@ -287,12 +301,19 @@ def _emulate(args) -> int:
         where = f"{args.host}:{ports[0]}" + (f"-{ports[-1]}" if len(ports) > 1 else "")
         print(f"appell emulate: {emu.world.spec.name} x {len(ports)} listening on {where}",
               flush=True)
+    async def run():
+        # SIGTERM stops the emulator as Ctrl-C does: clients closed, the log put in place
+        asyncio.get_running_loop().add_signal_handler(signal.SIGTERM,
+                                                      asyncio.current_task().cancel)
+        await serve(args.robot, args.robots, args.host, args.port, log, args.duration, ready,
+                    log_every=args.log_every)
     try:
-        asyncio.run(serve(args.robot, args.robots, args.host, args.port, log,
-                          args.duration, ready, log_every=args.log_every))
-    except OSError as exc:
-        raise AppellError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}"
-                          ) from None
+        asyncio.run(run())
+    except asyncio.CancelledError:
+        print("appell emulate: stopped", file=sys.stderr)
+    except (OSError, UnicodeError) as exc:      # UnicodeError: a host name IDNA refuses
+        raise AppellError(f"cannot listen on {args.host}:{args.port}: "
+                          f"{getattr(exc, 'strerror', None) or exc}") from None
     return 0
 
 
@@ -303,7 +324,25 @@ def _robots(args) -> int:
     return 0
 
 
+def _error(message: str) -> None:
+    """The one line a user sees: control characters from file names, CSV headers or
+    robot files shown as escapes, never sent to the terminal."""
+    from .escaping import plain_text
+    print(f"appell: error: {plain_text(message)}", file=sys.stderr)
+
+
+def _one_line_warnings() -> None:
+    """Warnings as ``appell: warning: ...``, one line each, not Python's two-line form."""
+    import warnings
+    from .escaping import plain_text
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        print(f"appell: warning: {plain_text(str(message))}", file=file or sys.stderr)
+    warnings.showwarning = show
+
+
 def main(argv: list[str] | None = None) -> int:
+    _one_line_warnings()
     parser = _parser()
     if not (sys.argv[1:] if argv is None else argv):
         parser.print_help(sys.stderr)          # bare `appell`: the commands
@@ -315,9 +354,15 @@ def main(argv: list[str] | None = None) -> int:
         commands = {"derive": _derive, "verify": _verify, "simulate": _simulate,
                     "inverse": _inverse, "track": _track, "study": _study, "emulate": _emulate,
                     "robots": _robots}
-        return commands[args.command](args)
+        import numpy as np
+        with np.errstate(all="ignore"):     # results are checked for being finite instead
+            return commands[args.command](args)
     except AppellError as exc:
-        print(f"appell: error: {exc}", file=sys.stderr)
+        _error(str(exc))
+        return 2
+    except OSError as exc:              # the machine said no (a name too long, a full disk)
+        where = f"{exc.filename}: " if exc.filename else ""
+        _error(f"{where}{exc.strerror or exc}")
         return 2
     except KeyboardInterrupt:
         print("appell: interrupted", file=sys.stderr)

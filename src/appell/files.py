@@ -122,6 +122,10 @@ def _stage(path: Path | None, write) -> str:
     try:
         write(tmp)
         os.chmod(tmp, _default_mode())
+    except AppellError as exc:          # a writer's message names the temporary: the target
+        discard(tmp)
+        raise AppellError(str(exc).replace(tmp, str(path) if path else "standard output")
+                          ) from None
     except BaseException:
         discard(tmp)
         raise
@@ -151,7 +155,10 @@ def _install(tmp: str, target: Target) -> None:
 def open_staged(target: Target):
     """(file, temporary path) of a text file to write bit by bit (a run log) and then
     :func:`install`: the target is replaced only when the writing is done."""
-    tmp = _stage(target.path, lambda tmp: None)
+    try:
+        tmp = _stage(target.path, lambda tmp: None)
+    except OSError as exc:
+        _fail(target.option, target.name, exc.strerror or str(exc))
     try:
         return open(tmp, "w", newline="", encoding="utf-8"), tmp
     except OSError as exc:

@@ -48,8 +48,9 @@ def check_run_size(spec, samples: int, what: str, advice: str) -> None:
 def parse_torques(text: str, input_names):
     """'0.05,0.02' -> constants; otherwise the path of a CSV torque table."""
     from .options import number_list
-    if Path(text).suffix.lower() == ".csv" or Path(text).exists():
-        if not Path(text).exists():
+    from .tables import exists
+    if Path(text).suffix.lower() == ".csv" or exists(text):
+        if not exists(text):
             raise AppellError(f"--torques: {text!r} is neither numbers "
                               f"({','.join(input_names)}) nor an existing CSV file")
         return Path(text)
@@ -101,9 +102,20 @@ def pose_lines(compiled, motion) -> list[str]:
     return [f"final pose: {final} (m, rad); path length {length:.4g} m"]
 
 
+def check_finite(motion, what: str) -> None:
+    """Every number of a motion finite, or an error that says where it stops being."""
+    table = motion.table()
+    bad = ~np.all(np.isfinite(table), axis=1)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise AppellError(f"{what}: the numbers stop being finite at t = {motion.t[i]:.6g} s "
+                          "(the motion is beyond floating point: make it smaller or slower)")
+
+
 def _finish(args, targets, model, compiled, motion, head: list[str], reference=None) -> str:
     from .contact import contact_forces, slip_report
     from .files import Outputs, csv_text
+    check_finite(motion, head[0].split(":")[0])
     lines = list(head)
     lines += pose_lines(compiled, motion)
     for j, name in enumerate(motion.input_names):
@@ -220,13 +232,13 @@ def _trajectory(args, spec):
     """(kind, object, words): a PlanarPath, or (t, angles) wheel trajectories from a CSV."""
     from .cli import path_options
     from .paths import PATHS, path_from
-    from .tables import read_table
+    from .tables import exists, read_table
     options = path_options(args)
     name = args.trajectory
     if name in PATHS:
         shown = ", ".join(f"{k} {v:g}" for k, v in options.items())
         return "path", path_from(name, **options), f"{name}{' (' + shown + ')' if shown else ''}"
-    if options or not (Path(name).suffix.lower() == ".csv" or Path(name).exists()):
+    if options or not (Path(name).suffix.lower() == ".csv" or exists(name)):
         path_from(name, **options)             # the error that says what is wrong
     wheels = [w.angle for w in spec.wheels if w.driven]
     header = read_table(name, [], "trajectory table", min_rows=0).header

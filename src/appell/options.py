@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 
 from .errors import AppellError
 
@@ -16,6 +17,9 @@ from .errors import AppellError
 MEMORY_LIMIT = 4 * 2**30
 #: The most samples of one run (a motion, a tracking run) that a command records.
 MAX_SAMPLES = 2_000_000
+#: The most control periods of one closed-loop run (``track``, each run of ``study``): the
+#: loop runs in Python, about a millisecond a period.
+MAX_CONTROL_STEPS = 200_000
 #: The most robot-steps of one ``simulate --batch`` (about an hour at 40 ns each).
 MAX_ROBOT_STEPS = 10**11
 MAX_SEED = 2**63 - 1
@@ -32,8 +36,15 @@ def _convert(text: str, kind, words: str):
         raise argparse.ArgumentTypeError(f"{text!r} is not {words}") from None
 
 
+#: A number as a person types it: ASCII digits, a point, an exponent (no "1_0", no "１").
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+_INTEGER = re.compile(r"[+-]?[0-9]+")
+
+
 def _float(text: str) -> float:
     value = _convert(text, float, "a number")
+    if math.isfinite(value) and not _NUMBER.fullmatch(text.strip()):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number (write it as 0.25 or 1e-3)")
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
     return value
@@ -50,6 +61,17 @@ def positive(text: str) -> float:
     if not value > 0:
         raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
     return value
+
+
+def positive_at_most(high: float, unit: str):
+    """An argparse type: a finite number in (0, high] (a physical bound, e.g. a speed)."""
+    def parse(text: str) -> float:
+        value = positive(text)
+        if value > high:
+            raise argparse.ArgumentTypeError(f"must be at most {high:g} {unit}, got {text!r}")
+        return value
+    parse.__name__ = "positive"
+    return parse
 
 
 def nonnegative(text: str) -> float:
@@ -72,6 +94,8 @@ def integer(low: int, high: int):
     """An argparse type: a whole number in [low, high]."""
     def parse(text: str) -> int:
         value = _convert(text, int, "a whole number")
+        if not _INTEGER.fullmatch(text.strip()):
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number")
         if not low <= value <= high:
             raise argparse.ArgumentTypeError(f"must be from {low} to {high}, got {value}")
         return value
@@ -119,11 +143,11 @@ def whole_steps(duration: float, step: float, duration_option: str, step_option:
     return steps
 
 
-def check_samples(samples: float, what: str, advice: str) -> None:
-    """At most :data:`MAX_SAMPLES` recorded samples."""
-    if samples > MAX_SAMPLES:
+def check_samples(samples: float, what: str, advice: str, limit: int = MAX_SAMPLES) -> None:
+    """At most ``limit`` (:data:`MAX_SAMPLES`) recorded samples."""
+    if samples > limit:
         raise AppellError(f"{what} would record {samples:.3g} samples, more than the limit of "
-                          f"{MAX_SAMPLES}; {advice}")
+                          f"{limit}; {advice}")
 
 
 def check_memory(nbytes: float, what: str, advice: str) -> None:

@@ -10,8 +10,10 @@ where it is one cell, the column.
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
+import re
 import stat
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +25,9 @@ from .errors import AppellError
 MAX_BYTES = 64 * 2**20         # 64 MiB: about two million rows of a few columns
 MAX_ROWS = 2_000_000
 MAX_COLUMNS = 256
+MAX_LINE = 64 * 1024         # characters of one line
+#: A number as a table writes it: ASCII digits, a point, an exponent (no "1_0", no "１").
+NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 
 
 @dataclass(frozen=True)
@@ -51,6 +56,15 @@ def kind_of(mode: int) -> str:
         if test(mode):
             return words
     return "not a regular file"
+
+
+def exists(path) -> bool:
+    """Whether ``path`` names something; False for a name the system refuses (too long,
+    a NUL) instead of an OSError or ValueError."""
+    try:
+        return os.path.lexists(path)
+    except (OSError, ValueError):
+        return False
 
 
 def read_bounded(path: Path | str, max_bytes: int, what: str) -> bytes:
@@ -89,11 +103,15 @@ def decode_utf8(data: bytes, file: str) -> str:
 
 def _number(text: str, file: str, line: int, column: str) -> float:
     s = text.strip()
-    try:
-        value = float(s) if len(s) <= 64 else math.nan
-    except ValueError:
+    value = math.nan                    # too long: refused as not finite
+    if len(s) <= 64:
+        try:
+            value = float(s)
+        except ValueError:
+            value = None
+    if value is None or (math.isfinite(value) and not NUMBER.fullmatch(s)):
         raise AppellError(f"{file}: line {line}, column {column!r}: {s[:40]!r} is not a "
-                          "number") from None
+                          "number")
     if not math.isfinite(value):
         raise AppellError(f"{file}: line {line}, column {column!r}: {s[:40]!r} is not a "
                           "finite number (NaN, infinity or too long)")
@@ -105,17 +123,23 @@ def read_table(path: Path | str, columns, what: str = "table", min_rows: int = 1
     ``what`` names the table in messages.  ``Table.header`` has every column's name."""
     file = str(path)
     text = decode_utf8(read_bounded(path, MAX_BYTES, what), file)
+    text = text.removeprefix("\ufeff")           # a byte-order mark is not a column name
     if "\0" in text:
         line = text.count("\n", 0, text.index("\0")) + 1
         raise AppellError(f"{file}: line {line}: a NUL character; the {what} must be CSV text")
-    reader = csv.reader(text.splitlines())
+    lines = io.StringIO(text, newline="").readlines()   # \n, \r\n or \r ends a line
+    if len(lines) > MAX_ROWS + 1:
+        raise AppellError(f"{file}: {len(lines)} lines, more than the limit of {MAX_ROWS} rows")
+    long = next((i for i, line in enumerate(lines) if len(line) > MAX_LINE), None)
+    if long is not None:
+        raise AppellError(f"{file}: line {long + 1}: {len(lines[long])} characters, more than "
+                          f"the limit of {MAX_LINE}")
+    reader = csv.reader(lines)
     rows = []
     try:
         for row in reader:
             if any(c.strip() for c in row):
                 rows.append((reader.line_num, row))
-                if len(rows) > MAX_ROWS + 1:
-                    raise AppellError(f"{file}: more than {MAX_ROWS} rows")
     except csv.Error as exc:
         raise AppellError(f"{file}: line {reader.line_num}: not CSV ({exc})") from None
     if not rows:

@@ -21,17 +21,17 @@ def gains_from(args) -> Gains:
 
 def _check(args):
     """The numbers that go together: a whole number of control periods, bounded runs."""
-    from ..options import MAX_SAMPLES, whole_steps
+    from ..options import MAX_CONTROL_STEPS, whole_steps
     if not 0 <= args.mismatch < 1:
         raise AppellError(f"--mismatch must be in [0, 1), got {args.mismatch:g}")
     if not (args.period > 0 and math.isfinite(args.period)):
         raise AppellError("--period must be positive")
     if args.duration is not None:
         steps = whole_steps(args.duration, args.period, "--duration", "--period")
-        if steps > MAX_SAMPLES:
+        if steps > MAX_CONTROL_STEPS:
             raise AppellError(f"--duration {args.duration:g} is {steps} control periods, more "
-                              f"than the limit of {MAX_SAMPLES}; raise --period or shorten "
-                              "--duration")
+                              f"than the limit of {MAX_CONTROL_STEPS}; raise --period or "
+                              "shorten --duration")
 
 
 def _targets(args, kinds):

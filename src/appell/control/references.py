@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import AppellError
 from ..inverse import inverse_path
-from ..options import check_samples
+from ..options import MAX_CONTROL_STEPS, check_samples
 from ..paths import check_resolution, flat_outputs
 from ..paths.planar import PlanarPath
 
@@ -86,7 +86,7 @@ def feasible_reference(compiled, path: PlanarPath, limits: dict | None = None,
     for _ in range(30):
         scaled = path if k == 1.0 else TimeScaled(path, k)
         check_samples(base * k / period + 1, f"the reference ({base * k:.4g} s at a period of "
-                      f"{period:g} s)", "raise --period or shorten --duration")
+                      f"{period:g} s)", "raise --period or shorten --duration", MAX_CONTROL_STEPS)
         motion, flat = _sample(compiled, scaled, period, base * k)
         ratios = limit_ratios(flat.v, flat.v_dot, flat.omega, motion.tau, limits)
         worst = max(ratios.values(), default=0.0)

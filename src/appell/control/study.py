@@ -48,7 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import AppellError
-from ..options import check_samples
+from ..options import MAX_CONTROL_STEPS, check_samples
 from .controllers import CONTROLLERS, Gains
 
 #: The columns every row starts with, before the gains, plant parameters and metrics.
@@ -441,7 +441,7 @@ def run_study(robot="amigobot", trajectory="figure8",
     path = _path(trajectory_id, dict(path_options))
     span = path.duration if duration is None else float(duration)
     check_samples(span / period + 1, f"each run ({span:.4g} s at a period of {period:g} s)",
-                  "raise --period or shorten --duration")
+                  "raise --period or shorten --duration", MAX_CONTROL_STEPS)
     config = StudyConfig(robot_id, trajectory_id, float(period),
                          None if duration is None else float(duration), bool(check_slip),
                          tuple(options.items()), _gain_columns(settings), path_options)
@@ -481,7 +481,7 @@ def run_study(robot="amigobot", trajectory="figure8",
 def _resolve(name) -> str:
     """Names stay names; an existing file becomes an absolute path (workers' cwd may differ)."""
     p = Path(os.fspath(name))
-    return str(p.resolve()) if p.is_file() else os.fspath(name)
+    return str(p.resolve()) if os.path.isfile(p) else os.fspath(name)
 
 
 def _mode(scheduler):

@@ -9,6 +9,7 @@ omega = (x'y'' - y'x'') / v**2 and its derivative, which needs the jerk r'''.
 from __future__ import annotations
 
 import inspect
+import os
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
@@ -267,7 +268,7 @@ def path_from(trajectory, option: str = "--trajectory", **options) -> PlanarPath
         return trajectory
     if trajectory in PATHS:
         return builtin_path(trajectory, **options)
-    if Path(trajectory).is_file():
+    if os.path.isfile(trajectory):        # False (not an OSError) for a name too long
         if options:
             raise AppellError(f"{option} {trajectory}: --{next(iter(options))} applies to "
                               "the built-in paths only")

@@ -162,7 +162,7 @@ def _toml(text: str, label: str) -> dict:
 
 def _read(name_or_path: str | Path) -> tuple[str, str]:
     path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
+    if path.suffix == ".toml" or os.path.lexists(path):   # lexists: False for a name too long
         return _read_file(path), str(path)
     name = str(name_or_path)
     if name not in builtin_robots():
