@@ -108,3 +108,13 @@ def test_simulate_batch_matches_single_runs(tmp_path):
     assert float(row["x_A"]) == pytest.approx(one.q[-1, 0], rel=1e-13)
     masses = np.array([float(line.split(",")[header.index("m3")]) for line in lines[1:]])
     assert masses.min() >= 3.4 * 0.8 and masses.max() <= 3.4 * 1.2 and masses.std() > 0.1
+
+
+def test_inverse_says_when_a_path_is_beyond_the_robots_limits(tmp_path):
+    fast = appell("inverse", "--trajectory", "line", "--speed", "5", "--duration", "2",
+                  cwd=tmp_path)
+    assert fast.returncode == 0, fast.stderr
+    assert "beyond the robot file's [limits]: max_speed 5 > 0.75 m/s" in fast.stdout
+    gentle = appell("inverse", "--trajectory", "line", "--speed", "0.3", "--duration", "2",
+                    cwd=tmp_path)
+    assert gentle.returncode == 0 and "beyond" not in gentle.stdout

@@ -281,4 +281,21 @@ def run_inverse(args) -> str:
         motion = inverse_wheels(compiled, t, angles)
     head = [f"appell inverse {compiled.name}: {words}, {motion.t[-1]:g} s sampled every "
             f"{args.dt:g} s ({compiled.backend} backend)"]
+    if kind == "path":
+        head += limit_lines(spec, traj, motion)
     return _finish(args, targets, model, compiled, motion, head, reference)
+
+
+def limit_lines(spec, path, motion) -> list[str]:
+    """What the motion asks beyond the robot file's [limits] (inverse dynamics computes
+    any motion; the report says which the robot could not make)."""
+    from .control.references import _UNITS, limit_ratios
+    from .paths import flat_outputs
+    if not spec.limits:
+        return []
+    flat = flat_outputs(path, motion.t)
+    ratios = limit_ratios(flat.v, flat.v_dot, flat.omega, motion.tau, spec.limits)
+    over = [f"{n} {r * spec.limits[n]:.3g} > {spec.limits[n]:g} {_UNITS[n]}"
+            for n, r in ratios.items() if r > 1 + 1e-9]
+    return ([f"beyond the robot file's [limits]: {', '.join(over)} (the real robot cannot "
+             "make this motion; appell track slows a path down until it can)"] if over else [])
