@@ -12,6 +12,7 @@ from __future__ import annotations
 import cmath
 import math
 import random
+import re
 import time
 
 import pytest
@@ -413,3 +414,22 @@ def test_the_documented_bounds_are_the_code_s():
                      spec.NAME_PATTERN.pattern, spec.LABEL_PATTERN.pattern):
         assert fragment in text, fragment
     assert spec.MAX_FILE_BYTES == 1 << 20
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ("a**0.7071", "q = 10000"),
+    ("a**0.5**0.5", "is a fraction p/q"),
+    ("a**(1/5)", "q = 5"),
+    ("(a+b+c)**16", "153 terms"),
+    ("(a+b)**16*(b+c)**16", "289 terms"),
+    ("a + (a+b)**9*(b+c)**9", "terms (at most 64)"),
+])
+def test_expressions_that_would_make_the_derivation_explode_are_refused(text, fragment):
+    with pytest.raises(ExpressionError, match=re.escape(fragment)):
+        parse_expression(text, SYMBOLS)
+
+
+@pytest.mark.parametrize("text", ["a**0.5", "a**(1/3)", "a**(-3/4)", "(a+b)**2*(b+c)**2",
+                                  "(a+b+c)**3", "sqrt(a**2 + b**2)"])
+def test_ordinary_powers_stay_accepted(text):
+    assert isinstance(parse_expression(text, SYMBOLS), sp.Expr)
