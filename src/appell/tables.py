@@ -50,12 +50,12 @@ class Table:
 
 def kind_of(mode: int) -> str:
     """Words for a file that is not a regular file."""
-    for test, words in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+    for test, words in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO"),
                         (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
                         (stat.S_ISSOCK, "a socket")):
         if test(mode):
             return words
-    return "not a regular file"
+    return "not a file"
 
 
 def exists(path) -> bool:
@@ -68,22 +68,25 @@ def exists(path) -> bool:
 
 
 def read_bounded(path: Path | str, max_bytes: int, what: str) -> bytes:
-    """The bytes of a regular file of at most ``max_bytes``; never opens a FIFO or a device
-    (which could block or never end)."""
+    """The bytes of a regular file of at most ``max_bytes``; never reads a FIFO or a device
+    (which could block or never end): checked with ``stat`` before it is opened, opened
+    without blocking, and checked again once open (it may have been swapped in between)."""
     path = str(path)
+
+    def check(st: os.stat_result) -> None:
+        if not stat.S_ISREG(st.st_mode):
+            raise AppellError(f"{path}: the {what} is {kind_of(st.st_mode)}, not a regular "
+                              "file")
+        if st.st_size > max_bytes:
+            raise AppellError(f"{path}: the {what} has {st.st_size} bytes, more than the limit "
+                              f"of {max_bytes} bytes")
     try:
-        st = os.stat(path)
-    except OSError as exc:
-        raise AppellError(f"{path}: cannot read the {what}: {exc.strerror or exc}") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise AppellError(f"{path}: the {what} is {kind_of(st.st_mode)}, not a regular file")
-    if st.st_size > max_bytes:
-        raise AppellError(f"{path}: the {what} has {st.st_size} bytes, more than the limit "
-                          f"of {max_bytes} bytes")
-    try:
-        with open(path, "rb") as f:
+        check(os.stat(path))
+        flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+        with os.fdopen(os.open(path, flags), "rb") as f:
+            check(os.fstat(f.fileno()))
             data = f.read(max_bytes + 1)
-    except OSError as exc:
+    except (OSError, ValueError) as exc:
         raise AppellError(f"{path}: cannot read the {what}: {exc.strerror or exc}") from None
     if len(data) > max_bytes:            # grew since the stat
         raise AppellError(f"{path}: the {what} is larger than the limit of {max_bytes} bytes")

@@ -34,6 +34,7 @@ import sympy as sp
 
 from ..errors import RobotFileError
 from ..symbolic.system import Parameter
+from ..tables import exists, kind_of
 from .expressions import MAX_LITERAL_DIGITS, RESERVED_NAMES, ExpressionError, evaluate, \
     parse_expression, quote
 
@@ -162,7 +163,7 @@ def _toml(text: str, label: str) -> dict:
 
 def _read(name_or_path: str | Path) -> tuple[str, str]:
     path = Path(name_or_path)
-    if path.suffix == ".toml" or os.path.lexists(path):   # lexists: False for a name too long
+    if path.suffix == ".toml" or exists(path):
         return _read_file(path), str(path)
     name = str(name_or_path)
     if name not in builtin_robots():
@@ -212,11 +213,7 @@ def _check_regular(info: os.stat_result, label: str) -> None:
     if stat.S_ISDIR(info.st_mode):
         raise RobotFileError(label, "", "no such file (it is a directory)")
     if not stat.S_ISREG(info.st_mode):
-        kind = ("a FIFO" if stat.S_ISFIFO(info.st_mode) else
-                "a character device" if stat.S_ISCHR(info.st_mode) else
-                "a block device" if stat.S_ISBLK(info.st_mode) else
-                "a socket" if stat.S_ISSOCK(info.st_mode) else "not a file")
-        raise RobotFileError(label, "", f"not a regular file ({kind})")
+        raise RobotFileError(label, "", f"not a regular file ({kind_of(info.st_mode)})")
     if info.st_size > MAX_FILE_BYTES:
         raise RobotFileError(label, "", f"the file is {info.st_size} bytes, larger than "
                              f"{MAX_FILE_BYTES} bytes (1 MiB), the limit for a robot file")
