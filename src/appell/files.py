@@ -76,7 +76,7 @@ def resolve_target(name: str | Path, option: str = "") -> Path:
         path = real
     elif st is not None and not stat.S_ISREG(st.st_mode):
         _fail(option, name, f"it is {kind_of(st.st_mode)}, not a regular file")
-    directory = path.parent if str(path.parent) else Path(".")
+    directory = path.parent             # Path("x").parent is Path(".")
     if not directory.is_dir():
         _fail(option, name, f"the directory {directory} does not exist")
     if not os.access(directory, os.W_OK | os.X_OK):
@@ -114,7 +114,7 @@ def _default_mode() -> int:
 def _stage(path: Path | None, write) -> str:
     """Write a temporary with ``write(temporary_path)`` beside ``path`` (or in the temporary
     directory for standard output); its name ends in the target's extension."""
-    directory = (path.parent if str(path.parent) else Path(".")) if path else None
+    directory = path.parent if path else None
     suffix = ".tmp" + (path.suffix if path else "")
     prefix = f".{path.name}." if path else "appell-stdout."
     fd, tmp = tempfile.mkstemp(dir=directory, prefix=prefix, suffix=suffix)

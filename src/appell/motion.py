@@ -49,11 +49,11 @@ def parse_torques(text: str, input_names):
     """'0.05,0.02' -> constants; otherwise the path of a CSV torque table."""
     from .options import number_list
     from .tables import exists
-    if Path(text).suffix.lower() == ".csv" or exists(text):
-        if not exists(text):
-            raise AppellError(f"--torques: {text!r} is neither numbers "
-                              f"({','.join(input_names)}) nor an existing CSV file")
+    if exists(text):
         return Path(text)
+    if Path(text).suffix.lower() == ".csv":
+        raise AppellError(f"--torques: {text!r} is neither numbers "
+                          f"({','.join(input_names)}) nor an existing CSV file")
     return number_list(text, "--torques", len(input_names), names=list(input_names))
 
 
@@ -170,7 +170,7 @@ def run_simulate(args) -> str:
     if "sign_smoothing_speed" in compiled.parameter_names:
         compiled = compiled.with_parameters(sign_smoothing_speed=args.sign_smoothing)
     if args.batch is not None:
-        return _simulate_batch(args, targets, model, compiled, torques, q0, u0)
+        return _simulate_batch(args, targets, model, compiled, torques, q0, u0, steps)
     try:
         motion = simulate(compiled, q0, u0, torques, args.duration, method=args.method,
                           dt=args.dt)
@@ -187,7 +187,7 @@ def run_simulate(args) -> str:
     return _finish(args, targets, model, compiled, motion, head)
 
 
-def _simulate_batch(args, targets, model, compiled, torques, q0, u0) -> str:
+def _simulate_batch(args, targets, model, compiled, torques, q0, u0, steps: int) -> str:
     import time
 
     from .files import Outputs, csv_text
@@ -198,10 +198,10 @@ def _simulate_batch(args, targets, model, compiled, torques, q0, u0) -> str:
     runs = simulate_batch(compiled, q0, u0, torques, args.duration, args.dt, parameters=P,
                           samples=2)
     wall = time.perf_counter() - clock
-    steps = args.batch * int(round(args.duration / args.dt))
+    work = args.batch * steps
     lines = [f"appell simulate {compiled.name}: {args.batch} robots, {args.duration:g} s in "
-             f"RK4 steps of {args.dt:g} s ({compiled.backend} backend): {steps:.3g} "
-             f"robot-steps in {wall:.3g} s ({steps / max(wall, 1e-9):.3g} robot-steps/s)"]
+             f"RK4 steps of {args.dt:g} s ({compiled.backend} backend): {work:.3g} "
+             f"robot-steps in {wall:.3g} s ({work / max(wall, 1e-9):.3g} robot-steps/s)"]
     if varied:
         lines.append(f"each of {', '.join(varied)} drawn within +-{args.vary:g} "
                      f"(seed {args.seed}; a draw that makes a body's inertia unphysical is "

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import math
 
 from ..cli import path_options
 from ..errors import AppellError
@@ -14,7 +13,7 @@ def gains_from(args) -> Gains:
     values = {k: getattr(args, k) for k in ("k_p", "k_d", "adapt") if getattr(args, k, None)
               is not None}
     for k, v in values.items():
-        if not (v > 0 and math.isfinite(v)):
+        if not v > 0:
             raise AppellError(f"--{k.replace('_', '-')} must be positive, got {v:g}")
     return Gains(**{**g.__dict__, **values})
 
@@ -24,7 +23,7 @@ def _check(args):
     from ..options import MAX_CONTROL_STEPS, whole_steps
     if not 0 <= args.mismatch < 1:
         raise AppellError(f"--mismatch must be in [0, 1), got {args.mismatch:g}")
-    if not (args.period > 0 and math.isfinite(args.period)):
+    if args.period <= 0:
         raise AppellError("--period must be positive")
     if args.duration is not None:
         steps = whole_steps(args.duration, args.period, "--duration", "--period")
@@ -34,20 +33,15 @@ def _check(args):
                               "shorten --duration")
 
 
-def _targets(args, kinds):
-    from ..files import check_targets
-    return check_targets(args, kinds)
-
-
 def run_track(args) -> str:
-    from ..files import CSV, GIF, PLOT, Outputs, csv_text
+    from ..files import CSV, GIF, PLOT, Outputs, check_targets, csv_text
     from .loop import Sensing
     from .tracking import summary, tracking_experiment
     _check(args)
     if args.controller not in CONTROLLERS:
         raise AppellError(f"--controller: unknown {args.controller!r}; choose one of "
                           f"{', '.join(CONTROLLERS)}")
-    targets = _targets(args, {"output": CSV, "plot": PLOT, "animate": GIF})
+    targets = check_targets(args, {"output": CSV, "plot": PLOT, "animate": GIF})
     sensing = Sensing(pose_noise=args.pose_noise, heading_noise=args.heading_noise,
                       speed_noise=args.speed_noise, encoder_ticks=args.encoder_ticks,
                       seed=args.seed)
@@ -79,7 +73,7 @@ def run_track(args) -> str:
 
 
 def run_study(args) -> str:
-    from ..files import CSV, PLOT, Outputs
+    from ..files import CSV, PLOT, Outputs, check_targets
     from ..options import number_list
     from .study import plot_study, run_study
     _check(args)
@@ -88,8 +82,6 @@ def run_study(args) -> str:
     if unknown or not controllers:
         raise AppellError(f"--controller: unknown {', '.join(u[:40] for u in unknown) or '(none)'}"
                           f"; choose from {', '.join(CONTROLLERS)}")
-    if not 1 <= args.samples <= 10**6:
-        raise AppellError("--samples must be from 1 to 1000000")
     grid = None
     if args.kp_grid:
         gains = number_list(args.kp_grid, "--kp-grid", check=lambda v: v > 0, max_count=100)
@@ -98,7 +90,7 @@ def run_study(args) -> str:
     if runs > 10**6:
         raise AppellError(f"--samples x controllers x --kp-grid is {runs} runs, more than the "
                           "limit of 1000000")
-    targets = _targets(args, {"output": CSV, "plot": PLOT})
+    targets = check_targets(args, {"output": CSV, "plot": PLOT})
     result = run_study(args.robot, args.trajectory, controllers, samples=args.samples,
                        mismatch=args.mismatch, seed=args.seed, gains_grid=grid,
                        scheduler=args.scheduler, check_slip=not args.no_slip_check,
