@@ -6,7 +6,7 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from appell import tables
@@ -74,6 +74,7 @@ def test_time_must_increase_strictly(tmp_path):
 
 @settings(deadline=None, max_examples=150, suppress_health_check=[HealthCheck.too_slow,
                                                                    HealthCheck.function_scoped_fixture])
+@example('"0\n0')          # a quoted header name holding a newline (found by Hypothesis)
 @given(st.binary(max_size=300) | st.text(alphabet="t,M1 \n0123456789.e-+naif\"\x00", max_size=300))
 def test_any_bytes_give_a_table_or_one_clear_error(tmp_path, content):
     path = _file(tmp_path, content)

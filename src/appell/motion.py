@@ -232,6 +232,7 @@ def _trajectory(args, spec):
     """(kind, object, words): a PlanarPath, or (t, angles) wheel trajectories from a CSV."""
     from .cli import path_options
     from .paths import PATHS, path_from
+    from .escaping import plain_text
     from .tables import exists, read_table
     options = path_options(args)
     name = args.trajectory
@@ -252,7 +253,7 @@ def _trajectory(args, spec):
         return "wheels", (table.column("t"), angles), f"wheel trajectories from {name}"
     raise AppellError(f"{name}: a trajectory CSV needs columns t,x,y (waypoints) or "
                       f"t,{','.join(wheels)} (wheel angles); found "
-                      f"{','.join(h[:40] for h in header[:20])}")
+                      f"{','.join(plain_text(h[:40]) for h in header[:20])}")
 
 
 def run_inverse(args) -> str:

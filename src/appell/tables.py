@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import AppellError
+from .escaping import plain_text
 
 MAX_BYTES = 64 * 2**20         # 64 MiB: about two million rows of a few columns
 MAX_ROWS = 2_000_000
@@ -156,7 +157,7 @@ def read_table(path: Path | str, columns, what: str = "table", min_rows: int = 1
     missing = [c for c in columns if c not in names]
     if missing:
         raise AppellError(f"{file}: line {head_line} (header): missing column(s) "
-                          f"{', '.join(missing)} (found: {', '.join(n[:40] for n in names)})")
+                          f"{', '.join(missing)} (found: {', '.join(plain_text(n[:40]) for n in names)})")
     twice = sorted({n for n in columns if names.count(n) > 1})
     if twice:
         raise AppellError(f"{file}: line {head_line} (header): column {twice[0]!r} "
