@@ -235,16 +235,22 @@ def _trajectory(args, spec):
     from .escaping import plain_text
     from .tables import exists, read_table
     options = path_options(args)
+    ends = options.pop("ends", None)
     name = args.trajectory
     if name in PATHS:
         shown = ", ".join(f"{k} {v:g}" for k, v in options.items())
-        return "path", path_from(name, **options), f"{name}{' (' + shown + ')' if shown else ''}"
+        return "path", path_from(name, ends=ends, **options), \
+            f"{name}{' (' + shown + ')' if shown else ''}"
     if options or not (Path(name).suffix.lower() == ".csv" or exists(name)):
         path_from(name, **options)             # the error that says what is wrong
     wheels = [w.angle for w in spec.wheels if w.driven]
     header = read_table(name, [], "trajectory table", min_rows=0).header
     if {"t", "x", "y"} <= set(header):
-        return "path", path_from(name), f"waypoints from {name}"
+        return "path", path_from(name, ends=ends), \
+            f"waypoints from {name}{f' (ends at {ends})' if ends else ''}"
+    if ends:
+        raise AppellError(f"--trajectory {name}: --ends applies to waypoints (t,x,y), not to "
+                          "wheel-angle trajectories")
     if {"t", *wheels} <= set(header):
         from .tables import check_increasing
         table = read_table(name, ["t", *wheels], "wheel-angle table", min_rows=2)

@@ -98,3 +98,31 @@ def test_samples_too_coarse_for_the_turn_are_refused(compiled):
         inverse_path(compiled["amigobot"], tiny, duration=1.0, dt=0.01)
     fine = inverse_path(compiled["amigobot"], tiny, duration=0.1, dt=1e-3)   # 0.2 rad: fine
     np.testing.assert_allclose(np.diff(fine.q[:, 2]), 0.2, rtol=1e-9)
+
+
+def test_a_waypoint_path_that_ends_at_rest_starts_and_stops_both_wheels(compiled):
+    """Rest to rest: the wheels stand still at both ends and the drive's work all goes into
+    rolling resistance; without it (whose sign jumps as a wheel starts) the work is zero
+    and the torques played back from rest retrace the path."""
+    from appell.paths import waypoints
+    t_way = np.array([0.0, 1.5, 3.0, 4.5, 6.0, 7.5, 9.0])
+    path = waypoints(t_way, [0.0, 0.3, 0.7, 1.0, 1.1, 1.0, 0.8],
+                     [0.0, 0.05, 0.2, 0.5, 0.9, 1.2, 1.4], ends="rest")
+    cm = compiled["amigobot"]
+    ref = inverse_path(cm, path, dt=0.005)
+    np.testing.assert_array_equal(ref.u[[0, -1]], 0.0)
+    assert np.abs(ref.u).max() > 1.0                                 # it did move
+    p = cm.parameters
+    work = np.trapezoid(np.sum(ref.tau * ref.u, axis=1), ref.t)
+    loss = np.trapezoid(p["N1"] * p["f1"] * np.abs(ref.u[:, 0])
+                        + p["N2"] * p["f2"] * np.abs(ref.u[:, 1]), ref.t)
+    assert work == pytest.approx(loss, rel=1e-4)                     # trapezoid error only
+    ideal = cm.with_parameters(f1=0.0, f2=0.0)
+    ref = inverse_path(ideal, path, dt=0.005)
+    power = np.sum(ref.tau * ref.u, axis=1)
+    assert abs(np.trapezoid(power, ref.t)) < 1e-6 * np.abs(power).max() * path.duration
+    torque = CubicSpline(ref.t, ref.tau)
+    run = simulate(ideal, ref.q[0], ref.u[0], lambda t: torque(t), path.duration, dt=0.05,
+                   rtol=1e-11, atol=1e-12)
+    assert np.max(np.abs(run.q[:, :2] - path.position(run.t))) < 1e-7
+    assert np.max(np.abs(run.u[-1])) < 1e-6                          # and it stops

@@ -20,8 +20,12 @@ X_DATA = np.array([0.0, 0.3, 0.8, 1.0, 1.2, 1.1, 0.9])
 Y_DATA = np.array([0.0, 0.1, 0.2, 0.5, 0.9, 1.4, 1.6])
 
 
-def _spline():
-    return waypoints(T_DATA, X_DATA, Y_DATA)
+def _spline(ends="moving"):
+    return waypoints(T_DATA, X_DATA, Y_DATA, ends)
+
+
+def _chord_heading(i, j):
+    return np.arctan2(Y_DATA[j] - Y_DATA[i], X_DATA[j] - X_DATA[i])
 
 
 PATH_CASES = {
@@ -29,6 +33,7 @@ PATH_CASES = {
     "circle": lambda: circle(radius=0.7, speed=0.3, center=(0.2, 0.1)),
     "figure8": lambda: figure_eight(size=1.3, period=17.0),
     "waypoints": _spline,
+    "waypoints-rest": lambda: _spline("rest"),
 }
 
 
@@ -192,15 +197,15 @@ def test_flat_outputs_of_a_path_that_stops_name_the_time():
     flat_outputs(_Stopping(), np.linspace(0, 3.1, 32))                # before the stop: fine
 
 
-@pytest.mark.parametrize("name", ["figure8", "waypoints"])
+@pytest.mark.parametrize("name", ["figure8", "waypoints", "waypoints-rest"])
 def test_turn_rate_and_accelerations_are_derivatives_of_heading_and_speed(name):
     path = PATH_CASES[name]()
     t = np.linspace(0, path.duration, 70_001)
     out = flat_outputs(path, t)
-    inner = slice(1, -1)                  # np.gradient is second order inside
+    inner = slice(1, -1)          # np.gradient is second order inside: h^2 |f'''| / 6 < 1e-6
     for f, df in [(out.beta, out.omega), (out.omega, out.omega_dot), (out.v, out.v_dot),
                   (out.x, out.xdot), (out.xdot, out.xddot), (out.ydot, out.yddot)]:
-        np.testing.assert_allclose(np.gradient(f, t)[inner], df[inner], rtol=1e-5, atol=1e-7)
+        np.testing.assert_allclose(np.gradient(f, t)[inner], df[inner], rtol=1e-5, atol=1e-6)
     np.testing.assert_array_equal(out.pose_rate[:, 2], out.omega)
     np.testing.assert_array_equal(out.pose_acceleration[:, 2], out.betaddot)
 
@@ -215,3 +220,107 @@ def test_builtin_paths_by_name():
         builtin_path("circle", size=1.0)
     with pytest.raises(AppellError, match="circle radius must be a positive number"):
         circle(radius=0.0)
+
+
+# ------------------------------------------------------------- ends at rest
+
+def test_a_spline_that_ends_at_rest_interpolates_and_stands_still_at_both_ends():
+    path = _spline("rest")
+    np.testing.assert_allclose(path.position(T_DATA), np.column_stack([X_DATA, Y_DATA]),
+                               atol=1e-12)
+    _, vel, acc, jerk = path.derivatives([0.0, 7.0])
+    np.testing.assert_allclose(vel, 0, atol=1e-12)
+    np.testing.assert_allclose(jerk, 0, atol=1e-9)
+    for k, (i, j) in enumerate([(0, 1), (5, 6)]):                 # r'' along the chord
+        chord = np.array([X_DATA[j] - X_DATA[i], Y_DATA[j] - Y_DATA[i]])
+        assert abs(acc[k, 0] * chord[1] - acc[k, 1] * chord[0]) < 1e-9 * np.hypot(*acc[k])
+    out = flat_outputs(path, [0.0, 7.0])
+    np.testing.assert_allclose(out.beta, [_chord_heading(0, 1), _chord_heading(5, 6)],
+                               atol=1e-12)
+    np.testing.assert_array_equal([out.v, out.omega, out.xdot, out.ydot], 0.0)
+    # it moves forward out of the start and into the end: v' = +|r''| and -|r''|
+    np.testing.assert_allclose(out.v_dot, [np.hypot(*acc[0]), -np.hypot(*acc[1])], rtol=1e-12)
+
+
+def test_a_spline_that_ends_at_rest_stays_smooth_between_the_waypoints():
+    """Its speed stays of the order of the moving spline's (no oscillation)."""
+    t = np.linspace(0, 7, 7001)
+    rest, moving = (flat_outputs(_spline(e), t) for e in ("rest", "moving"))
+    assert rest.v.max() < 1.5 * moving.v.max()
+    assert rest.v[1:-1].min() > 0
+
+
+def test_the_flat_outputs_at_a_rest_end_continue_the_general_quotients():
+    """Within its reach an end's own polynomial gives the outputs; outside it the
+    quotients of turn_rate etc. do; where both are accurate they agree, and the
+    limit at the end is the one the quotients tend to."""
+    from appell.paths.planar import speed_rate, turn_acceleration, turn_rate
+    path = _spline("rest")
+    for end in path.rest_ends():
+        s = end.side * end.reach * np.array([1.0, 0.5, 0.2])     # closer, the quotients cancel
+        mine = end.flat(end.time + s)
+        _, vel, acc, jerk = path.derivatives(end.time + s)
+        general = (np.hypot(*vel.T), speed_rate(vel, acc), turn_rate(vel, acc),
+                   turn_acceleration(vel, acc, jerk), vel, acc)
+        for a, b in zip(mine[1:], general):
+            np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12)
+        # omega/s tends to omega'(end): Richardson on the quotient at s and 2s
+        h = end.side * 5e-3                     # Richardson error O(h^2), rounding O(1/h^3)
+        _, vel, acc, _ = path.derivatives(end.time + np.array([h, 2 * h]))
+        w = turn_rate(vel, acc) / np.array([h, 2 * h])
+        assert end.flat([end.time])[4][0] == pytest.approx(2 * w[0] - w[1], rel=1e-5)
+
+
+def test_a_path_that_ends_at_rest_stays_there_past_its_ends():
+    path = _spline("rest")
+    t = np.array([-0.5, 0.0, 7.0, 7.3])
+    d = path.derivatives(t)
+    np.testing.assert_allclose(d[0, [0, 1]], [[X_DATA[0], Y_DATA[0]]] * 2, atol=1e-12)
+    np.testing.assert_allclose(d[0, [2, 3]], [[X_DATA[-1], Y_DATA[-1]]] * 2, atol=1e-12)
+    np.testing.assert_array_equal(d[1:, [0, 3]], 0.0)
+    out = flat_outputs(path, t)
+    np.testing.assert_array_equal([out.v[[0, 3]], out.v_dot[[0, 3]], out.omega[[0, 3]],
+                                   out.omega_dot[[0, 3]]], 0.0)
+    np.testing.assert_allclose(out.beta, [_chord_heading(0, 1)] * 2 + [_chord_heading(5, 6)] * 2,
+                               atol=1e-12)
+
+
+def test_a_slowed_rest_path_keeps_its_rest_ends():
+    from appell.control.references import TimeScaled
+    path, k = _spline("rest"), 1.7
+    slow = TimeScaled(path, k)
+    t = np.linspace(0, 7, 141)
+    a, b = flat_outputs(path, t), flat_outputs(slow, k * t)
+    np.testing.assert_allclose(b.beta, a.beta, atol=1e-12)
+    np.testing.assert_allclose([b.v, b.omega], [a.v / k, a.omega / k], atol=1e-12)
+    np.testing.assert_allclose([b.v_dot, b.omega_dot], [a.v_dot / k**2, a.omega_dot / k**2],
+                               atol=1e-12)
+
+
+def test_rest_ends_are_refused_where_they_are_undefined():
+    x = X_DATA.copy()
+    x[1], y = x[0], Y_DATA.copy()
+    y[1] = y[0]
+    with pytest.raises(AppellError, match="first two waypoints coincide"):
+        waypoints(T_DATA, x, y, "rest")
+    with pytest.raises(AppellError, match="ends must be moving or rest, not 'still'"):
+        waypoints(T_DATA, X_DATA, Y_DATA, "still")
+    assert _spline().rest_ends() == ()                       # moving: the old behaviour
+
+
+def test_rest_ends_from_a_csv_and_the_cli_choices_agree(tmp_path):
+    from appell.cli import _parser
+    from appell.paths import ENDS, path_from
+    file = tmp_path / "route.csv"
+    file.write_text("t,x,y\n" + "".join(f"{t},{x},{y}\n" for t, x, y in
+                                        zip(T_DATA, X_DATA, Y_DATA)))
+    t = np.linspace(0, 7, 29)
+    np.testing.assert_array_equal(path_from(str(file), ends="rest").derivatives(t),
+                                  _spline("rest").derivatives(t))
+    with pytest.raises(AppellError, match="--ends applies to waypoint files only"):
+        path_from("circle", ends="rest")
+    parser = _parser()
+    assert parser.parse_args(["inverse", "--ends", "rest"]).ends == "rest"
+    for command in ("inverse", "track", "study"):
+        sub = parser._subparsers._group_actions[0].choices[command]
+        assert tuple(next(a for a in sub._actions if a.dest == "ends").choices) == ENDS

@@ -36,6 +36,9 @@ class TimeScaled(PlanarPath):
         d = self.path.derivatives(np.atleast_1d(np.asarray(t, dtype=float)) / self.k)
         return d / self.k ** np.arange(4)[:, None, None]
 
+    def rest_ends(self) -> tuple:
+        return tuple(end.slowed(self.k) for end in self.path.rest_ends())
+
 
 @dataclass(frozen=True, eq=False)
 class Reference:

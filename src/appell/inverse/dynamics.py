@@ -22,8 +22,7 @@ from scipy.integrate import solve_ivp
 from scipy.interpolate import make_interp_spline
 
 from ..errors import AppellError
-from ..paths import check_resolution, flat_outputs
-from ..paths.planar import heading, turn_rate
+from ..paths import MIN_SPEED, check_resolution, flat_outputs
 from ..simulate.run import SimulationResult
 
 FEASIBLE = 1e-8          # relative residual of D_p u = p-dot a feasible path keeps
@@ -49,7 +48,7 @@ def _speeds_for(compiled, q, pose_idx, pose_rate, t) -> np.ndarray:
     Dp = speed_matrix(compiled, q)[pose_idx]
     u, *_ = np.linalg.lstsq(Dp, pose_rate, rcond=None)
     miss = np.linalg.norm(Dp @ u - pose_rate)
-    if miss > FEASIBLE * max(np.linalg.norm(pose_rate), 1e-9):
+    if miss > FEASIBLE * max(np.linalg.norm(pose_rate), MIN_SPEED):     # at rest: 1e-14
         raise AppellError(f"{compiled.name}: the path is not feasible at t = {t:.4g} s: no "
                           f"wheel speeds give pose rate {np.round(pose_rate, 6).tolist()} "
                           f"(mismatch {miss:.3g}); the rolling constraints forbid it")
@@ -104,10 +103,9 @@ def inverse_path(compiled, path, duration: float | None = None, dt: float = 0.01
         return q
 
     def rest_rate(ti, rest):
-        r, vel, acc, _ = path.derivatives([ti])
-        q = assemble([r[0, 0], r[0, 1], heading(vel)[0]], rest)
-        rate = np.array([vel[0, 0], vel[0, 1], turn_rate(vel, acc)[0]])
-        u = _speeds_for(compiled, q, pose_idx, rate, ti)
+        here = flat_outputs(path, [ti])            # the limits where the path rests
+        q = assemble(here.pose[0], rest)
+        u = _speeds_for(compiled, q, pose_idx, here.pose_rate[0], ti)
         return compiled.qdot(q, u)[rest_idx]
 
     if rest_idx:

@@ -1,5 +1,6 @@
 """Reference paths of a mobile robot's reference point, with exact derivatives."""
 from .planar import (
+    ENDS,
     MIN_SPEED,
     PATHS,
     Circle,
@@ -7,6 +8,7 @@ from .planar import (
     FlatOutputs,
     Line,
     PlanarPath,
+    RestEnd,
     SplinePath,
     builtin_path,
     check_resolution,
@@ -19,7 +21,7 @@ from .planar import (
     waypoints,
 )
 
-__all__ = ["MIN_SPEED", "PATHS", "Circle", "FigureEight", "FlatOutputs", "Line", "PlanarPath",
-           "SplinePath", "builtin_path", "check_resolution", "circle", "figure_eight",
+__all__ = ["ENDS", "MIN_SPEED", "PATHS", "Circle", "FigureEight", "FlatOutputs", "Line",
+           "PlanarPath", "RestEnd", "SplinePath", "builtin_path", "check_resolution", "circle", "figure_eight",
            "flat_outputs", "line",
            "load_waypoints", "path_from", "waypoints"]
