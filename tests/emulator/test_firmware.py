@@ -125,3 +125,85 @@ def test_set_pose_puts_the_robot_there_at_rest(world):
     assert world.true_pose(0) == (1.0, -2.0, 0.5)
     odo = world.robots[0].odometry
     assert (odo.x, odo.y, odo.theta) == (1.0, -2.0, 0.5)
+
+
+# -- two channels: a translation and a rotation command act together -------------------
+
+TRANSLATION = {"VEL": ("set_velocity", 0.2), "MOVE": ("move", 0.5)}
+ROTATION = {"RVEL": ("set_rot_velocity", math.radians(20)),
+            "HEAD": ("head", math.radians(45)), "DHEAD": ("turn", math.radians(-30)),
+            "DCHEAD": ("turn_from_setpoint", math.radians(60))}
+
+
+def _measured(world):
+    """(forward speed m/s, turn rate rad/s) from the wheels."""
+    right, left = np.array(world.wheel_speeds(0)) * world.radius
+    return (right + left) / 2, (right - left) / (2 * world.half_track)
+
+
+@pytest.mark.parametrize("rotation", ROTATION)
+@pytest.mark.parametrize("translation", TRANSLATION)
+@pytest.mark.parametrize("rotation_first", [False, True])
+def test_a_translation_and_a_rotation_command_act_together(world, translation, rotation,
+                                                           rotation_first):
+    """As on the robot and in MobileSim: neither command cancels the other, in either
+    order (ARIA sends both every cycle)."""
+    fw = world.robots[0].firmware
+    commands = [TRANSLATION[translation], ROTATION[rotation]]
+    for method, value in commands[::-1] if rotation_first else commands:
+        getattr(fw, method)(value)
+    run(world, 6.0)
+    v, w = _measured(world)
+    odo = world.robots[0].odometry
+    if translation == "VEL":
+        assert v == pytest.approx(0.2, abs=2e-3)
+    else:
+        assert fw.travelled == pytest.approx(0.5, abs=2e-3) and abs(v) < 1e-3
+    if rotation == "RVEL":
+        assert w == pytest.approx(math.radians(20), abs=math.radians(0.5))
+    else:
+        goal = ROTATION[rotation][1]
+        assert math.degrees(odo.theta) == pytest.approx(math.degrees(goal), abs=0.5)
+        assert abs(w) < math.radians(0.5)
+
+
+def test_dchead_adds_to_the_last_heading_setpoint_not_to_the_heading(world):
+    fw = world.robots[0].firmware
+    fw.head(math.radians(30))
+    run(world, 0.2)                       # still far from 30 degrees
+    fw.turn_from_setpoint(math.radians(30))
+    run(world, 5.0)
+    assert math.degrees(world.robots[0].odometry.theta) == pytest.approx(60, abs=0.5)
+
+
+def test_head_turns_the_short_way_round(world):
+    fw = world.robots[0].firmware
+    fw.head(math.radians(-90))
+    run(world, 0.5)
+    assert _measured(world)[1] < 0                          # clockwise, not 270 degrees left
+    run(world, 5.0)
+    assert math.degrees(world.robots[0].odometry.theta) == pytest.approx(-90, abs=0.5)
+
+
+def test_stop_ends_both_channels_and_vel2_takes_both(world):
+    fw = world.robots[0].firmware
+    fw.move(2.0)
+    fw.head(math.radians(90))
+    run(world, 1.0)
+    fw.stop()
+    run(world, 3.0)
+    assert np.allclose(world.wheel_speeds(0), 0, atol=1e-3)
+    travelled, heading = fw.travelled, world.robots[0].odometry.theta
+    run(world, 2.0)                                          # the goals are gone
+    assert fw.travelled == pytest.approx(travelled, abs=1e-4)
+    assert world.robots[0].odometry.theta == pytest.approx(heading, abs=1e-4)
+    fw.set_velocity(0.2)
+    fw.set_wheels(left=0.1, right=0.1)                       # VEL2 overrides VEL
+    run(world, 3.0)
+    assert _measured(world)[0] == pytest.approx(0.1, abs=1e-3)
+    fw.set_rot_velocity(math.radians(10))                    # back to the channels: smooth
+    run(world, 0.01)
+    assert _measured(world)[0] == pytest.approx(0.1, abs=2e-3)
+    run(world, 3.0)
+    v, w = _measured(world)
+    assert v == pytest.approx(0.1, abs=2e-3) and w == pytest.approx(math.radians(10), abs=1e-3)

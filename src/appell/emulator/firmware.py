@@ -1,13 +1,17 @@
 """The robot's firmware, emulated: commands -> speed profiles -> wheel PID -> motor torques.
 
-Like the AmigoBot's controller board, the firmware turns the client's commands
-into wheel-speed set points: translational and rotational velocity targets (VEL,
-RVEL, ROTATE), separate wheel velocities (VEL2), or position moves (MOVE, HEAD,
-DHEAD), each reached through a trapezoidal profile bounded by the acceleration
-limits (SETA, SETRA) and the velocity limits (SETV, SETRV).  A PID per wheel
+Like the AmigoBot's controller board (and MobileSim), the firmware keeps two
+independent motion channels: translation (VEL, MOVE) and rotation (RVEL, ROTATE,
+HEAD, DHEAD, DCHEAD).  A command sets its own channel and leaves the other as it
+is, so ARIA, which re-sends a translational and a rotational command together,
+gets both.  Each channel either holds a velocity target or drives to a position
+goal (a distance for MOVE, a heading for HEAD), and its profiled set point moves
+towards the target through a trapezoid bounded by the acceleration limits (SETA,
+SETRA) and the velocity limits (SETV, SETRV).  VEL2 drives the two wheels
+directly and takes both channels; STOP and ESTOP end both.  A PID per wheel
 turns the wheel-speed error into a motor torque, saturated at the motor limit;
-the appell model (the plant) does the rest.  Encoders and odometry come from
-the wheel angles.  A watchdog stops the robot 2 s after the last command; ESTOP
+the appell model (the plant) does the rest.  Encoders and odometry come from the
+wheel angles.  A watchdog stops the robot 2 s after the last command; ESTOP
 stops it at once.  Units are SI inside; the codec converts at the edge.
 
 Wheel 1 is the right wheel and wheel 2 the left one (AmigoBot's robot file).
@@ -18,6 +22,11 @@ import math
 from dataclasses import dataclass, field
 
 WATCHDOG = 2.0          # s without a command -> stop
+#: Near a position goal the speed is at most GOAL_GAIN x the distance to it (1/s): the
+#: braking curve sqrt(2 a d) alone would chatter about the goal.
+GOAL_GAIN = 4.0
+#: A position goal closer than this is reached (m for MOVE, rad for the headings).
+GOAL_TOLERANCE = {"translation": 1e-4, "rotation": 1e-4}
 
 
 @dataclass
@@ -69,13 +78,49 @@ def ramp(current: float, target: float, accel: float, decel: float, dt: float) -
     return current + math.copysign(step, target - current)
 
 
-def stopping_distance(v: float, decel: float) -> float:
-    return v * v / (2 * decel) if decel > 0 else math.inf
+@dataclass
+class Channel:
+    """One motion channel: translation (m, m/s) or rotation (rad, rad/s).
+
+    ``target`` is the velocity it heads for; with a position ``goal`` (absolute, in the
+    channel's own coordinate: distance travelled or odometric heading) the target is
+    recomputed every tick from what is left to go.  ``value`` is the profiled set point.
+    """
+    name: str
+    target: float = 0.0
+    value: float = 0.0
+    goal: float | None = None
+
+    def set_velocity(self, v: float) -> None:
+        self.target, self.goal = v, None
+
+    def set_goal(self, goal: float) -> None:
+        self.goal = goal
+
+    def stop(self) -> None:
+        self.target, self.goal = 0.0, None
+
+    def step(self, dt: float, position: float, top: float, accel: float,
+             decel: float) -> float:
+        """Advance the set point by dt; ``position``: where the channel is now."""
+        if self.goal is not None:
+            self.target = _towards(self.goal - position, top, decel,
+                                   GOAL_TOLERANCE[self.name])
+        self.value = ramp(self.value, self.target, accel, decel, dt)
+        return self.value
+
+
+def _towards(remaining: float, top: float, decel: float, tolerance: float) -> float:
+    """The speed towards a position goal: top speed, until the braking distance."""
+    if abs(remaining) < tolerance:
+        return 0.0
+    braking = math.sqrt(2 * decel * abs(remaining))
+    return math.copysign(min(top, braking, GOAL_GAIN * abs(remaining)), remaining)
 
 
 @dataclass
 class Firmware:
-    """One robot's controller board.  ``geometry``: wheel radius r and half-track l1 (m)."""
+    """One robot's controller board.  ``radius`` and ``half_track`` in m."""
     radius: float
     half_track: float
     torque_limit: float
@@ -83,14 +128,11 @@ class Firmware:
     gains: tuple[float, float, float] = (0.3, 3.0, 0.0)   # N m/(rad/s), N m/rad, N m s^2/rad
     motors_enabled: bool = True
     estop: bool = False
-    mode: str = "velocity"          # velocity | wheels | move | heading
-    v_target: float = 0.0           # m/s
-    w_target: float = 0.0           # rad/s
-    v: float = 0.0                  # profiled set points
-    w: float = 0.0
+    wheels: bool = False            # VEL2 drives the wheels, both channels idle
     wheel_targets: tuple[float, float] = (0.0, 0.0)     # VEL2: (left, right) m/s
     wheel_setpoints: list = field(default_factory=lambda: [0.0, 0.0])  # (right, left) m/s
-    goal: float = 0.0               # MOVE: distance to go (m); HEAD: heading error (rad)
+    travelled: float = 0.0          # m along the robot's axis, from the encoders
+    heading: float = 0.0            # rad, odometric, continuous
     last_command: float = 0.0
     watchdog_tripped: bool = False
     stall: list = field(default_factory=lambda: [False, False])   # (right, left)
@@ -99,6 +141,18 @@ class Firmware:
     def __post_init__(self):
         kp, ki, kd = self.gains
         self.pids = [PID(kp, ki, kd, self.torque_limit), PID(kp, ki, kd, self.torque_limit)]
+        self.translation, self.rotation = Channel("translation"), Channel("rotation")
+        self._heading_goal: float | None = None      # DCHEAD adds to the last HEAD set point
+
+    @property
+    def v(self) -> float:
+        """The profiled translational set point, m/s."""
+        return self.translation.value
+
+    @property
+    def w(self) -> float:
+        """The profiled rotational set point, rad/s."""
+        return self.rotation.value
 
     # -- commands (SI units) ---------------------------------------------------------
     def touch(self, now: float) -> None:
@@ -107,55 +161,85 @@ class Firmware:
         self.watchdog_tripped = False
 
     def set_velocity(self, v: float) -> None:
-        """VEL: translational velocity target (the rotational one stays)."""
-        self._velocity_mode()
-        self.v_target = self._clip(v, self.limits.max_velocity)
+        """VEL: translational velocity target; the rotation channel is untouched."""
+        self._channels()
+        self.translation.set_velocity(_clip(v, self.limits.max_velocity))
 
     def set_rot_velocity(self, w: float) -> None:
-        """RVEL / ROTATE: rotational velocity target (the translational one stays)."""
-        self._velocity_mode()
-        self.w_target = self._clip(w, self.limits.max_rot_velocity)
-
-    def _velocity_mode(self) -> None:
-        """Leaving VEL2 or a position move: both targets restart from zero; the profiled
-        set points carry on from where they are, so the motion stays smooth."""
-        self._motion()
-        if self.mode != "velocity":
-            self.mode, self.v_target, self.w_target = "velocity", 0.0, 0.0
-
-    def set_wheels(self, left: float, right: float) -> None:
-        self._motion()
-        self.mode = "wheels"
-        top = self.limits.max_velocity
-        self.wheel_targets = (self._clip(left, top), self._clip(right, top))
+        """RVEL / ROTATE: rotational velocity target; the translation channel is untouched."""
+        self._channels()
+        self.rotation.set_velocity(_clip(w, self.limits.max_rot_velocity))
 
     def move(self, distance: float) -> None:
-        self._motion()
-        self.mode, self.goal, self.w_target = "move", distance, 0.0
+        """MOVE: travel ``distance`` (m) from here; the rotation channel is untouched."""
+        self._channels()
+        self.translation.set_goal(self.travelled + distance)
+
+    def head(self, heading: float) -> None:
+        """HEAD: turn to the absolute (odometric) heading, the short way round."""
+        self._turn_to(self.heading + _wrap(heading - self.heading))
 
     def turn(self, angle: float) -> None:
-        """HEAD / DHEAD: turn by ``angle`` (rad, already relative to the current heading)."""
+        """DHEAD: turn by ``angle`` (rad) from the current heading."""
+        self._turn_to(self.heading + angle)
+
+    def turn_from_setpoint(self, angle: float) -> None:
+        """DCHEAD: turn by ``angle`` from the last heading set point (the current heading
+        if there is none)."""
+        base = self.heading if self._heading_goal is None else self._heading_goal
+        self._turn_to(base + angle)
+
+    def _turn_to(self, goal: float) -> None:
+        self._channels()
+        self._heading_goal = goal
+        self.rotation.set_goal(goal)
+
+    def set_wheels(self, left: float, right: float) -> None:
+        """VEL2: wheel velocities (m/s); both channels give way."""
         self._motion()
-        self.mode, self.goal, self.v_target = "heading", angle, 0.0
+        if not self.wheels:
+            self.wheels = True
+            self.wheel_setpoints = self._channel_setpoints()
+        top = self.limits.max_velocity
+        self.wheel_targets = (_clip(left, top), _clip(right, top))
+
+    def _channels(self) -> None:
+        """A channel command after VEL2: the channels carry on from the wheels' set points
+        (so the motion stays smooth), with the wheels' motion as their targets."""
+        self._motion()
+        if self.wheels:
+            self.wheels = False
+            right, left = self.wheel_setpoints
+            v, w = (right + left) / 2, (right - left) / (2 * self.half_track)
+            self.translation.value, self.rotation.value = v, w
+            self.translation.set_velocity(v)
+            self.rotation.set_velocity(w)
 
     def stop(self) -> None:
-        """STOP: decelerate to rest with the profile's limits."""
-        self.mode, self.v_target, self.w_target = "velocity", 0.0, 0.0
-        self.wheel_targets = (0.0, 0.0)
+        """STOP: both channels decelerate to rest with the profile's limits."""
+        self._channels()
+        self.translation.stop()
+        self.rotation.stop()
+        self._heading_goal = None
 
     def emergency_stop(self) -> None:
         """ESTOP: set points to zero at once; the PID brakes as hard as the motors allow."""
-        self.stop()
-        self.v = self.w = 0.0
-        self.wheel_setpoints = [0.0, 0.0]
+        self.halt()
         self.estop = True
+
+    def halt(self) -> None:
+        """Stop with the set points at zero at once (no profile)."""
+        self.stop()
+        self._zero()
+
+    def _zero(self) -> None:
+        self.translation.value = self.rotation.value = 0.0
+        self.wheel_setpoints = [0.0, 0.0]
 
     def enable(self, on: bool) -> None:
         self.motors_enabled = bool(on)
         if not on:
-            self.stop()
-            self.v = self.w = 0.0
-            self.wheel_setpoints = [0.0, 0.0]
+            self.halt()
             for p in self.pids:
                 p.reset()
 
@@ -173,44 +257,35 @@ class Firmware:
     def _motion(self) -> None:
         self.estop = False
 
-    @staticmethod
-    def _clip(x: float, top: float) -> float:
-        return max(-top, min(top, x))
-
     # -- the firmware loop -----------------------------------------------------------
-    def step(self, now: float, dt: float, wheel_speeds) -> tuple[float, float]:
+    def step(self, now: float, dt: float, wheel_speeds, heading: float | None = None
+             ) -> tuple[float, float]:
         """Advance the profiles by dt and return the motor torques (right, left), N m.
 
-        ``wheel_speeds``: measured (right, left) wheel angular speeds, rad/s.
+        ``wheel_speeds``: measured (right, left) wheel angular speeds, rad/s;
+        ``heading``: the odometric heading (rad), which HEAD turns to.
         """
+        right, left = wheel_speeds
+        self.travelled += self.radius * (right + left) / 2 * dt
+        if heading is not None:
+            self.heading = heading
         if now - self.last_command > WATCHDOG and not self.watchdog_tripped:
             self.watchdog_tripped = True
             self.stop()
         if not self.motors_enabled:
             # motors off: the profiles wait at rest, so ENABLE 1 starts from standstill
-            self.v = self.w = 0.0
-            self.wheel_setpoints = [0.0, 0.0]
+            self._zero()
             return 0.0, 0.0
         lim = self.limits
-        if self.mode == "wheels":
+        if self.wheels:
             for j, target in enumerate((self.wheel_targets[1], self.wheel_targets[0])):
                 self.wheel_setpoints[j] = ramp(self.wheel_setpoints[j], target, lim.accel,
                                                lim.decel, dt)
-            self.v = (self.wheel_setpoints[0] + self.wheel_setpoints[1]) / 2
-            self.w = (self.wheel_setpoints[0] - self.wheel_setpoints[1]) / (2 * self.half_track)
         else:
-            if self.mode == "move":
-                self.goal -= self.v * dt
-                self.v_target = self._position_speed(self.goal, self.v, lim.max_velocity,
-                                                     lim.decel)
-            elif self.mode == "heading":
-                self.goal -= self.w * dt
-                self.w_target = self._position_speed(self.goal, self.w, lim.max_rot_velocity,
-                                                     lim.rot_decel)
-            self.v = ramp(self.v, self.v_target, lim.accel, lim.decel, dt)
-            self.w = ramp(self.w, self.w_target, lim.rot_accel, lim.rot_decel, dt)
-            self.wheel_setpoints = [self.v + self.w * self.half_track,
-                                    self.v - self.w * self.half_track]
+            self.translation.step(dt, self.travelled, lim.max_velocity, lim.accel, lim.decel)
+            self.rotation.step(dt, self.heading, lim.max_rot_velocity, lim.rot_accel,
+                               lim.rot_decel)
+            self.wheel_setpoints = self._channel_setpoints()
         torques = []
         for j in range(2):
             error = self.wheel_setpoints[j] / self.radius - wheel_speeds[j]
@@ -222,18 +297,22 @@ class Firmware:
             torques.append(tau)
         return torques[0], torques[1]
 
-    @staticmethod
-    def _position_speed(remaining: float, current: float, top: float, decel: float) -> float:
-        """The speed towards a position goal: top speed, until the braking distance."""
-        if abs(remaining) < 1e-4:
-            return 0.0
-        reachable = math.sqrt(2 * decel * abs(remaining))
-        return math.copysign(min(top, reachable), remaining)
+    def _channel_setpoints(self) -> list:
+        v, w = self.translation.value, self.rotation.value
+        return [v + w * self.half_track, v - w * self.half_track]
 
     @property
     def moving(self) -> bool:
         return abs(self.v) > 1e-4 or abs(self.w) > 1e-4 or any(
             abs(s) > 1e-4 for s in self.wheel_setpoints)
+
+
+def _clip(x: float, top: float) -> float:
+    return max(-top, min(top, x))
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 @dataclass

@@ -246,10 +246,11 @@ class Emulator:
         elif cid == C.MOVE:
             fw.move(arg / 1000)
         elif cid == C.HEAD:
-            heading = w.robots[i].odometry.theta
-            fw.turn(_wrap(arg * DEG - heading))
+            fw.head(arg * DEG)
         elif cid == C.DHEAD:
-            fw.turn(_wrap(arg * DEG))
+            fw.turn(arg * DEG)
+        elif cid == C.DCHEAD:
+            fw.turn_from_setpoint(arg * DEG)
         else:
             self._ignore(conn, pkt, "not emulated")
 
@@ -313,11 +314,7 @@ class Emulator:
 
 _INT_COMMANDS = {P.Command.ENABLE, P.Command.VEL, P.Command.RVEL, P.Command.ROTATE,
                  P.Command.SETV, P.Command.SETRV, P.Command.SETA, P.Command.SETRA,
-                 P.Command.MOVE, P.Command.HEAD, P.Command.DHEAD}
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
+                 P.Command.MOVE, P.Command.HEAD, P.Command.DHEAD, P.Command.DCHEAD}
 
 
 async def serve(robot="amigobot", count=1, host="127.0.0.1", port=8101, log_path=None,

@@ -79,7 +79,8 @@ class World:
     def step(self, dt: float = PHYSICS_DT) -> None:
         """One firmware tick for every robot, then one RK4 step of the model."""
         for r in self.robots:
-            self.tau[r.index] = r.firmware.step(self.time, dt, self.wheel_speeds(r.index))
+            self.tau[r.index] = r.firmware.step(self.time, dt, self.wheel_speeds(r.index),
+                                                r.odometry.theta)
         self.compiled.rk4_batch(self.x, self.tau, dt, 1, status=self.status)
         self.time += dt
         for r in self.robots:
@@ -98,9 +99,8 @@ class World:
         robot = self.robots[i]
         robot.odometry.reset(x, y, theta)
         robot.odometry.last = (0.0, 0.0)          # the wheel angles were just zeroed
-        robot.firmware.enable(robot.firmware.motors_enabled)
-        robot.firmware.stop()
-        robot.firmware.v = robot.firmware.w = 0.0
+        robot.firmware.halt()
+        robot.firmware.heading = theta
 
     def reset(self, i: int) -> None:
         """SIM_RESET: back to the start, firmware defaults."""
