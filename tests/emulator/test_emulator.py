@@ -34,7 +34,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 import aria_client as A  # noqa: E402
 
-ROBOTS = 27                 # robots of the shared server: one (or two) per test
+ROBOTS = 31                 # robots of the shared server: one (or two) per test
 ACCEL, DECEL, ROT_ACCEL = 0.3, 0.75, 0.87
 LATE = 0.5                  # s: the longest gap between SIPs a loaded machine may cause
 
@@ -526,6 +526,83 @@ def test_move_and_dhead(robot):
     c.wait_sip(lambda s: abs(s.rotvel) > 0.1, 2.0)
     s = c.wait_sip(lambda s: s.id == A.SIP_STOPPED, 5.0)
     assert abs(math.degrees(s.theta)) < 3
+
+
+def test_each_connection_starts_a_fresh_session(server):
+    """A new client gets the robot file's limits and odometry (0, 0, 0), not what the last
+    client left (MobileSim resets the odometry too); the robot stays where it is."""
+    (i,) = _take(server)
+    c = open_client(server, i)
+    c.setv(200)
+    c.seta(600)
+    c.rvel(30)
+    keep_sending(c, lambda: c.vel(150), 1.5)
+    c.stop()
+    before = wait_stopped(c)
+    assert before.x > 0.1 and before.theta > 0.3
+    c.close()
+    c = open_client(server, i)
+    try:
+        s = c.latest_sip()
+        assert (s.x_raw, s.y_raw) == (0, 0) and s.theta == 0.0
+        c.config()
+        cfg = A.decode_config(c.expect(A.CONFIG_PACKET, 1.0))
+        assert (cfg["TransVelMax"], cfg["TransAccel"], cfg["TransDecel"]) == (750, 300, 750)
+        # the robot did not jump back: driving 0.2 m straight on moves the odometry 0.2 m
+        # along its own new x axis
+        c.move(200)
+        s = c.wait_sip(lambda s: s.x > 0.15 and s.id == A.SIP_STOPPED, 5.0)
+        assert abs(s.x - 0.2) < 0.015 and abs(s.y) < 0.005
+    finally:
+        c.close()
+
+
+def test_vel_and_head_together_drive_and_turn(robot):
+    """ARIA's actions send VEL and HEAD together every cycle: the robot drives at the speed
+    while it turns to the heading (they used to cancel each other)."""
+    c = robot
+    sips = keep_sending(c, lambda: (c.vel(200), c.head(45)), 4.0)
+    last = sips[-1]
+    assert abs((last.left + last.right) / 2 - 0.2) < 0.01
+    assert abs(math.degrees(angle_diff(last.theta, math.radians(45)))) < 2
+    c.stop()
+    wait_stopped(c)
+
+
+def test_rvel_0_then_move_goes_the_whole_distance(robot):
+    c = robot
+    start = c.latest_sip()
+    c.rvel(0)
+    c.move(500)
+    s = c.wait_sip(lambda s: s.t - start.t > 1.0 and s.id == A.SIP_STOPPED, 8.0)
+    assert abs(math.hypot(s.x - start.x, s.y - start.y) - 0.5) < 0.015
+
+
+def test_move_and_head_together(robot):
+    c = robot
+    start = c.latest_sip()
+    c.move(500)
+    c.head(45)
+    s = c.wait_sip(lambda s: s.t - start.t > 1.0 and s.id == A.SIP_STOPPED, 8.0)
+    assert math.hypot(s.x - start.x, s.y - start.y) > 0.4       # an arc, 0.5 m long
+    assert abs(math.degrees(angle_diff(s.theta, math.radians(45)))) < 2
+
+
+def test_a_pioneer_announces_itself_as_one():
+    """The robot file's [emulator] table: ARIA loads params/p3dx-sh.p for a Pioneer 3-DX, and
+    the config packet promises no sonar the emulator does not have."""
+    emu = A.EmulatorProcess(robot="pioneer3dx")
+    try:
+        with emu.client(0) as c:
+            info = c.connect_robot()
+            assert (info.type, info.subtype) == ("Pioneer", "p3dx-sh")
+            c.config()
+            cfg = A.decode_config(c.expect(A.CONFIG_PACKET, 1.0))
+            assert cfg["subtype"] == "p3dx-sh" and cfg["TransVelMax"] == 1000
+            assert cfg["TransVelTop"] == 1200 and cfg["RotVelMax"] == 100
+            assert cfg["TransDecel"] == 600
+    finally:
+        emu.stop()
 
 
 # -- robustness -------------------------------------------------------------------------------

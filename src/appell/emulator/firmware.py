@@ -31,15 +31,16 @@ GOAL_TOLERANCE = {"translation": 1e-4, "rotation": 1e-4}
 
 @dataclass
 class Limits:
-    """Velocity and acceleration limits of the profiles (ARIA's amigo-sh defaults)."""
-    max_velocity: float = 0.75            # m/s   (SETV)
-    max_rot_velocity: float = math.radians(300)   # rad/s (SETRV)
-    accel: float = 0.3                    # m/s^2 (SETA +)
-    decel: float = 0.75                   # m/s^2 (SETA -)
-    rot_accel: float = 0.87               # rad/s^2 (SETRA +)
-    rot_decel: float = 2.5                # rad/s^2 (SETRA -)
-    top_velocity: float = 1.0             # hard limits: SETV/SETRV cannot exceed them
-    top_rot_velocity: float = math.radians(300)
+    """Velocity and acceleration limits of the profiles (SI), from the robot file's
+    [emulator] table (:mod:`appell.robots.aria`); SETV, SETA, SETRV, SETRA change them."""
+    max_velocity: float                   # m/s   (SETV)
+    max_rot_velocity: float               # rad/s (SETRV)
+    accel: float                          # m/s^2 (SETA +)
+    decel: float                          # m/s^2 (SETA -)
+    rot_accel: float                      # rad/s^2 (SETRA +)
+    rot_decel: float                      # rad/s^2 (SETRA -)
+    top_velocity: float                   # hard limits: SETV/SETRV cannot exceed them
+    top_rot_velocity: float
 
 
 @dataclass
@@ -124,7 +125,7 @@ class Firmware:
     radius: float
     half_track: float
     torque_limit: float
-    limits: Limits = field(default_factory=Limits)
+    limits: Limits
     gains: tuple[float, float, float] = (0.3, 3.0, 0.0)   # N m/(rad/s), N m/rad, N m s^2/rad
     motors_enabled: bool = True
     estop: bool = False

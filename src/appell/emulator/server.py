@@ -180,14 +180,16 @@ class Emulator:
         if conn.stage == 3 and pkt.id in (P.Command.OPEN, P.Command.CLOSE):
             if pkt.id == P.Command.OPEN:
                 conn.stage = 4
-                self.world.robots[conn.robot].firmware.touch(self.world.time)
+                self.world.new_session(conn.robot)
                 log.info("robot %d: %s opened the connection", conn.robot, conn.peer)
             else:
                 conn.stage = 0
         elif pkt.id in (P.SYNC0, P.SYNC1, P.SYNC2) and pkt.id <= conn.stage:
             if pkt.id < conn.stage:              # the client restarted: follow it
                 conn.stage = pkt.id
-            self._send(conn, P.sync_reply(pkt.id, name=self.name))
+            e = self.world.emulator
+            self._send(conn, P.sync_reply(pkt.id, name=self.name, robot_type=e.type,
+                                          subtype=e.subtype))
             conn.stage = pkt.id + 1
         else:
             conn.stage = 0                       # out of order: start again at SYNC0
@@ -259,8 +261,15 @@ class Emulator:
         log.info("robot %d: ignored command %d from %s (%s)", conn.robot, pkt.id, conn.peer, why)
 
     def _config_values(self, fw) -> dict:
-        lim = fw.limits
-        return {"RotVelMax": round(lim.max_rot_velocity / DEG),
+        lim, e = fw.limits, self.world.emulator
+        return {"Type": e.type, "Subtype": e.subtype, "Serial": e.serial, "Name": self.name,
+                "TransVelTop": round(lim.top_velocity * 1000),
+                "RotVelTop": round(lim.top_rot_velocity / DEG),
+                "TransAccTop": round(max(lim.accel, lim.decel) * 1000),
+                "RotAccTop": round(max(lim.rot_accel, lim.rot_decel) / DEG),
+                # no sonar emulated yet: promise none
+                "FrontSonar": 0, "RearSonar": 0,
+                "RotVelMax": round(lim.max_rot_velocity / DEG),
                 "TransVelMax": round(lim.max_velocity * 1000),
                 "RotAccel": round(lim.rot_accel / DEG), "RotDecel": round(lim.rot_decel / DEG),
                 "TransAccel": round(lim.accel * 1000), "TransDecel": round(lim.decel * 1000)}

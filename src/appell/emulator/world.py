@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import AppellError
+from ..robots.aria import emulator_of
 from .firmware import Firmware, Limits, Odometry
 
 PHYSICS_DT = 1e-3        # s: the model is integrated at 1 kHz
@@ -35,6 +36,7 @@ class World:
         from ..numeric import compile_model
         spec = load_robot(spec_name_or_path)
         self.spec = spec
+        self.emulator = emulator_of(spec)
         self.model = model or derive(spec)
         cm = compiled or compile_model(self.model)
         if "sign_smoothing_speed" in cm.parameter_names:
@@ -59,9 +61,12 @@ class World:
                        for i in range(count)]
 
     def _limits(self) -> Limits:
-        """The firmware's start-up limits: ARIA's amigo-sh defaults within the robot file's."""
-        top = self.spec.limits.get("max_speed", 1.0)
-        return Limits(max_velocity=min(0.75, top), top_velocity=top)
+        """The firmware's limits at the start of a session: the robot file's [emulator]."""
+        e = self.emulator
+        return Limits(max_velocity=e.max_speed, max_rot_velocity=e.max_turn_rate,
+                      accel=e.acceleration, decel=e.deceleration, rot_accel=e.turn_acceleration,
+                      rot_decel=e.turn_deceleration, top_velocity=e.top_speed,
+                      top_rot_velocity=e.top_turn_rate)
 
     @staticmethod
     def _geometry(spec) -> tuple[float, float]:
@@ -102,12 +107,19 @@ class World:
         robot.firmware.halt()
         robot.firmware.heading = theta
 
+    def new_session(self, i: int) -> None:
+        """A client opened the connection: the firmware's defaults and odometry (0, 0, 0),
+        as MobileSim starts every connection; the robot stays where it is."""
+        robot = self.robots[i]
+        robot.firmware = Firmware(self.radius, self.half_track, robot.firmware.torque_limit,
+                                  self._limits())
+        robot.firmware.last_command = self.time
+        right, left = self.x[i, self.wheels]
+        robot.odometry = Odometry(self.radius, self.half_track, last=(float(right), float(left)))
+
     def reset(self, i: int) -> None:
         """SIM_RESET: back to the start, firmware defaults."""
-        fw = self.robots[i].firmware
-        self.robots[i].firmware = Firmware(self.radius, self.half_track, fw.torque_limit,
-                                           self._limits())
-        self.robots[i].firmware.last_command = self.time
+        self.new_session(i)
         self.set_pose(i, 0.0, 0.0, 0.0)
 
     def diverged(self, i: int) -> bool:

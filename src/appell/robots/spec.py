@@ -35,6 +35,7 @@ import sympy as sp
 from ..errors import RobotFileError
 from ..symbolic.system import Parameter
 from ..tables import exists, kind_of
+from .aria import parse_emulator
 from .expressions import MAX_LITERAL_DIGITS, RESERVED_NAMES, ExpressionError, evaluate, \
     parse_expression, quote
 
@@ -116,6 +117,7 @@ class RobotSpec:
     independent_speeds: tuple[str, ...]
     gravity: sp.Expr = field(default=sp.Symbol("g", positive=True))
     limits: dict = field(default_factory=dict)   # name -> SI value, see LIMITS
+    emulator: Any = None                          # aria.EmulatorSpec: what ARIA clients see
 
     @property
     def coordinate_names(self) -> tuple[str, ...]:
@@ -368,7 +370,8 @@ def _bounded(rd: _Reader, raw: list, key: str, limit: int, what: str) -> list:
 def parse_robot(raw: dict, file: str = "<robot>") -> RobotSpec:
     """Validate a parsed TOML document and build a :class:`RobotSpec`."""
     rd = _Reader(file)
-    rd.table(raw, "", {"robot", "parameters", "chassis", "wheel"}, {"passive_castor", "limits"})
+    rd.table(raw, "", {"robot", "parameters", "chassis", "wheel"},
+             {"passive_castor", "limits", "emulator"})
     robot = rd.table(raw["robot"], "robot", {"name"},
                      {"description", "pose", "independent_speeds"})
     name = rd.identifier(robot["name"], "robot.name")
@@ -421,8 +424,9 @@ def parse_robot(raw: dict, file: str = "<robot>") -> RobotSpec:
                                     "gravitational acceleration", "standard gravity (CGPM 1901)")
     values = {p.symbol: p.value for p in parameters.values()}
     limits = _limits(rd, raw.get("limits", {}), values)
+    emulator = parse_emulator(rd, raw.get("emulator"), name, limits)
     spec = RobotSpec(name, description, file, parameters, chassis, wheels, castors, pose,
-                     speeds, gravity, limits)
+                     speeds, gravity, limits, emulator)
     # The robot must stand: the normal loads follow from its statics (RobotFileError if not).
     from .build import normal_load_parameters  # build imports this module
     normal_load_parameters(spec)
