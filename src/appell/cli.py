@@ -6,7 +6,8 @@
     appell inverse [ROBOT] --trajectory figure8|circle|line|FILE.csv [--output CSV] [--plot PNG]
     appell track [ROBOT] --trajectory figure8 --controller computed-torque|adaptive|pd [...]
     appell study [ROBOT] --controller computed-torque,adaptive --samples N --mismatch F [...]
-    appell emulate [ROBOT] [--host 127.0.0.1] [--port 8101] [--robots N] [--log run.csv]
+    appell emulate [ROBOT] [--host 127.0.0.1] [--port 8101] [--robots N] [--map FILE.map]
+                   [--log run.csv]
     appell robots
 """
 from __future__ import annotations
@@ -47,9 +48,9 @@ def _robot(p) -> None:
                    help="built-in robot name or path to a robot file (default: amigobot)")
 
 
-def _seed(p) -> None:
+def _seed(p, what: str = "the draws") -> None:
     p.add_argument("--seed", type=integer(0, MAX_SEED), default=0,
-                   help="random seed of the draws (default 0)")
+                   help=f"random seed of {what} (default 0)")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -84,6 +85,10 @@ def _parser() -> argparse.ArgumentParser:
                    "stops; 20-50 MB per robot-hour at the default rate)")
     e.add_argument("--log-every", type=integer(1, 60_000), default=10, metavar="MS",
                    help="milliseconds between the log's rows of each robot (default 10)")
+    e.add_argument("--map", metavar="FILE.map", help="an ARIA map: its lines and points are "
+                   "the walls the sonar sees and the robots collide with, RobotHome the start; "
+                   "or a shipped map: corridor, office, obstacles")
+    _seed(e, "the sonar's noise")
     e.add_argument("--duration", type=TIME, help="stop after this many seconds")
     e.add_argument("--quiet", action="store_true", help="do not log client events")
     sub.add_parser("robots", help="list the built-in robots")
@@ -299,6 +304,10 @@ def _emulate(args) -> int:
         raise AppellError(f"--port {args.port} + --robots {args.robots} - 1 is not a valid "
                           "port (at most 65535)")
     log = check_targets(args, {"log": CSV})["log"]
+    world_map = None
+    if args.map is not None:
+        from .emulator.maps import load_map
+        world_map = load_map(args.map)
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
                         format="appell emulate: %(message)s", stream=sys.stderr)
 
@@ -312,7 +321,7 @@ def _emulate(args) -> int:
         asyncio.get_running_loop().add_signal_handler(signal.SIGTERM,
                                                       asyncio.current_task().cancel)
         await serve(args.robot, args.robots, args.host, args.port, log, args.duration, ready,
-                    log_every=args.log_every)
+                    log_every=args.log_every, world_map=world_map, seed=args.seed)
     try:
         asyncio.run(run())
     except asyncio.CancelledError:

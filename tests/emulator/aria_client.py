@@ -553,13 +553,20 @@ class AriaClient:
             if pkt.id in (SIP_STOPPED, SIP_MOVING):
                 out.append(decode_sip(pkt, self.tracker))
 
-    def wait_sip(self, predicate, timeout: float) -> Sip:
-        """The first SIP for which ``predicate(sip)`` holds; ProtocolError on timeout."""
+    def wait_sip(self, predicate, timeout: float, pulse: bool = False) -> Sip:
+        """The first SIP for which ``predicate(sip)`` holds; ProtocolError on timeout.
+        ``pulse``: send PULSE every 0.5 s meanwhile, as ARIA does while it waits (the
+        robot's watchdog stops it 2 s after the last command)."""
         deadline = time.monotonic() + timeout
+        last_pulse = time.monotonic()
         while True:
-            left = deadline - time.monotonic()
+            now = time.monotonic()
+            left = deadline - now
             if left <= 0:
                 raise ProtocolError("condition not met in time")
+            if pulse and now - last_pulse >= 0.5:
+                self.pulse()
+                last_pulse = now
             sip = self.next_sip(left)
             if predicate(sip):
                 return sip

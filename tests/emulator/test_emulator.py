@@ -394,7 +394,7 @@ def test_position_wraps_at_15_bits(robot):
     """XPOS is 15 bits: driving from -0.2 m past 0 the raw value wraps from 32767 to 0,
     which a client's tracker follows; the unwrapped path has no jump."""
     c = robot
-    c.sim_set_pose(-200, 0, 0)
+    c.sim_set_pose(-200, 30000, 0)        # y = 30 m: clear of the other robots (y <= 0)
     c.wait_sip(lambda s: s.x_raw == (-200) % 0x8000, 1.0)
     c.tracker.reset()
     sips = [c.latest_sip()] + keep_sending(c, lambda: c.vel(300), 1.8)
@@ -551,7 +551,7 @@ def test_each_connection_starts_a_fresh_session(server):
         # the robot did not jump back: driving 0.2 m straight on moves the odometry 0.2 m
         # along its own new x axis
         c.move(200)
-        s = c.wait_sip(lambda s: s.x > 0.15 and s.id == A.SIP_STOPPED, 5.0)
+        s = c.wait_sip(lambda s: s.x > 0.15 and s.id == A.SIP_STOPPED, 5.0, pulse=True)
         assert abs(s.x - 0.2) < 0.015 and abs(s.y) < 0.005
     finally:
         c.close()
@@ -574,7 +574,7 @@ def test_rvel_0_then_move_goes_the_whole_distance(robot):
     start = c.latest_sip()
     c.rvel(0)
     c.move(500)
-    s = c.wait_sip(lambda s: s.t - start.t > 1.0 and s.id == A.SIP_STOPPED, 8.0)
+    s = c.wait_sip(lambda s: s.t - start.t > 1.0 and s.id == A.SIP_STOPPED, 8.0, pulse=True)
     assert abs(math.hypot(s.x - start.x, s.y - start.y) - 0.5) < 0.015
 
 
@@ -583,7 +583,7 @@ def test_move_and_head_together(robot):
     start = c.latest_sip()
     c.move(500)
     c.head(45)
-    s = c.wait_sip(lambda s: s.t - start.t > 1.0 and s.id == A.SIP_STOPPED, 8.0)
+    s = c.wait_sip(lambda s: s.t - start.t > 1.0 and s.id == A.SIP_STOPPED, 8.0, pulse=True)
     assert math.hypot(s.x - start.x, s.y - start.y) > 0.4       # an arc, 0.5 m long
     assert abs(math.degrees(angle_diff(s.theta, math.radians(45)))) < 2
 

@@ -417,6 +417,8 @@ class SipState:
     temperature: float | None = None
     state_of_charge: float | None = None
     uc_time: float = 0.0
+    sonar_on: bool = False                  # FLAGS bits 1-4: the sonar arrays are on
+    sonar: tuple[tuple[int, float], ...] = ()   # new readings: (transducer, range m)
 
 
 # Mandatory part (amigo-sh: every conversion factor 1 except the angle):
@@ -436,7 +438,10 @@ _TAIL_GROUPS = (  # (name, format) as the client reads them, each only if bytes 
 #: TEMPERATURE value meaning "unknown"
 TEMPERATURE_UNKNOWN = -127
 FLAG_MOTORS = 1 << 0
+FLAG_SONAR = 0b11110                    # bits 1-4: sonar arrays 1-4 on
 FLAG_ESTOP = 1 << 5
+#: the most sonar readings one SIP carries (the oldest are dropped beyond)
+MAX_SIP_SONAR = 32
 STALL_LEFT = 1 << 0
 STALL_RIGHT = 1 << 8
 
@@ -445,18 +450,22 @@ def sip(state: SipState) -> bytes:
     """The standard SIP for ``state``, as a whole packet: ID 0x33 moving, 0x32 stopped.
 
     Every value is rounded and clamped to its field's range (non-finite values never
-    raise). The tail is sent in full: GRIP_STATE..DIGOUT 0, BATTERYx10 = battery in
+    raise). After SONAR COUNT come the sonar readings (number u8, range u16 mm; at most
+    MAX_SIP_SONAR, the newest). The tail is sent in full: GRIP_STATE..DIGOUT 0, BATTERYx10 = battery in
     0.1 V, CHARGESTATE 0 (not charging), ROTVEL in 0.1 deg/s, FAULTFLAGS 0, LATVEL in
     mm/s, TEMPERATURE in deg C (-127 if unknown; known values clamped to -126..127),
     STATE OF CHARGE in percent (0, which ARIA takes as "no state of charge", if None),
     uC time in microseconds modulo 2**32 (ARIA reads it as microseconds), FLAGS3 0.
     """
     stall = (STALL_LEFT if state.stall_left else 0) | (STALL_RIGHT if state.stall_right else 0)
-    flags = (FLAG_MOTORS if state.motors_enabled else 0) | (FLAG_ESTOP if state.estop else 0)
+    flags = ((FLAG_MOTORS if state.motors_enabled else 0) | (FLAG_ESTOP if state.estop else 0)
+             | (FLAG_SONAR if state.sonar_on else 0))
+    readings = state.sonar[-MAX_SIP_SONAR:]
     main = _SIP_MAIN.pack(
         position_mm15(state.x), position_mm15(state.y), angle_units(state.theta),
         _i16(state.left * 1000), _i16(state.right * 1000), _u8(state.battery * 10),
-        stall, 0, flags, 0, 0)
+        stall, 0, flags, 0, len(readings))
+    main += b"".join(struct.pack("<BH", _u8(n), _u16(r * 1000)) for n, r in readings)
     temperature = (TEMPERATURE_UNKNOWN if state.temperature is None
                    else _int(state.temperature, TEMPERATURE_UNKNOWN + 1, 0x7F))
     soc = 0 if state.state_of_charge is None else _int(state.state_of_charge * 100, 0, 100)

@@ -47,8 +47,9 @@ class Emulator:
     every ``log_every`` ms."""
 
     def __init__(self, robot="amigobot", count: int = 1, host: str = "127.0.0.1",
-                 port: int = 8101, log_path=None, name: str = "appell", log_every: int = 10):
-        self.world = World(robot, count)
+                 port: int = 8101, log_path=None, name: str = "appell", log_every: int = 10,
+                 world_map=None, seed: int = 0):
+        self.world = World(robot, count, world_map=world_map, seed=seed)
         self.host, self.port, self.count, self.name = host, port, count, name
         self.connections: list[Connection] = []
         self.servers: list[asyncio.base_events.Server] = []
@@ -233,6 +234,11 @@ class Emulator:
             return self._ignore(conn, pkt, "missing integer argument")
         elif cid == C.ENABLE:
             fw.enable(arg != 0)
+        elif cid == C.SONAR:
+            sonar = w.robots[i].sonar
+            if sonar is None:
+                return self._ignore(conn, pkt, "this robot has no sonar")
+            sonar.enable(arg != 0, w.time)
         elif cid == C.VEL:
             fw.set_velocity(arg / 1000)
         elif cid in (C.RVEL, C.ROTATE):
@@ -267,8 +273,7 @@ class Emulator:
                 "RotVelTop": round(lim.top_rot_velocity / DEG),
                 "TransAccTop": round(max(lim.accel, lim.decel) * 1000),
                 "RotAccTop": round(max(lim.rot_accel, lim.rot_decel) / DEG),
-                # no sonar emulated yet: promise none
-                "FrontSonar": 0, "RearSonar": 0,
+                "FrontSonar": int(self.world.emulator.sonar is not None), "RearSonar": 0,
                 "RotVelMax": round(lim.max_rot_velocity / DEG),
                 "TransVelMax": round(lim.max_velocity * 1000),
                 "RotAccel": round(lim.rot_accel / DEG), "RotDecel": round(lim.rot_decel / DEG),
@@ -284,6 +289,8 @@ class Emulator:
                 self.overruns += 1
                 w.time = self.now() - PHYSICS_DT
                 behind = PHYSICS_DT
+            # the sonar fires for robots a client listens to (readings nobody gets are waste)
+            w.sensing = {conn.robot for conn in self.connections if conn.open}
             for _ in range(int(behind / PHYSICS_DT)):
                 w.step(PHYSICS_DT)
                 if self.logger is not None:
@@ -314,26 +321,32 @@ class Emulator:
         fw, odo = robot.firmware, robot.odometry
         right, left = w.wheel_speeds(i)
         r = w.radius
+        sonar = robot.sonar
         return P.SipState(
             x=odo.x, y=odo.y, theta=odo.theta, left=left * r, right=right * r,
             battery=13.0, stall_left=fw.stall[1], stall_right=fw.stall[0],
             motors_enabled=fw.motors_enabled, estop=fw.estop, moving=fw.moving,
-            rotvel=r * (right - left) / (2 * w.half_track))
+            rotvel=r * (right - left) / (2 * w.half_track),
+            sonar_on=sonar is not None and sonar.enabled,
+            sonar=tuple(sonar.take()) if sonar is not None else ())
 
 
 _INT_COMMANDS = {P.Command.ENABLE, P.Command.VEL, P.Command.RVEL, P.Command.ROTATE,
                  P.Command.SETV, P.Command.SETRV, P.Command.SETA, P.Command.SETRA,
-                 P.Command.MOVE, P.Command.HEAD, P.Command.DHEAD, P.Command.DCHEAD}
+                 P.Command.MOVE, P.Command.HEAD, P.Command.DHEAD, P.Command.DCHEAD,
+                 P.Command.SONAR}
 
 
 async def serve(robot="amigobot", count=1, host="127.0.0.1", port=8101, log_path=None,
-                duration: float | None = None, ready=None, log_every: int = 10) -> Emulator:
+                duration: float | None = None, ready=None, log_every: int = 10,
+                world_map=None, seed: int = 0) -> Emulator:
     """Run the emulator until cancelled (or for ``duration`` s); ``ready(emulator)`` is
     called once it listens.  ``log_every``: ms between the run log's rows per robot."""
     import sys
     # the log thread holds the GIL for at most 1 ms at a time (default 5 ms): SIPs stay on time
     sys.setswitchinterval(0.001)
-    emu = Emulator(robot, count, host, port, log_path, log_every=log_every)
+    emu = Emulator(robot, count, host, port, log_path, log_every=log_every,
+                   world_map=world_map, seed=seed)
     await emu.start()
     if ready is not None:
         ready(emu)

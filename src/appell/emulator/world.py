@@ -1,8 +1,17 @@
-"""The emulated robots' bodies: the derived model of every robot, stepped together.
+"""The emulated world: the derived model of every robot, stepped together, in a map.
 
 All robots share one CompiledModel; their states are the rows of one array,
 advanced by the generated C RK4 (``rk4_batch``) at the physics rate, each row
-with its own motor torques.  Each robot has its firmware and its odometry.
+with its own motor torques.  Each robot has its firmware, its odometry and its
+sonar ring.  The map's walls and points, and the other robots' outlines, are what
+the sonar sees and what a robot collides with.
+
+Collisions are kinematic, as in MobileSim: a step that would make a robot's
+outline touch a wall, a map point or another robot is undone and the robot's
+speeds are set to zero (a perfectly plastic stop, no impulse, no bounce, no
+pushing); the firmware keeps its command, its PID saturates against the stopped
+wheels and the stall flags come up.  Motion away from the obstacle (backing off,
+turning where the outline stays clear) goes on.
 """
 from __future__ import annotations
 
@@ -13,25 +22,31 @@ import numpy as np
 
 from ..errors import AppellError
 from ..robots.aria import emulator_of
+from . import geometry as G
 from .firmware import Firmware, Limits, Odometry
+from .maps import empty_map
+from .sonar import SonarRing
 
 PHYSICS_DT = 1e-3        # s: the model is integrated at 1 kHz
 SIGN_SMOOTHING = 1e-3    # rad/s: rolling resistance tanh(w / s), stable for RK4 at 1 ms
+EMPTY_SPACING = 10.0     # m between the robots of a world without a map
 
 
 @dataclass
 class RobotState:
-    """One robot: its firmware, odometry and row in the world's state array."""
+    """One robot: its firmware, odometry, sonar and row in the world's state array."""
     index: int
     firmware: Firmware
     odometry: Odometry
+    sonar: SonarRing | None = None
+    collisions: int = 0                   # physics steps undone against an obstacle
 
 
 class World:
     """N robots of one model. ``x`` rows are (q, u) in the model's order."""
 
     def __init__(self, spec_name_or_path="amigobot", count: int = 1, *, compiled=None,
-                 model=None):
+                 model=None, world_map=None, seed: int = 0):
         from .. import derive, load_robot
         from ..numeric import compile_model
         spec = load_robot(spec_name_or_path)
@@ -55,10 +70,54 @@ class World:
         self.tau = np.zeros((count, cm.k))
         self.status = np.zeros(count, dtype=np.int32)
         self.time = 0.0
+        self.map = world_map if world_map is not None else empty_map()
+        self.outline = np.array(self.emulator.outline or self._default_outline(spec))
+        self.reach = float(np.hypot(*self.outline.T).max())     # outline's bounding circle
+        self.point_radius = self.map.resolution / 2
+        self._nearby: list = [None] * count                     # walls near each robot
+        self._nearby_until = np.full(count, -1.0)
+        self._edges_at, self._edges = None, None
+        self._walled = bool(len(self.map.lines) or len(self.map.points))
+        self._pairs, self._pairs_until = np.zeros((0, 2), dtype=int), -1.0
+        #: the robots whose sensors run (the server: those with an open connection); all if None
+        self.sensing: set[int] | None = None
+        sonar = self.emulator.sonar
         self.robots = [RobotState(i, Firmware(self.radius, self.half_track, torque,
                                               self._limits()),
-                                  Odometry(self.radius, self.half_track, last=(0.0, 0.0)))
+                                  Odometry(self.radius, self.half_track, last=(0.0, 0.0)),
+                                  SonarRing(sonar, seed=seed * 1000 + i) if sonar else None)
                        for i in range(count)]
+        for i in range(count):
+            self.set_pose(i, *self.start_pose(i))
+
+    def start_pose(self, i: int) -> tuple[float, float, float]:
+        """The map's i-th start (RobotHome, Dock); more robots than starts queue up behind
+        the last one, 0.8 m apart.  Without walls the robots stand 10 m apart on the y axis,
+        out of each other's way and sonar."""
+        if not (len(self.map.lines) or len(self.map.points) or self.map.cairns):
+            return 0.0, -EMPTY_SPACING * i, 0.0
+        starts = self.map.starts()
+        if i < len(starts):
+            return starts[i]
+        x, y, theta = starts[-1]
+        k = (i - len(starts) + 1) * 0.8
+        return x - k * math.cos(theta), y - k * math.sin(theta), theta
+
+    def _default_outline(self, spec) -> list[tuple[float, float]]:
+        """Without an outline in the robot file: the rectangle around its wheels."""
+        values = {par.symbol: par.value for par in spec.parameters.values()}
+        xs, ys = [], []
+        for w in spec.wheels:
+            x, y = (float(c.xreplace(values)) for c in w.position)
+            r = float(w.radius.xreplace(values))
+            xs += [x - r, x + r]
+            ys += [y - r / 2, y + r / 2]
+        for c in spec.passive_castors:
+            x, y = (float(v.xreplace(values)) for v in c.position)
+            xs.append(x)
+            ys.append(y)
+        x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
+        return [(x1, y1), (x0, y1), (x0, y0), (x1, y0)]
 
     def _limits(self) -> Limits:
         """The firmware's limits at the start of a session: the robot file's [emulator]."""
@@ -82,15 +141,89 @@ class World:
         return float(self.x[i, n]), float(self.x[i, n + 1])
 
     def step(self, dt: float = PHYSICS_DT) -> None:
-        """One firmware tick for every robot, then one RK4 step of the model."""
+        """One firmware tick for every robot, one RK4 step of the model, collisions undone,
+        then odometry and the sonar transducers that are due."""
         for r in self.robots:
             self.tau[r.index] = r.firmware.step(self.time, dt, self.wheel_speeds(r.index),
                                                 r.odometry.theta)
+        before = self.x.copy()
         self.compiled.rk4_batch(self.x, self.tau, dt, 1, status=self.status)
         self.time += dt
+        for i in self._touching():
+            self.x[i] = before[i]
+            self.x[i, self.compiled.n:] = 0.0
+            self.robots[i].collisions += 1
         for r in self.robots:
             right, left = self.x[r.index, self.wheels]
             r.odometry.update(float(right), float(left))
+            if (r.sonar is not None and r.sonar.enabled and r.sonar.next_time <= self.time
+                    and (self.sensing is None or r.index in self.sensing)):
+                r.sonar.update(self.time, self.true_pose(r.index),
+                               self.walls_for(r.index, r.sonar.spec.max_range),
+                               self.map.points, self.point_radius)
+
+    # -- obstacles ---------------------------------------------------------------------
+    def outline_at(self, i: int) -> np.ndarray:
+        """Robot i's outline in the world (K, 2)."""
+        return G.placed(self.outline, self.true_pose(i))
+
+    def walls_for(self, i: int, reach: float = math.inf) -> np.ndarray:
+        """What robot i's sensors see within ``reach`` (m): the map's walls and the outlines
+        of the other robots that close."""
+        if len(self.robots) == 1:
+            return self.map.lines
+        poses = self.x[:, self.pose]
+        gaps = np.hypot(poses[:, 0] - poses[i, 0], poses[:, 1] - poses[i, 1])
+        seen = gaps <= reach + 2 * self.reach
+        seen[i] = False
+        if not seen.any():
+            return self.map.lines
+        return np.concatenate([self.map.lines, self._robot_edges()[seen].reshape(-1, 4)])
+
+    def _robot_edges(self) -> np.ndarray:
+        """Every robot's outline edges now: (N, K, 4), computed once per step."""
+        if self._edges_at != self.time:
+            poses = self.x[:, self.pose]
+            c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
+            ox, oy = self.outline[:, 0], self.outline[:, 1]
+            vx, vy = poses[:, 0:1] + c * ox - s * oy, poses[:, 1:2] + s * ox + c * oy
+            self._edges = np.stack([vx, vy, np.roll(vx, -1, 1), np.roll(vy, -1, 1)], axis=2)
+            self._edges_at = self.time
+        return self._edges
+
+    def _near_obstacles(self, i: int, pose) -> tuple[np.ndarray, np.ndarray]:
+        """The walls and map points within reach of robot i in the next 0.1 s (cached
+        that long: at most 1.2 m/s x 0.1 s of travel inside the 0.25 m margin)."""
+        if self.time > self._nearby_until[i]:
+            reach = self.reach + 0.25
+            points = self.map.points
+            if len(points):
+                points = points[np.hypot(points[:, 0] - pose[0], points[:, 1] - pose[1])
+                                <= reach + self.point_radius]
+            self._nearby[i] = (G.near(self.map.lines, pose[:2], reach), points)
+            self._nearby_until[i] = self.time + 0.1
+        return self._nearby[i]
+
+    def _touching(self) -> list[int]:
+        """The robots whose outline touches a wall, a map point or another robot now."""
+        poses = self.x[:, self.pose]
+        out = set()
+        for i, pose in enumerate(poses if self._walled else ()):
+            walls, points = self._near_obstacles(i, pose)
+            if (len(walls) or len(points)) and G.polygon_touches(
+                    G.placed(self.outline, pose), walls, points, self.point_radius):
+                out.add(i)
+        if len(poses) > 1 and self.time > self._pairs_until:
+            # the pairs that can meet in the next 0.1 s (each at most 0.12 m away)
+            gaps = np.hypot(*(poses[:, None, :2] - poses[None, :, :2]).transpose(2, 0, 1))
+            self._pairs = np.argwhere(np.triu(gaps <= 2 * self.reach + 0.25, 1))
+            self._pairs_until = self.time + 0.1
+        if len(poses) > 1:
+            for i, j in self._pairs:
+                if G.polygon_touches(G.placed(self.outline, poses[i]),
+                                     G.edges(G.placed(self.outline, poses[j]))):
+                    out.update((int(i), int(j)))
+        return sorted(out)
 
     def true_pose(self, i: int) -> tuple[float, float, float]:
         x, y, b = self.x[i, self.pose]
@@ -106,6 +239,7 @@ class World:
         robot.odometry.last = (0.0, 0.0)          # the wheel angles were just zeroed
         robot.firmware.halt()
         robot.firmware.heading = theta
+        self._nearby_until[i] = self._pairs_until = -1.0      # it jumped: look again
 
     def new_session(self, i: int) -> None:
         """A client opened the connection: the firmware's defaults and odometry (0, 0, 0),
@@ -118,9 +252,9 @@ class World:
         robot.odometry = Odometry(self.radius, self.half_track, last=(float(right), float(left)))
 
     def reset(self, i: int) -> None:
-        """SIM_RESET: back to the start, firmware defaults."""
+        """SIM_RESET: back to the start pose, firmware defaults, odometry (0, 0, 0)."""
+        self.set_pose(i, *self.start_pose(i))
         self.new_session(i)
-        self.set_pose(i, 0.0, 0.0, 0.0)
 
     def diverged(self, i: int) -> bool:
         return bool(self.status[i]) or not math.isfinite(float(self.x[i].sum()))

@@ -36,6 +36,27 @@ MOTION = {
 }
 
 
+#: The sonar models: MobileSim's (the nearest obstacle along each transducer's axis) and
+#: appell's beam (the nearest echo within the cone, within the specular limit).
+SONAR_MODELS = ("beam", "axis")
+MAX_SONAR_UNITS = 32
+MAX_OUTLINE_VERTICES = 64
+
+
+@dataclass(frozen=True)
+class SonarSpec:
+    """The sonar ring ([emulator.sonar]): transducers (x, y in m, heading in rad, in the
+    robot's frame at A) in firing order, one fired every ``cycle`` s."""
+    units: tuple[tuple[float, float, float], ...]
+    max_range: float = 5.0                      # m: MobileSim's; no echo reads this
+    min_range: float = 0.1                      # m: closer echoes read this
+    beam_width: float = math.radians(30)        # rad: the whole cone
+    specular_angle: float = math.radians(20)    # rad: a smooth wall seen more obliquely
+    cycle: float = 0.04                         # s per transducer (the firmware's 40 ms)
+    noise: float = 0.001                        # m: standard deviation of a reading
+    model: str = "beam"
+
+
 @dataclass(frozen=True)
 class EmulatorSpec:
     """The [emulator] table, defaults filled in (SI units)."""
@@ -50,6 +71,8 @@ class EmulatorSpec:
     turn_deceleration: float
     top_speed: float
     top_turn_rate: float
+    outline: tuple[tuple[float, float], ...] = ()    # polygon in the robot's frame, m
+    sonar: SonarSpec | None = None
 
 
 def default_motion(limits: dict) -> dict[str, float]:
@@ -73,7 +96,7 @@ def parse_emulator(rd, raw: Any, name: str, limits: dict) -> EmulatorSpec:
     """The [emulator] table of a robot file (``rd``: the file's reader, for messages)."""
     if raw is None:
         raw = {}
-    rd.table(raw, "emulator", set(), {"type", "subtype", "serial", *MOTION})
+    rd.table(raw, "emulator", set(), {"type", "subtype", "serial", "outline", "sonar", *MOTION})
     words = {}
     for key, default in (("type", "Pioneer"), ("subtype", name), ("serial", "appell")):
         value = rd.string(raw.get(key, default), f"emulator.{key}")
@@ -89,4 +112,58 @@ def parse_emulator(rd, raw: Any, name: str, limits: dict) -> EmulatorSpec:
         if motion[limit] > motion[top]:
             rd.fail(f"emulator.{limit}", f"{motion[limit]:g} is above {top} "
                     f"{motion[top]:g}, which the firmware cannot exceed")
-    return EmulatorSpec(**words, **motion)
+    outline = _outline(rd, raw.get("outline"))
+    sonar = _sonar(rd, raw["sonar"]) if "sonar" in raw else None
+    return EmulatorSpec(**words, **motion, outline=outline, sonar=sonar)
+
+
+def _point_list(rd, raw: Any, key: str, width: int, limit: int) -> list[list[float]]:
+    if not isinstance(raw, list) or not raw:
+        rd.fail(key, "must be a non-empty list")
+    if len(raw) > limit:
+        rd.fail(key, f"has {len(raw)} entries (at most {limit})")
+    out = []
+    for i, row in enumerate(raw):
+        if not isinstance(row, list) or len(row) != width:
+            rd.fail(f"{key}[{i}]", f"must be a list of {width} numbers or expressions")
+        out.append([rd.value(rd.expr(v, f"{key}[{i}]"), f"{key}[{i}]") for v in row])
+    return out
+
+
+def _outline(rd, raw: Any) -> tuple[tuple[float, float], ...]:
+    """The robot's outline: a simple polygon around A, its vertices in order."""
+    if raw is None:
+        return ()
+    key = "emulator.outline"
+    points = _point_list(rd, raw, key, 2, MAX_OUTLINE_VERTICES)
+    if len(points) < 3:
+        rd.fail(key, "an outline needs at least 3 vertices")
+    xs, ys = [p[0] for p in points], [p[1] for p in points]
+    area = sum(xs[i] * ys[i - 1] - xs[i - 1] * ys[i] for i in range(len(xs))) / 2
+    if abs(area) < 1e-6:
+        rd.fail(key, "the outline encloses no area")
+    return tuple((float(x), float(y)) for x, y in points)
+
+
+def _sonar(rd, raw: Any) -> SonarSpec:
+    key = "emulator.sonar"
+    fields = ("max_range", "min_range", "beam_width", "specular_angle", "cycle", "noise")
+    rd.table(raw, key, {"units"}, {"model", *fields})
+    units = tuple((float(x), float(y), float(h)) for x, y, h in
+                  _point_list(rd, raw["units"], f"{key}.units", 3, MAX_SONAR_UNITS))
+    values = {}
+    for name in fields:
+        if name in raw:
+            e = rd.expr(raw[name], f"{key}.{name}")
+            values[name] = (rd.nonnegative if name == "noise" else rd.positive)(
+                e, f"{key}.{name}", name.replace("_", " "))
+    model = rd.string(raw.get("model", "beam"), f"{key}.model")
+    if model not in SONAR_MODELS:
+        rd.fail(f"{key}.model", f"{model[:40]!r} is not a sonar model ({', '.join(SONAR_MODELS)})")
+    spec = SonarSpec(units, model=model, **values)
+    if spec.min_range >= spec.max_range:
+        rd.fail(f"{key}.min_range", f"{spec.min_range:g} is not below max_range "
+                f"{spec.max_range:g}")
+    if spec.beam_width >= math.pi:
+        rd.fail(f"{key}.beam_width", f"{spec.beam_width:g} rad: a cone narrower than pi")
+    return spec

@@ -1,0 +1,127 @@
+"""The sonar ring, emulated: transducers fired in turn, ranges to the world's obstacles.
+
+Like the robot's firmware, the ring fires one transducer every ``cycle`` s in the
+robot file's order; each reading waits for the next SIP, which carries every reading
+taken since the last (number, range).  Two models of a reading:
+
+* ``axis`` (MobileSim's): the nearest obstacle on the transducer's axis, whatever the
+  angle at which the axis meets it;
+* ``beam`` (appell's): the nearest echo within the cone of ``beam_width``.  A wall
+  echoes from its point nearest the transducer when that point lies in the cone (the
+  wave meets it head-on there); elsewhere a ray of the cone echoes only where it meets
+  the wall within ``specular_angle`` of the wall's normal: a smooth wall seen more
+  obliquely reflects the sound away, the specular failure of real ultrasonic sensors
+  (a robot facing a wall at a shallow angle sees nothing).  Obstacle points are small
+  cylinders, which always echo toward the transducer.
+
+Readings are clamped to [min_range, max_range]; no echo reads max_range (as
+MobileSim).  Noise: Gaussian with standard deviation ``noise``, from a generator
+seeded per robot, so a run is reproducible.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import geometry as G
+
+#: Rays across the cone of the beam model (odd: one on the axis).
+BEAM_RAYS = 15
+
+
+class SonarRing:
+    """One robot's sonar: ``spec`` an :class:`appell.robots.aria.SonarSpec`."""
+
+    def __init__(self, spec, seed: int = 0):
+        self.spec = spec
+        self.enabled = True
+        self.rng = np.random.default_rng(seed)
+        self.next_unit = 0
+        self.next_time = 0.0
+        self.pending: list[tuple[int, float]] = []
+        half = spec.beam_width / 2
+        self.offsets = np.linspace(-half, half, BEAM_RAYS)
+
+    def enable(self, on: bool, now: float) -> None:
+        """SONAR 1 / 0: firing resumes from the next transducer in turn."""
+        if on and not self.enabled:
+            self.next_time = now
+        self.enabled = bool(on)
+        if not on:
+            self.pending.clear()
+
+    def update(self, now: float, pose, walls, points, radius: float) -> None:
+        """Fire every transducer due by ``now`` from ``pose`` (x, y, theta)."""
+        if not self.enabled:
+            return
+        while self.next_time <= now:
+            unit = self.next_unit
+            self.pending.append((unit, self.reading(unit, pose, walls, points, radius)))
+            self.next_unit = (unit + 1) % len(self.spec.units)
+            self.next_time += self.spec.cycle
+            if len(self.pending) > 4 * len(self.spec.units):   # nobody reads: keep the last
+                del self.pending[:len(self.spec.units)]
+
+    def take(self) -> list[tuple[int, float]]:
+        """The readings since the last call (for a SIP), oldest first."""
+        out, self.pending = self.pending, []
+        return out
+
+    def origin(self, unit: int, pose) -> tuple[np.ndarray, float]:
+        x, y, theta = pose
+        ux, uy, heading = self.spec.units[unit]
+        c, s = math.cos(theta), math.sin(theta)
+        return np.array([x + c * ux - s * uy, y + s * ux + c * uy]), theta + heading
+
+    def reading(self, unit: int, pose, walls, points, radius: float) -> float:
+        """One range, m: noise added, clamped to [min_range, max_range]."""
+        origin, axis = self.origin(unit, pose)
+        spec = self.spec
+        walls = G.near(walls, origin, spec.max_range)
+        if len(points):
+            points = points[np.hypot(*(points - origin).T) <= spec.max_range + radius]
+        exact = (axis_range if spec.model == "axis" else beam_range)(
+            origin, axis, walls, points, radius, spec, self.offsets)
+        if exact < spec.max_range and spec.noise > 0:
+            exact += spec.noise * self.rng.standard_normal()
+        return float(min(max(exact, spec.min_range), spec.max_range))
+
+
+def axis_range(origin, axis, walls, points, radius, spec, offsets=None) -> float:
+    """MobileSim's model: the nearest obstacle on the axis (inf if none)."""
+    d = np.array([[math.cos(axis), math.sin(axis)]])
+    hits = np.concatenate([G.ray_segment_hits(origin, d, walls).ravel(),
+                           G.ray_circle_hits(origin, d, points, radius).ravel(), [np.inf]])
+    return float(hits.min())
+
+
+def beam_range(origin, axis, walls, points, radius, spec, offsets) -> float:
+    """The nearest echo within the cone (inf if none): see the module docstring."""
+    half = spec.beam_width / 2
+    best = np.inf
+    if len(walls):
+        foot = G.closest_points(origin, walls)
+        rel = foot - origin
+        dist = np.hypot(*rel.T)
+        off_axis = np.abs(np.angle(np.exp(1j * (np.arctan2(rel[:, 1], rel[:, 0]) - axis))))
+        head_on = dist[(off_axis <= half) & (dist > 0)]
+        if head_on.size:
+            best = float(head_on.min())
+        angles = axis + offsets
+        rays = np.column_stack([np.cos(angles), np.sin(angles)])
+        t = G.ray_segment_hits(origin, rays, walls)                  # (R, L)
+        e = walls[:, 2:] - walls[:, :2]
+        normal = np.column_stack([-e[:, 1], e[:, 0]]) / np.hypot(*e.T)[:, None]
+        incidence = np.abs(rays @ normal.T)                          # cos of the angle
+        t = np.where(incidence >= math.cos(spec.specular_angle), t, np.inf)
+        best = min(best, float(t.min()) if t.size else np.inf)
+    if len(points):
+        rel = points - origin
+        off_axis = np.abs(np.angle(np.exp(1j * (np.arctan2(rel[:, 1], rel[:, 0]) - axis))))
+        dist = np.hypot(*rel.T) - radius
+        seen = dist[off_axis <= half + np.arcsin(np.minimum(1, radius / np.maximum(
+            np.hypot(*rel.T), radius)))]
+        if seen.size:
+            best = min(best, float(seen.min()))
+    return best
