@@ -659,7 +659,7 @@ class EmulatorProcess:
 
     def __init__(self, robot: str = "amigobot", robots: int = 1, log=None,
                  duration: float | None = None, quiet: bool = True,
-                 startup_timeout: float = 90.0, attempts: int = 3):
+                 startup_timeout: float = 90.0, attempts: int = 3, extra=()):
         self.robots = robots
         last_error = ""
         for _ in range(attempts):
@@ -672,6 +672,7 @@ class EmulatorProcess:
                 args += ["--duration", str(duration)]
             if quiet:
                 args.append("--quiet")
+            args += [str(a) for a in extra]
             self.args = args
             self.stderr = tempfile.TemporaryFile()
             self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=self.stderr,
@@ -734,3 +735,56 @@ class EmulatorProcess:
         if self.proc.poll() is None:
             self.proc.kill()
             self.proc.wait()
+
+
+# -- a sensing client: ARIA's "wander" pattern ------------------------------------------------
+#: AmigoBot's transducer headings (deg), from ARIA's amigo-sh.p SonarUnit lines.
+AMIGO_SONAR_HEADINGS = {0: 90, 1: 41, 2: 15, 3: -15, 4: -41, 5: -90, 6: -145, 7: 145}
+
+
+class AvoidFront:
+    """The wander pattern most ARIA programs start from (ArActionAvoidFront with
+    ArActionConstantVelocity), on the sonar ranges a SIP carries.
+
+    Keeps each transducer's latest range (m).  Cruise straight ahead; when something is
+    close in front or on a front diagonal, stop and turn in place away from the nearer
+    side until the front is clear again; when a side wall comes close, steer away from it
+    while cruising.  ``command()`` gives (VEL mm/s, RVEL deg/s).
+    """
+
+    def __init__(self, headings=None, cruise: float = 0.3, front: float = 0.6,
+                 diagonal: float = 0.4, side: float = 0.35, turn: float = 45.0):
+        self.headings = dict(headings or AMIGO_SONAR_HEADINGS)
+        self.ranges = {n: math.inf for n in self.headings}
+        self.cruise, self.front, self.diagonal, self.side, self.turn = \
+            cruise, front, diagonal, side, turn
+        self.turning = 0                     # +1 left, -1 right, 0 not turning
+
+    def update(self, sonars: dict) -> None:
+        """New readings: transducer number -> range in mm (a SIP's ``sonars``)."""
+        for n, mm in sonars.items():
+            if n in self.ranges:
+                self.ranges[n] = mm / 1000
+
+    def _nearest(self, lo: float, hi: float, sign: int = 0) -> float:
+        return min((r for n, r in self.ranges.items()
+                    if lo <= abs(self.headings[n]) <= hi
+                    and (sign == 0 or math.copysign(1, self.headings[n]) == sign)),
+                   default=math.inf)
+
+    def command(self) -> tuple[int, int]:
+        ahead = self._nearest(0, 20)
+        left, right = self._nearest(30, 50, 1), self._nearest(30, 50, -1)
+        blocked = ahead < self.front or min(left, right) < self.diagonal
+        if self.turning and not blocked and ahead > 1.5 * self.front \
+                and min(left, right) > 1.25 * self.diagonal:
+            self.turning = 0
+        if blocked or self.turning:
+            if not self.turning:             # away from the nearer side
+                self.turning = 1 if left > right else -1
+            return 0, round(self.turn * self.turning)
+        side_left, side_right = self._nearest(80, 100, 1), self._nearest(80, 100, -1)
+        steer = 0
+        if min(side_left, side_right) < self.side:
+            steer = -15 if side_left < side_right else 15
+        return round(self.cruise * 1000), steer

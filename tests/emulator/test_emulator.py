@@ -605,6 +605,75 @@ def test_a_pioneer_announces_itself_as_one():
         emu.stop()
 
 
+def _sonar_robot(tmp_path, model: str, noise: float) -> Path:
+    """AmigoBot's robot file with the sonar model and noise changed."""
+    from importlib import resources
+    text = (resources.files("appell.robots") / "data" / "amigobot.toml").read_text()
+    text = text.replace("cycle = 0.04 ", f'model = "{model}"\nnoise = {noise}\ncycle = 0.04 ')
+    path = tmp_path / "amigo_sonar.toml"
+    path.write_text(text)
+    return path
+
+
+def test_sonar_ranges_in_the_sip_are_the_exact_distances(tmp_path):
+    """AmigoBot at the origin facing a wall 1 m ahead (MobileSim's model, no noise): the
+    SIPs carry each transducer's range along its axis, in mm, at one reading per 40 ms;
+    SONAR 0 stops them and clears the flag bits, SONAR 1 starts them again."""
+    wall = tmp_path / "wall.map"
+    wall.write_text('2D-Map\nCairn: RobotHome 0 0 0 "" ICON "Start"\nLINES\n1000 -2000 1000 2000\n')
+    emu = A.EmulatorProcess(robot=_sonar_robot(tmp_path, "axis", 0), extra=["--map", wall])
+    units = {0: (70, 100, 90), 1: (125, 75, 41), 2: (144, 30, 15), 3: (144, -30, -15),
+             4: (120, -75, -41), 5: (70, -100, -90), 6: (-146, -58, -145),
+             7: (-146, 58, 145)}          # ARIA amigo-sh.p: SonarUnit n x y heading
+    try:
+        with emu.client(0) as c:
+            c.connect_robot()
+            sips = c.sips_for(1.0)
+            seen = {}
+            for s in sips:
+                assert s.flags & 0b11110 == 0b11110      # sonar on
+                seen.update(s.sonars)
+            per_sip = [len(s.sonars) for s in sips[2:]]
+            assert 1 <= min(per_sip) and max(per_sip) <= 4 and sum(per_sip) >= 15
+            for n, (x, y, h) in units.items():
+                c_h = math.cos(math.radians(h))
+                exact = (1000 - x) / c_h if c_h > 0 else 4335
+                assert seen[n] == round(min(exact, 4335)), (n, seen[n], exact)
+            c.com_int(A.SONAR, 0)
+            c.sips_for(0.3)
+            quiet = c.sips_for(0.5)
+            assert all(not s.sonars and s.flags & 0b11110 == 0 for s in quiet)
+            c.com_int(A.SONAR, 1)
+            c.sips_for(0.3)
+            assert any(s.sonars for s in c.sips_for(0.5))
+    finally:
+        emu.stop()
+
+
+def test_an_avoiding_client_finds_its_way_between_obstacles():
+    """The test client's AvoidFront over the network, 20 s in the obstacle course: it
+    drives, turns away from what its sonar sees, and never stalls against anything."""
+    emu = A.EmulatorProcess(extra=["--map", "obstacles"])
+    try:
+        with emu.client(0) as c:
+            c.connect_robot()
+            brain = A.AvoidFront()
+            sips, end = [], time.monotonic() + 20.0
+            while time.monotonic() < end:
+                for s in c.sips_for(0.1):
+                    brain.update(s.sonars)
+                    sips.append(s)
+                vel, rvel = brain.command()
+                c.vel(vel)
+                c.rvel(rvel)
+            assert not any(s.stall_left or s.stall_right for s in sips)
+            travelled = sum(math.hypot(b.x - a.x, b.y - a.y) for a, b in itertools.pairwise(sips))
+            assert travelled > 2.0                                # it went somewhere
+            assert any(abs(s.rotvel) > 0.3 for s in sips)         # and turned away
+    finally:
+        emu.stop()
+
+
 # -- robustness -------------------------------------------------------------------------------
 def test_unknown_commands_are_ignored(robot):
     c = robot

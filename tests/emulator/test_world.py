@@ -177,3 +177,44 @@ def test_robots_collide_with_each_other():
     front, rear = world.outline[:, 0].max(), world.outline[:, 0].min()
     assert 2 * front - 0.003 < gap < 2 * front + 0.01 and rear < 0
     assert all(r.collisions > 0 for r in world.robots)
+
+
+# -- a sensing client wanders ----------------------------------------------------------------
+def _wander(world, seconds: float, sonar_on: bool = True):
+    """The test client's AvoidFront on the emulated sonar, at ARIA's 100 ms cycle: the
+    robot's collisions and its x every 0.1 s."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).parent))
+    import aria_client as A
+    robot = world.robots[0]
+    robot.sonar.enable(sonar_on, world.time)
+    brain, fw = A.AvoidFront(), robot.firmware
+    xs = []
+    for _ in range(int(seconds / 0.1)):
+        xs.append(world.true_pose(0)[0])
+        brain.update({n: round(r * 1000) for n, r in robot.sonar.take()})
+        vel, rvel = brain.command()
+        fw.set_velocity(vel / 1000)
+        fw.set_rot_velocity(math.radians(rvel))
+        fw.touch(world.time)
+        for _ in range(100):
+            world.step()
+    return robot.collisions, np.array(xs)
+
+
+@pytest.mark.parametrize("model", ["beam", "axis"])
+def test_a_wandering_client_stays_off_the_corridor_walls_for_two_minutes(model):
+    world = World("amigobot", 1, world_map=load_map("corridor"))
+    world.robots[0].sonar = SonarRing(amigo_sonar(model=model), seed=3)
+    collisions, xs = _wander(world, 120.0)
+    assert collisions == 0
+    # it went to both ends of the corridor (walls at x = -1 and 19 m) and back
+    assert xs.max() > 17.5 and xs.min() < 0.5
+    assert np.sum(np.abs(np.diff(xs))) > 25
+
+
+def test_with_its_sonar_off_the_wandering_client_hits_a_wall():
+    world = World("amigobot", 1, world_map=load_map("corridor"))
+    assert _wander(world, 60.0, sonar_on=False)[0] > 0
+    assert world.robots[0].firmware.stall == [True, True]
