@@ -1,6 +1,7 @@
 """SIP timing of ``appell emulate`` with 10 robots, and the real-time factor of its model.
 
     python benchmarks/emulator_timing.py [--seconds 30] [--robots 10] [--ticks 20000] [--log]
+                                         [--map office]
 
 1. Starts ``python -m appell.cli emulate --robots N --port P --quiet`` (a subprocess on
    free successive ports), connects one client per robot (the independent protocol
@@ -15,6 +16,9 @@
    (firmware + RK4 at 1 kHz, as the server's physics loop calls it) in a tight loop for
    ``--ticks`` ticks, for 1 and N robots, reported as simulated seconds per wall second
    (and with the run log's per-tick bookkeeping and flushes, as ``--log`` adds them).
+   ``--map``: the emulator runs in that map with its sonar on, and the real-time factor
+   is also measured with the world on (the map's collisions, every robot's sonar), in
+   the same run as without it.
 
 The numbers depend on the machine and its load; the load average is printed with them.
 """
@@ -36,8 +40,10 @@ import aria_client as A  # noqa: E402
 SIP_PERIOD = 0.1
 
 
-def start_emulator(robots: int, log=None, timeout: float = 120.0) -> A.EmulatorProcess:
-    return A.EmulatorProcess(robots=robots, log=log, startup_timeout=timeout)
+def start_emulator(robots: int, log=None, timeout: float = 120.0,
+                   world_map=None) -> A.EmulatorProcess:
+    extra = ["--map", world_map] if world_map else []
+    return A.EmulatorProcess(robots=robots, log=log, startup_timeout=timeout, extra=extra)
 
 
 def _recv_packet(sock: socket.socket, parser: A.FrameParser, pending: list,
@@ -104,8 +110,8 @@ def jitter_row(label: str, sips: int, intervals: list[float]) -> str:
             f"{A.percentile(dev, 99):.3f} | {max(dev):.3f} | {max(intervals) * 1000:.1f} |")
 
 
-def sip_timing(robots: int, seconds: float, log=None) -> tuple[str, float]:
-    emu = start_emulator(robots, log)
+def sip_timing(robots: int, seconds: float, log=None, world_map=None) -> tuple[str, float]:
+    emu = start_emulator(robots, log, world_map=world_map)
     socks = []
     try:
         socks = [open_robot(emu.host, p) for p in emu.ports]
@@ -140,20 +146,26 @@ def sip_timing(robots: int, seconds: float, log=None) -> tuple[str, float]:
     return "\n".join(lines), p99
 
 
-def real_time_factor(robots_list, ticks: int) -> str:
+def real_time_factor(robots_list, ticks: int, world_map=None) -> str:
+    from appell.emulator.maps import load_map
     from appell.emulator.runlog import RunLog
     from appell.emulator.world import PHYSICS_DT, World
     lines = [f"Model real-time factor, unthrottled ({ticks} ticks of {PHYSICS_DT * 1000:g} ms "
              "each, `World(\"amigobot\", n).step()` in a tight loop)", "",
-             "| robots | run log | wall per tick (us) | simulated s per wall s | "
-             "robot-seconds per wall s |", "|---|---|---|---|---|"]
+             "| robots | world | run log | wall per tick (us) | simulated s per wall s | "
+             "robot-seconds per wall s |", "|---|---|---|---|---|---|"]
     flushes = []
+    settings = [(False, False), (False, True)] + ([(True, False)] if world_map else [])
     for n in robots_list:
-        for with_log in (False, True):
-            world = World("amigobot", n)
+        for in_world, with_log in settings:
+            world = World("amigobot", n, world_map=load_map(world_map) if in_world else None)
+            if not in_world:
+                for r in world.robots:
+                    r.sonar.enabled = False
             for k, r in enumerate(world.robots):         # moving, so the profiles work
                 r.firmware.set_velocity(0.3)
-                r.firmware.set_rot_velocity(0.2 * (-1) ** k)
+                # in a map: straight on, so that no robot spends the run against a wall
+                r.firmware.set_rot_velocity(0.0 if in_world else 0.2 * (-1) ** k)
                 r.firmware.touch(1e9)                    # no watchdog stop in the loop
             log = None
             if with_log:
@@ -179,8 +191,11 @@ def real_time_factor(robots_list, ticks: int) -> str:
                 log.close()
                 os.unlink(tmp.name)
             rtf = ticks * PHYSICS_DT / wall
-            lines.append(f"| {n} | {'yes' if with_log else 'no'} | {wall / ticks * 1e6:.1f} | "
-                         f"{rtf:.1f} | {rtf * n:.1f} |")
+            where = f"{world_map} + sonar" if in_world else "none"
+            if in_world:
+                where += f" ({sum(r.collisions for r in world.robots)} collision steps)"
+            lines.append(f"| {n} | {where} | {'yes' if with_log else 'no'} | "
+                         f"{wall / ticks * 1e6:.1f} | {rtf:.1f} | {rtf * n:.1f} |")
     lines.append("")
     lines += [f"The slowest tick of the warm-up (the first run-log flush) took "
               f"{t * 1000:.0f} ms with {n} robot(s): the server's event loop is blocked "
@@ -196,6 +211,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-sips", action="store_true", help="only the real-time factor")
     ap.add_argument("--log", action="store_true",
                     help="run the emulator with its run log (to a temporary file)")
+    ap.add_argument("--map", help="run the emulator in this map (a shipped name or a file)")
     args = ap.parse_args(argv)
     load = os.getloadavg()
     print(f"# appell emulator timing\n\n{os.cpu_count()} CPUs, load average "
@@ -203,9 +219,9 @@ def main(argv=None) -> int:
     if not args.no_sips:
         with tempfile.TemporaryDirectory() as tmp:
             log = Path(tmp) / "run.csv" if args.log else None
-            table, _ = sip_timing(args.robots, args.seconds, log)
+            table, _ = sip_timing(args.robots, args.seconds, log, args.map)
         print(table + "\n")
-    print(real_time_factor(sorted({1, args.robots}), args.ticks))
+    print(real_time_factor(sorted({1, args.robots}), args.ticks, args.map))
     return 0
 
 

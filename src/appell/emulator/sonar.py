@@ -33,12 +33,14 @@ BEAM_RAYS = 15
 class SonarRing:
     """One robot's sonar: ``spec`` an :class:`appell.robots.aria.SonarSpec`."""
 
-    def __init__(self, spec, seed: int = 0):
+    def __init__(self, spec, seed: int = 0, phase: float = 0.0):
+        """``phase`` (s): when the first transducer fires; the world staggers its robots'
+        rings so that they do not all fire in the same physics step."""
         self.spec = spec
         self.enabled = True
         self.rng = np.random.default_rng(seed)
         self.next_unit = 0
-        self.next_time = 0.0
+        self.next_time = phase
         self.pending: list[tuple[int, float]] = []
         half = spec.beam_width / 2
         self.offsets = np.linspace(-half, half, BEAM_RAYS)

@@ -76,6 +76,7 @@ class World:
         self.point_radius = self.map.resolution / 2
         self._nearby: list = [None] * count                     # walls near each robot
         self._nearby_until = np.full(count, -1.0)
+        self._clearance = [(np.inf, 0.0, 0.0)] * count
         self._edges_at, self._edges = None, None
         self._walled = bool(len(self.map.lines) or len(self.map.points))
         self._pairs, self._pairs_until = np.zeros((0, 2), dtype=int), -1.0
@@ -85,7 +86,8 @@ class World:
         self.robots = [RobotState(i, Firmware(self.radius, self.half_track, torque,
                                               self._limits()),
                                   Odometry(self.radius, self.half_track, last=(0.0, 0.0)),
-                                  SonarRing(sonar, seed=seed * 1000 + i) if sonar else None)
+                                  SonarRing(sonar, seed=seed * 1000 + i,
+                                            phase=sonar.cycle * i / count) if sonar else None)
                        for i in range(count)]
         for i in range(count):
             self.set_pose(i, *self.start_pose(i))
@@ -200,9 +202,24 @@ class World:
             if len(points):
                 points = points[np.hypot(points[:, 0] - pose[0], points[:, 1] - pose[1])
                                 <= reach + self.point_radius]
-            self._nearby[i] = (G.near(self.map.lines, pose[:2], reach), points)
+            walls = G.near(self.map.lines, pose[:2], reach)
+            self._nearby[i] = (walls, points)
             self._nearby_until[i] = self.time + 0.1
+            # how far the nearest of them is: until the robot has moved that far less its
+            # reach, no polygon test is needed
+            gaps = [np.inf]
+            if len(walls):
+                gaps.append(np.hypot(*(G.closest_points(pose[:2], walls) - pose[:2]).T).min())
+            if len(points):
+                gaps.append(np.hypot(*(points - pose[:2]).T).min() - self.point_radius)
+            self._clearance[i] = (float(min(gaps)), float(pose[0]), float(pose[1]))
         return self._nearby[i]
+
+    def _clear(self, i: int, pose) -> bool:
+        """Robot i is certainly clear of the map (it has not moved as far as its cached
+        clearance less its reach)."""
+        gap, x0, y0 = self._clearance[i]
+        return gap - math.hypot(pose[0] - x0, pose[1] - y0) > self.reach
 
     def _touching(self) -> list[int]:
         """The robots whose outline touches a wall, a map point or another robot now."""
@@ -210,7 +227,7 @@ class World:
         out = set()
         for i, pose in enumerate(poses if self._walled else ()):
             walls, points = self._near_obstacles(i, pose)
-            if (len(walls) or len(points)) and G.polygon_touches(
+            if not self._clear(i, pose) and G.polygon_touches(
                     G.placed(self.outline, pose), walls, points, self.point_radius):
                 out.add(i)
         if len(poses) > 1 and self.time > self._pairs_until:

@@ -58,6 +58,21 @@ class SonarSpec:
 
 
 @dataclass(frozen=True)
+class LaserSpec:
+    """A scanning laser ([emulator.laser]): its pose on the robot (m, rad), range (m),
+    noise (m, standard deviation) and the scan a client gets until it asks for another
+    (start, end, increment, rad; ARIA sends its own at connection)."""
+    x: float = 0.0
+    y: float = 0.0
+    heading: float = 0.0
+    max_range: float = 32.0                     # m: the SICK LMS200's 32 m (MobileSim)
+    noise: float = 0.005                        # m
+    start: float = -math.pi / 2
+    end: float = math.pi / 2
+    increment: float = math.radians(1)
+
+
+@dataclass(frozen=True)
 class EmulatorSpec:
     """The [emulator] table, defaults filled in (SI units)."""
     type: str
@@ -73,6 +88,7 @@ class EmulatorSpec:
     top_turn_rate: float
     outline: tuple[tuple[float, float], ...] = ()    # polygon in the robot's frame, m
     sonar: SonarSpec | None = None
+    laser: LaserSpec | None = None
 
 
 def default_motion(limits: dict) -> dict[str, float]:
@@ -96,9 +112,13 @@ def parse_emulator(rd, raw: Any, name: str, limits: dict) -> EmulatorSpec:
     """The [emulator] table of a robot file (``rd``: the file's reader, for messages)."""
     if raw is None:
         raw = {}
-    rd.table(raw, "emulator", set(), {"type", "subtype", "serial", "outline", "sonar", *MOTION})
+    rd.table(raw, "emulator", set(),
+             {"type", "subtype", "serial", "outline", "sonar", "laser", *MOTION})
     words = {}
-    for key, default in (("type", "Pioneer"), ("subtype", name), ("serial", "appell")):
+    # ARIA takes a robot whose serial is SIM for a simulator, and then talks to its
+    # simulated laser: the serial says so exactly when the robot has one
+    serial = "SIM" if "laser" in raw else "appell"
+    for key, default in (("type", "Pioneer"), ("subtype", name), ("serial", serial)):
         value = rd.string(raw.get(key, default), f"emulator.{key}")
         if not WORD_PATTERN.fullmatch(value):
             rd.fail(f"emulator.{key}", f"{value[:40]!r} is not allowed ({_WORD_RULE})")
@@ -114,7 +134,29 @@ def parse_emulator(rd, raw: Any, name: str, limits: dict) -> EmulatorSpec:
                     f"{motion[top]:g}, which the firmware cannot exceed")
     outline = _outline(rd, raw.get("outline"))
     sonar = _sonar(rd, raw["sonar"]) if "sonar" in raw else None
-    return EmulatorSpec(**words, **motion, outline=outline, sonar=sonar)
+    laser = _laser(rd, raw["laser"]) if "laser" in raw else None
+    return EmulatorSpec(**words, **motion, outline=outline, sonar=sonar, laser=laser)
+
+
+def _laser(rd, raw: Any) -> LaserSpec:
+    key = "emulator.laser"
+    fields = ("x", "y", "heading", "max_range", "noise", "start", "end", "increment")
+    rd.table(raw, key, set(), set(fields))
+    values = {}
+    for name in fields:
+        if name in raw:
+            e = rd.expr(raw[name], f"{key}.{name}")
+            check = {"max_range": rd.positive, "increment": rd.positive,
+                     "noise": rd.nonnegative}.get(name)
+            values[name] = (check(e, f"{key}.{name}", name.replace("_", " ")) if check
+                            else rd.value(e, f"{key}.{name}"))
+    spec = LaserSpec(**values)
+    if not -math.pi <= spec.start < spec.end <= math.pi:
+        rd.fail(f"{key}.start", f"the scan from {spec.start:g} to {spec.end:g} rad must lie "
+                "within -pi..pi, start before end")
+    if (spec.end - spec.start) / spec.increment > 1000:
+        rd.fail(f"{key}.increment", "more than 1000 readings per scan")
+    return spec
 
 
 def _point_list(rd, raw: Any, key: str, width: int, limit: int) -> list[list[float]]:
