@@ -191,6 +191,7 @@ class Reader:
     def u16(self): return self._take("H")
     def i16(self): return self._take("h")
     def u32(self): return self._take("I")
+    def i32(self): return self._take("i")
 
     def string(self) -> str:
         """A NUL-terminated string (the rest of the data if the NUL is missing)."""

@@ -674,6 +674,60 @@ def test_an_avoiding_client_finds_its_way_between_obstacles():
         emu.stop()
 
 
+def _scan(client, packet_id, timeout=3.0) -> list[int]:
+    """One whole scan of the simulated laser (ranges in mm) from its 0x60 or 0x61 packets."""
+    ranges, end = {}, time.monotonic() + timeout
+    while time.monotonic() < end:
+        pkt = client.read_packet(timeout)
+        if pkt.id != packet_id:
+            continue
+        r = A.Reader(pkt.data)
+        if packet_id == 0x60:
+            r.i16(), r.i16(), r.i16()                     # the odometric pose
+        total, first, n = r.u16(), r.u16(), r.u8()
+        for k in range(n):
+            ranges[first + k] = r.u16()
+            if packet_id == 0x61:
+                r.u8(), r.u8(), r.u8()                    # reflectance and two spare bytes
+        if len(ranges) == total and first + n == total:
+            return [ranges[k] for k in range(total)]
+    raise AssertionError(f"no whole scan within {timeout} s")
+
+
+def test_a_pioneer_has_the_simulated_laser_aria_asks_a_simulator_for():
+    """Serial SIM (ARIA then uses ArSimulatedLaser); commands 36, 37, 38 set the scan and
+    35 starts it; after every SIP the whole scan comes in packets of 32 readings, ray-cast
+    in the obstacle course: a box 1.5 m ahead, the arena's walls 4 m to either side.
+    SIM_STAT answers with SIMSTAT (the true pose)."""
+    emu = A.EmulatorProcess(robot="pioneer3dx", extra=["--map", "obstacles"])
+    try:
+        with emu.client(0) as c:
+            c.connect_robot()
+            c.config()
+            assert A.decode_config(c.expect(A.CONFIG_PACKET, 1.0))["serial"] == "SIM"
+            for cid, value in ((36, -90), (37, 90), (38, 100), (35, 2)):
+                c.com_int(cid, value)
+            scan = _scan(c, 0x61)
+            assert len(scan) == 181                      # -90 ... 90 degrees, 1 degree apart
+            assert abs(scan[90] - (1500 - 21)) < 25      # LaserX 21 mm ahead of A
+            assert abs(scan[0] - 4000) < 25 and abs(scan[180] - 4000) < 25
+            c.com_int(38, 50)                            # half a degree, plain packets
+            c.com_int(35, 1)
+            assert len(_scan(c, 0x60)) == 361
+            c.com_int(35, 0)
+            c.drain()
+            c.sips_for(0.3)
+            assert not any(p.id in (0x60, 0x61) for p in c.drain())
+            c.sim_set_pose(1000, -2000, 30)
+            c.com_int(A.SIM_STAT, 1)
+            stat = c.expect(0x62, 1.0)
+            r = A.Reader(stat.data)
+            r.u8(), r.u8(), r.u32(), r.u16(), r.u16(), r.u16()   # names, flags, intervals
+            assert (r.i32(), r.i32(), r.i32(), r.i32()) == (1000, -2000, 0, 30)
+    finally:
+        emu.stop()
+
+
 # -- robustness -------------------------------------------------------------------------------
 def test_unknown_commands_are_ignored(robot):
     c = robot

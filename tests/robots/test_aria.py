@@ -17,6 +17,9 @@ def test_the_builtin_robots_say_what_they_are():
     assert (amigo.max_speed, amigo.acceleration, amigo.deceleration) == (0.75, 0.3, 0.75)
     assert amigo.max_turn_rate == pytest.approx(math.radians(300))
     assert pioneer.max_speed == 1.0 and pioneer.top_speed == 1.2     # its [limits]
+    # a laser makes the serial SIM, ARIA's sign of a simulator with a simulated laser
+    assert (amigo.laser, amigo.serial) == (None, "appell")
+    assert pioneer.laser.x == 0.021 and pioneer.serial == "SIM"
 
 
 def test_without_the_table_a_robot_announces_its_own_name(tmp_path):

@@ -29,6 +29,11 @@ SYNC0, SYNC1, SYNC2 = 0, 1, 2
 SIP_STOPPED = 0x32
 SIP_MOVING = 0x33
 CONFIG_ID = 0x20
+LASER_ID = 0x60              # a simulated laser's readings, with the odometric pose
+LASER_EXTENDED_ID = 0x61     # the same with a reflectance byte per reading, no pose
+SIMSTAT_ID = 0x62
+#: readings in one laser packet (MobileSim's)
+LASER_PER_PACKET = 32
 
 # Argument type bytes of client commands.
 ARG_INT = 0x3B
@@ -70,6 +75,10 @@ class Command(enum.IntEnum):
     HOSTBAUD = 50
     ESTOP = 55
     GYRO = 58
+    LASER_ENABLE = 35        # SRISim's commands, which ARIA's ArSimulatedLaser sends
+    LASER_START = 36
+    LASER_END = 37
+    LASER_INCREMENT = 38
     SIM_SET_POSE = 224
     SIM_RESET = 225
     SIM_CTRL = 236
@@ -646,3 +655,46 @@ def config_packet(**values) -> bytes:
             lo, hi = _RANGES[kind]
             body += struct.pack("<" + kind, _int(float(value), lo, hi))
     return packet(bytes(body))
+
+
+# -- the simulated laser and SIMSTAT ------------------------------------------------------
+
+def laser_packets(ranges, extended: bool, pose=(0.0, 0.0, 0.0)) -> list[bytes]:
+    """A whole scan (``ranges`` in m, from the scan's start angle on) as the packets of
+    ARIA's ArSimulatedLaser: LASER_PER_PACKET readings each.
+
+    0x61 (``extended``): total u16, first u16, n u8, n x (range u16 mm, reflectance u8,
+    two u8 0), laser index u8 0, flags u8 0.  0x60: x i16 mm, y i16 mm, th i16 deg (the
+    odometric pose), total u16, first u16, n u8, n x range u16 mm.
+    """
+    mm = [_u16(r * 1000) for r in ranges]
+    total, out = len(mm), []
+    for first in range(0, max(total, 1), LASER_PER_PACKET):
+        chunk = mm[first:first + LASER_PER_PACKET]
+        head = struct.pack("<HHB", total, first, len(chunk))
+        if extended:
+            body = bytes((LASER_EXTENDED_ID,)) + head + b"".join(
+                struct.pack("<HBBB", r, 0, 0, 0) for r in chunk) + b"\0\0"
+        else:
+            x, y, th = pose
+            body = (bytes((LASER_ID,)) + struct.pack("<hhh", _i16(x * 1000), _i16(y * 1000),
+                                                     _i16(math.degrees(th)))
+                    + head + b"".join(struct.pack("<H", r) for r in chunk))
+        out.append(packet(body))
+    return out
+
+
+def simstat_packet(true_pose, sim_ms: int, real_ms: int) -> bytes:
+    """SIMSTAT (0x62), MobileSim's answer to SIM_STAT: two empty strings, flags u32 0
+    (no georeference, no odometry error), the simulation and real intervals and the last
+    one (u16 ms), the true pose x, y, z (i32 mm), th (i32 deg), then latitude,
+    longitude, altitude and DOP (i32, 0 and -1: no georeference) and the odometry
+    errors x, y, th (i32, 0)."""
+    x, y, th = true_pose
+    body = (bytes((SIMSTAT_ID,)) + b"\0\0" + struct.pack("<I", 0)
+            + struct.pack("<HHH", _u16(sim_ms), _u16(real_ms), _u16(real_ms))
+            + struct.pack("<iiii", _int(x * 1000, -2**31, 2**31 - 1),
+                          _int(y * 1000, -2**31, 2**31 - 1), 0,
+                          _int(math.degrees(th), -2**31, 2**31 - 1))
+            + struct.pack("<iiii", 0, 0, 0, -1) + struct.pack("<iii", 0, 0, 0))
+    return packet(body)

@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass, field
 
 from . import protocol as P
+from .laser import ScanSettings
 from .world import PHYSICS_DT, World
 
 log = logging.getLogger("appell.emulator")
@@ -35,6 +36,8 @@ class Connection:
     parser: P.Parser = field(default_factory=P.Parser)
     last_heard: float = 0.0
     sips: int = 0
+    laser: ScanSettings | None = None     # the simulated laser, if the robot has one
+    simstat: bool = False                  # SIM_STAT 2: a SIMSTAT before every SIP
 
     @property
     def open(self) -> bool:
@@ -125,6 +128,8 @@ class Emulator:
                      writer: asyncio.StreamWriter) -> None:
         peer = "%s:%s" % writer.get_extra_info("peername")[:2]
         conn = Connection(robot, writer, peer, last_heard=self.now())
+        laser = self.world.robots[robot].laser
+        conn.laser = laser.settings() if laser is not None else None
         self.connections.append(conn)
         self._clients.add(asyncio.current_task())
         log.info("robot %d: client %s connected", robot, peer)
@@ -234,6 +239,14 @@ class Emulator:
             return self._ignore(conn, pkt, "missing integer argument")
         elif cid == C.ENABLE:
             fw.enable(arg != 0)
+        elif cid in _LASER_COMMANDS:
+            if conn.laser is None:
+                return self._ignore(conn, pkt, "this robot has no laser")
+            self._laser_command(conn.laser, cid, arg)
+        elif cid == C.SIM_STAT:
+            conn.simstat = arg == 2
+            if arg == 1:
+                self._send(conn, self._simstat(i))
         elif cid == C.SONAR:
             sonar = w.robots[i].sonar
             if sonar is None:
@@ -261,6 +274,24 @@ class Emulator:
             fw.turn_from_setpoint(arg * DEG)
         else:
             self._ignore(conn, pkt, "not emulated")
+
+    @staticmethod
+    def _laser_command(laser: ScanSettings, cid: int, arg: int) -> None:
+        """ARIA's ArSimulatedLaser: 36 start, 37 end (deg), 38 increment (1/100 deg),
+        35 on (1: packets 0x60 with the pose, 2: extended 0x61) or off (0)."""
+        C = P.Command
+        if cid == C.LASER_ENABLE:
+            laser.on, laser.extended = arg != 0, arg == 2
+        elif cid == C.LASER_START and -180 <= arg <= 180:
+            laser.start = arg * DEG
+        elif cid == C.LASER_END and -180 <= arg <= 180:
+            laser.end = arg * DEG
+        elif cid == C.LASER_INCREMENT and 0 < arg <= 18000:
+            laser.increment = arg / 100 * DEG
+
+    def _simstat(self, i: int) -> bytes:
+        return P.simstat_packet(self.world.true_pose(i), round(PHYSICS_DT * 1000),
+                                round(SIP_PERIOD * 1000))
 
     def _ignore(self, conn, pkt, why: str) -> None:
         self.ignored += 1
@@ -307,13 +338,32 @@ class Emulator:
                 await asyncio.sleep(delay)
             else:
                 deadline = self.now()                  # fell behind: restart the schedule
-            packets = {}
+            packets, scans = {}, {}
             for conn in self.connections:
                 if conn.open:
+                    if conn.simstat:
+                        self._send(conn, self._simstat(conn.robot))
                     if conn.robot not in packets:
                         packets[conn.robot] = P.sip(self._sip_state(conn.robot))
                     self._send(conn, packets[conn.robot])
                     conn.sips += 1
+                    if conn.laser is not None and conn.laser.on:
+                        key = (conn.robot, conn.laser.start, conn.laser.end,
+                               conn.laser.increment, conn.laser.extended)
+                        if key not in scans:
+                            scans[key] = self._scan(conn.robot, conn.laser)
+                        for pkt in scans[key]:
+                            self._send(conn, pkt)
+
+    def _scan(self, i: int, settings: ScanSettings) -> list[bytes]:
+        """Robot i's laser scan now, as the packets a client gets after its SIP."""
+        w = self.world
+        laser = w.robots[i].laser
+        ranges = laser.scan(w.true_pose(i), settings.angles(),
+                            w.walls_for(i, laser.spec.max_range), w.map.points,
+                            w.point_radius)
+        odo = w.robots[i].odometry
+        return P.laser_packets(ranges, settings.extended, (odo.x, odo.y, odo.theta))
 
     def _sip_state(self, i: int) -> P.SipState:
         w = self.world
@@ -331,7 +381,9 @@ class Emulator:
             sonar=tuple(sonar.take()) if sonar is not None else ())
 
 
-_INT_COMMANDS = {P.Command.ENABLE, P.Command.VEL, P.Command.RVEL, P.Command.ROTATE,
+_LASER_COMMANDS = {P.Command.LASER_ENABLE, P.Command.LASER_START, P.Command.LASER_END,
+                   P.Command.LASER_INCREMENT}
+_INT_COMMANDS = _LASER_COMMANDS | {P.Command.SIM_STAT} | {P.Command.ENABLE, P.Command.VEL, P.Command.RVEL, P.Command.ROTATE,
                  P.Command.SETV, P.Command.SETRV, P.Command.SETA, P.Command.SETRA,
                  P.Command.MOVE, P.Command.HEAD, P.Command.DHEAD, P.Command.DCHEAD,
                  P.Command.SONAR}

@@ -24,6 +24,7 @@ from ..errors import AppellError
 from ..robots.aria import emulator_of
 from . import geometry as G
 from .firmware import Firmware, Limits, Odometry
+from .laser import Laser
 from .maps import empty_map
 from .sonar import SonarRing
 
@@ -39,6 +40,7 @@ class RobotState:
     firmware: Firmware
     odometry: Odometry
     sonar: SonarRing | None = None
+    laser: Laser | None = None
     collisions: int = 0                   # physics steps undone against an obstacle
 
 
@@ -82,12 +84,13 @@ class World:
         self._pairs, self._pairs_until = np.zeros((0, 2), dtype=int), -1.0
         #: the robots whose sensors run (the server: those with an open connection); all if None
         self.sensing: set[int] | None = None
-        sonar = self.emulator.sonar
+        sonar, laser = self.emulator.sonar, self.emulator.laser
         self.robots = [RobotState(i, Firmware(self.radius, self.half_track, torque,
                                               self._limits()),
                                   Odometry(self.radius, self.half_track, last=(0.0, 0.0)),
                                   SonarRing(sonar, seed=seed * 1000 + i,
-                                            phase=sonar.cycle * i / count) if sonar else None)
+                                            phase=sonar.cycle * i / count) if sonar else None,
+                                  Laser(laser, seed=seed * 1000 + 500 + i) if laser else None)
                        for i in range(count)]
         for i in range(count):
             self.set_pose(i, *self.start_pose(i))
