@@ -89,6 +89,10 @@ def _parser() -> argparse.ArgumentParser:
                    "the walls the sonar sees and the robots collide with, RobotHome the start; "
                    "or a shipped map: corridor, office, obstacles")
     _seed(e, "the sonar's noise")
+    e.add_argument("--view", action="store_true", help="serve a live view of the world on "
+                   "http://127.0.0.1:VIEW_PORT/ (map, robots, sonar, laser, friction use)")
+    e.add_argument("--view-port", type=integer(0, 65535), default=8180,
+                   help="port of the live view (default 8180; 0: any free port)")
     e.add_argument("--duration", type=TIME, help="stop after this many seconds")
     e.add_argument("--quiet", action="store_true", help="do not log client events")
     sub.add_parser("robots", help="list the built-in robots")
@@ -316,12 +320,15 @@ def _emulate(args) -> int:
         where = f"{args.host}:{ports[0]}" + (f"-{ports[-1]}" if len(ports) > 1 else "")
         print(f"appell emulate: {emu.world.spec.name} x {len(ports)} listening on {where}",
               flush=True)
+        if emu.view is not None:
+            print(f"appell emulate: live view on {emu.view.url}", flush=True)
     async def run():
         # SIGTERM stops the emulator as Ctrl-C does: clients closed, the log put in place
         asyncio.get_running_loop().add_signal_handler(signal.SIGTERM,
                                                       asyncio.current_task().cancel)
         await serve(args.robot, args.robots, args.host, args.port, log, args.duration, ready,
-                    log_every=args.log_every, world_map=world_map, seed=args.seed)
+                    log_every=args.log_every, world_map=world_map, seed=args.seed,
+                    view=("127.0.0.1", args.view_port) if args.view else None)
     try:
         asyncio.run(run())
     except asyncio.CancelledError:

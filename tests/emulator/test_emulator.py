@@ -993,3 +993,46 @@ def test_logging_does_not_stall_the_server(logged_run):
     assert (len(holes) <= 1 and len(gaps) <= 1
             and all(length < LATE for _, length in holes) and all(g < LATE for g in gaps)), \
         f"log holes (t, length): {holes}; SIP gaps: {gaps}"
+
+
+# -- the live view ------------------------------------------------------------------------------
+def test_the_live_view_serves_the_page_the_world_and_the_state():
+    """--view: the page (no internet needed: nothing from another host), the map in
+    world.json, and WebSocket frames whose true pose follows SIM_SET_POSE, with the sonar's
+    ranges and the wheels' friction-cone use."""
+    import asyncio
+    import json
+    import re
+
+    import aiohttp
+    emu = A.EmulatorProcess(extra=["--map", "office", "--view", "--view-port", "0"])
+    try:
+        line = emu.lines.get(timeout=10)
+        url = re.search(r"live view on (http://127\.0\.0\.1:\d+/)", line).group(1)
+
+        async def look():
+            async with aiohttp.ClientSession() as s:
+                async with s.get(url) as r:
+                    page = await r.text()
+                async with s.get(url + "world.json") as r:
+                    world = await r.json()
+                frames = []
+                async with s.ws_connect(url + "ws") as ws:
+                    with emu.client(0) as c:
+                        c.connect_robot()
+                        c.sim_set_pose(2000, 500, 90)
+                        for _ in range(30):
+                            frames.append(json.loads((await ws.receive(timeout=3)).data))
+            return page, world, frames
+
+        page, world, frames = asyncio.run(look())
+        assert "<canvas" in page and "appellView" in page
+        assert not re.search(r"(src|href)=\"(https?:)?//", page)      # no CDN
+        assert world["lines"][0] == [-1.0, -1.0, 11.0, -1.0] and len(world["outline"]) == 8
+        last = frames[-1]["robots"][0]
+        assert last["pose"][:2] == [2.0, 0.5] and abs(last["pose"][2] - math.pi / 2) < 1e-3
+        assert any(r is not None for r in last["sonar"])
+        assert [u for u in last["friction_use"] if u is not None]
+        assert frames[-1]["t"] > frames[0]["t"]
+    finally:
+        emu.stop()

@@ -15,6 +15,8 @@ import math
 import time
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from . import protocol as P
 from .laser import ScanSettings
 from .world import PHYSICS_DT, World
@@ -51,8 +53,13 @@ class Emulator:
 
     def __init__(self, robot="amigobot", count: int = 1, host: str = "127.0.0.1",
                  port: int = 8101, log_path=None, name: str = "appell", log_every: int = 10,
-                 world_map=None, seed: int = 0):
+                 world_map=None, seed: int = 0, view=None):
         self.world = World(robot, count, world_map=world_map, seed=seed)
+        self.latest_scans: dict[int, dict] = {}     # robot -> its last laser scan (the view)
+        self.view = None
+        if view is not None:                        # (host, port) of the live view
+            from .view import View
+            self.view = View(self, *view)
         self.host, self.port, self.count, self.name = host, port, count, name
         self.connections: list[Connection] = []
         self.servers: list[asyncio.base_events.Server] = []
@@ -74,6 +81,8 @@ class Emulator:
         else:
             await self._listen(self.port)
         self._tasks = [asyncio.create_task(self._physics()), asyncio.create_task(self._sips())]
+        if self.view is not None:
+            await self.view.start()
 
     async def _listen(self, first: int) -> None:
         """Robot i on port first + i (all or none: a failure closes what was opened)."""
@@ -109,6 +118,8 @@ class Emulator:
         return [s.sockets[0].getsockname()[1] for s in self.servers]
 
     async def stop(self) -> None:
+        if self.view is not None:
+            await self.view.stop()
         for server in self.servers:
             server.close()
         tasks = [*self._tasks, *self._clients]
@@ -321,7 +332,8 @@ class Emulator:
                 w.time = self.now() - PHYSICS_DT
                 behind = PHYSICS_DT
             # the sonar fires for robots a client listens to (readings nobody gets are waste)
-            w.sensing = {conn.robot for conn in self.connections if conn.open}
+            w.sensing = (None if self.view is not None and self.view.sockets
+                         else {conn.robot for conn in self.connections if conn.open})
             for _ in range(int(behind / PHYSICS_DT)):
                 w.step(PHYSICS_DT)
                 if self.logger is not None:
@@ -363,6 +375,8 @@ class Emulator:
                             w.walls_for(i, laser.spec.max_range), w.map.points,
                             w.point_radius)
         odo = w.robots[i].odometry
+        self.latest_scans[i] = {"start": settings.start, "increment": settings.increment,
+                                "ranges": np.round(ranges, 3).tolist()}
         return P.laser_packets(ranges, settings.extended, (odo.x, odo.y, odo.theta))
 
     def _sip_state(self, i: int) -> P.SipState:
@@ -391,14 +405,14 @@ _INT_COMMANDS = _LASER_COMMANDS | {P.Command.SIM_STAT} | {P.Command.ENABLE, P.Co
 
 async def serve(robot="amigobot", count=1, host="127.0.0.1", port=8101, log_path=None,
                 duration: float | None = None, ready=None, log_every: int = 10,
-                world_map=None, seed: int = 0) -> Emulator:
+                world_map=None, seed: int = 0, view=None) -> Emulator:
     """Run the emulator until cancelled (or for ``duration`` s); ``ready(emulator)`` is
     called once it listens.  ``log_every``: ms between the run log's rows per robot."""
     import sys
     # the log thread holds the GIL for at most 1 ms at a time (default 5 ms): SIPs stay on time
     sys.setswitchinterval(0.001)
     emu = Emulator(robot, count, host, port, log_path, log_every=log_every,
-                   world_map=world_map, seed=seed)
+                   world_map=world_map, seed=seed, view=view)
     await emu.start()
     if ready is not None:
         ready(emu)

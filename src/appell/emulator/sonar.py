@@ -42,6 +42,7 @@ class SonarRing:
         self.next_unit = 0
         self.next_time = phase
         self.pending: list[tuple[int, float]] = []
+        self.latest = [math.nan] * len(spec.units)      # each transducer's last range
         half = spec.beam_width / 2
         self.offsets = np.linspace(-half, half, BEAM_RAYS)
 
@@ -59,7 +60,8 @@ class SonarRing:
             return
         while self.next_time <= now:
             unit = self.next_unit
-            self.pending.append((unit, self.reading(unit, pose, walls, points, radius)))
+            self.latest[unit] = self.reading(unit, pose, walls, points, radius)
+            self.pending.append((unit, self.latest[unit]))
             self.next_unit = (unit + 1) % len(self.spec.units)
             self.next_time += self.spec.cycle
             if len(self.pending) > 4 * len(self.spec.units):   # nobody reads: keep the last

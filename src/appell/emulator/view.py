@@ -1,0 +1,174 @@
+"""The live view: a page on 127.0.0.1 that draws the emulated world as it runs.
+
+``appell emulate --view`` serves, on the emulator's own event loop (aiohttp):
+
+* ``/``: the page (``view/index.html``, shipped in the package: no internet needed);
+* ``/world.json``: what does not move: the map's walls, points and objects, the robot's
+  outline, its sonar transducers and laser, how many robots;
+* ``/ws``: a WebSocket that sends the state ten times a second (:func:`frame`): each
+  robot's true and odometric pose, wheel speeds and their set points, motor torques,
+  stall flags, its latest sonar ranges and laser scan, and the friction-cone use
+  |T| / (mu N) of each wheel, recovered from the model (what only appell has).
+
+The friction forces are recovered in a worker thread, so the SIP clock does not wait
+for them.  Frames are JSON, floats rounded to what a screen shows.
+"""
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+from importlib import resources
+
+import numpy as np
+
+FRAME_PERIOD = 0.1           # s between frames
+MAX_VIEWERS = 16
+
+
+def world_description(emulator) -> dict:
+    """The parts of the world that do not move (SI: m, rad)."""
+    w = emulator.world
+    e = w.emulator
+    m = w.map
+    return {
+        "robot": w.spec.name, "robots": len(w.robots), "map": m.file,
+        "lines": np.round(m.lines, 4).tolist(), "points": np.round(m.points, 4).tolist(),
+        "point_radius": w.point_radius,
+        "cairns": [{"kind": c.kind, "x": c.x, "y": c.y, "theta": c.theta, "label": c.label,
+                    "points": list(c.points)} for c in m.cairns],
+        "outline": np.round(w.outline, 4).tolist(),
+        "sonar": [list(u) for u in e.sonar.units] if e.sonar else [],
+        "sonar_max_range": e.sonar.max_range if e.sonar else 0.0,
+        "laser": ({"x": e.laser.x, "y": e.laser.y, "heading": e.laser.heading,
+                   "max_range": e.laser.max_range} if e.laser else None),
+        "wheels": [c.name for c in w.model.system.contacts],
+    }
+
+
+def _r(v, digits=4):
+    return round(float(v), digits) if math.isfinite(v) else None
+
+
+def frame(emulator, friction_use) -> dict:
+    """The state of every robot now; ``friction_use``: (robots, wheels) or None."""
+    w = emulator.world
+    robots = []
+    for robot in w.robots:
+        i = robot.index
+        x, y, theta = w.true_pose(i)
+        odo, fw = robot.odometry, robot.firmware
+        right, left = w.wheel_speeds(i)
+        sonar = robot.sonar
+        entry = {
+            "pose": [_r(x), _r(y), _r(theta)],
+            "odometry": [_r(odo.x), _r(odo.y), _r(odo.theta)],
+            "wheel_speeds": [_r(right * w.radius), _r(left * w.radius)],
+            "setpoints": [_r(s) for s in fw.wheel_setpoints],
+            "torques": [_r(t) for t in w.tau[i]],
+            "stall": [bool(s) for s in fw.stall],
+            "sonar": ([_r(r, 3) for r in sonar.latest] if sonar is not None else []),
+            "laser": emulator.latest_scans.get(i, []),
+            "collisions": robot.collisions,
+        }
+        if friction_use is not None:
+            entry["friction_use"] = [_r(u, 3) for u in friction_use[i]]
+        robots.append(entry)
+    return {"t": _r(w.time, 3), "robots": robots}
+
+
+def friction_use(world) -> np.ndarray:
+    """|T| / (mu N) of every robot's wheels now (robots, wheels), from the model."""
+    from ..contact import contact_forces
+    from ..simulate.run import SimulationResult
+    cm, n = world.compiled, world.compiled.n
+    X, tau = world.x.copy(), world.tau.copy()
+    motion = SimulationResult(np.arange(len(X), dtype=float), X[:, :n], X[:, n:], tau,
+                              cm.coordinate_names, cm.speed_names, cm.input_names)
+    with np.errstate(all="ignore"):
+        return contact_forces(world.model, cm, motion).friction_use
+
+
+class View:
+    """The view's web server, started on the emulator's running loop."""
+
+    def __init__(self, emulator, host: str = "127.0.0.1", port: int = 8180):
+        self.emulator, self.host, self.port = emulator, host, port
+        self.sockets: set = set()
+        self.runner = None
+        self.task = None
+        self.frames = 0
+
+    async def start(self) -> None:
+        from aiohttp import web
+        app = web.Application()
+        app.router.add_get("/", self._index)
+        app.router.add_get("/world.json", self._world)
+        app.router.add_get("/ws", self._socket)
+        self.runner = web.AppRunner(app, access_log=None)
+        await self.runner.setup()
+        site = web.TCPSite(self.runner, self.host, self.port)
+        await site.start()
+        self.port = site._server.sockets[0].getsockname()[1]
+        self.task = asyncio.create_task(self._broadcast())
+
+    async def stop(self) -> None:
+        if self.task is not None:
+            self.task.cancel()
+            await asyncio.gather(self.task, return_exceptions=True)
+        for ws in list(self.sockets):
+            await ws.close()
+        if self.runner is not None:
+            await self.runner.cleanup()
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.host}:{self.port}/"
+
+    async def _index(self, request):
+        from aiohttp import web
+        page = (resources.files("appell.emulator") / "view" / "index.html").read_text(
+            encoding="utf-8")
+        return web.Response(text=page, content_type="text/html")
+
+    async def _world(self, request):
+        from aiohttp import web
+        return web.json_response(world_description(self.emulator))
+
+    async def _socket(self, request):
+        from aiohttp import web
+        if len(self.sockets) >= MAX_VIEWERS:
+            raise web.HTTPServiceUnavailable(text="too many viewers")
+        ws = web.WebSocketResponse(heartbeat=10.0, max_msg_size=4096)
+        await ws.prepare(request)
+        self.sockets.add(ws)
+        try:
+            async for _ in ws:               # the page sends nothing that matters
+                pass
+        finally:
+            self.sockets.discard(ws)
+        return ws
+
+    async def _broadcast(self) -> None:
+        loop = asyncio.get_running_loop()
+        use = None
+        pending = None
+        while True:
+            await asyncio.sleep(FRAME_PERIOD)
+            if not self.sockets:
+                continue
+            if pending is None or pending.done():
+                if pending is not None:
+                    try:
+                        use = pending.result()
+                    except Exception:              # a frame without it, not a crash
+                        use = None
+                pending = loop.run_in_executor(None, friction_use, self.emulator.world)
+            text = json.dumps(frame(self.emulator, use), separators=(",", ":"))
+            self.frames += 1
+            for ws in list(self.sockets):
+                if not ws.closed:
+                    try:
+                        await ws.send_str(text)
+                    except (ConnectionError, RuntimeError):     # it went away meanwhile
+                        self.sockets.discard(ws)
