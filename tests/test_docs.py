@@ -60,6 +60,8 @@ def shell_commands(text: str) -> list[str]:
             line = re.sub(pattern, small, line)
         if line.split()[:2] == ["appell", "emulate"]:
             line = re.sub(r"--port \d+", "", line) + " --duration 1 --port 0"
+            if "--view" in line.split():
+                line += " --view-port 0"
         out.append(line)
     return out
 

@@ -1021,8 +1021,11 @@ def test_the_live_view_serves_the_page_the_world_and_the_state():
                     with emu.client(0) as c:
                         c.connect_robot()
                         c.sim_set_pose(2000, 500, 90)
-                        for _ in range(30):
+                        for _ in range(600):          # the friction use takes seconds
                             frames.append(json.loads((await ws.receive(timeout=3)).data))
+                            if len(frames) > 10 and frames[-1]["robots"][0].get(
+                                    "friction_use"):
+                                break
             return page, world, frames
 
         page, world, frames = asyncio.run(look())

@@ -105,12 +105,16 @@ class View:
         app.router.add_get("/", self._index)
         app.router.add_get("/world.json", self._world)
         app.router.add_get("/ws", self._socket)
+        app.router.add_get("/favicon.ico", lambda request: web.Response(status=204))
         self.runner = web.AppRunner(app, access_log=None)
         await self.runner.setup()
         site = web.TCPSite(self.runner, self.host, self.port)
         await site.start()
         self.port = site._server.sockets[0].getsockname()[1]
         self.task = asyncio.create_task(self._broadcast())
+        # the friction equations take a few seconds to build: in the background, now
+        from ..contact.report import _functions
+        asyncio.get_running_loop().run_in_executor(None, _functions, self.emulator.world.model)
 
     async def stop(self) -> None:
         if self.task is not None:
