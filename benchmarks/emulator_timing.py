@@ -1,7 +1,7 @@
 """SIP timing of ``appell emulate`` with 10 robots, and the real-time factor of its model.
 
     python benchmarks/emulator_timing.py [--seconds 30] [--robots 10] [--ticks 20000] [--log]
-                                         [--map office]
+                                         [--map office] [--view]
 
 1. Starts ``python -m appell.cli emulate --robots N --port P --quiet`` (a subprocess on
    free successive ports), connects one client per robot (the independent protocol
@@ -18,7 +18,8 @@
    (and with the run log's per-tick bookkeeping and flushes, as ``--log`` adds them).
    ``--map``: the emulator runs in that map with its sonar on, and the real-time factor
    is also measured with the world on (the map's collisions, every robot's sonar), in
-   the same run as without it.
+   the same run as without it.  ``--view``: the emulator also serves its live view, and a
+   viewer (a WebSocket client in a thread of this process) takes every frame meanwhile.
 
 The numbers depend on the machine and its load; the load average is printed with them.
 """
@@ -41,9 +42,30 @@ SIP_PERIOD = 0.1
 
 
 def start_emulator(robots: int, log=None, timeout: float = 120.0,
-                   world_map=None) -> A.EmulatorProcess:
-    extra = ["--map", world_map] if world_map else []
+                   world_map=None, view: bool = False) -> A.EmulatorProcess:
+    extra = (["--map", world_map] if world_map else []) + (
+        ["--view", "--view-port", "0"] if view else [])
     return A.EmulatorProcess(robots=robots, log=log, startup_timeout=timeout, extra=extra)
+
+
+def watch(url: str, stop, frames: list) -> None:
+    """A viewer: take the live view's WebSocket frames until ``stop`` is set."""
+    import asyncio
+
+    import aiohttp
+
+    async def run():
+        async with aiohttp.ClientSession() as session:
+            async with session.ws_connect(url + "ws") as ws:
+                while not stop.is_set():
+                    try:
+                        msg = await ws.receive(timeout=0.5)
+                    except asyncio.TimeoutError:
+                        continue
+                    if msg.type != aiohttp.WSMsgType.TEXT:
+                        break
+                    frames.append(len(msg.data))
+    asyncio.run(run())
 
 
 def _recv_packet(sock: socket.socket, parser: A.FrameParser, pending: list,
@@ -110,14 +132,24 @@ def jitter_row(label: str, sips: int, intervals: list[float]) -> str:
             f"{A.percentile(dev, 99):.3f} | {max(dev):.3f} | {max(intervals) * 1000:.1f} |")
 
 
-def sip_timing(robots: int, seconds: float, log=None, world_map=None) -> tuple[str, float]:
-    emu = start_emulator(robots, log, world_map=world_map)
-    socks = []
+def sip_timing(robots: int, seconds: float, log=None, world_map=None,
+               view: bool = False) -> tuple[str, float]:
+    import re
+    import threading
+    emu = start_emulator(robots, log, world_map=world_map, view=view)
+    socks, frames, stop, viewer = [], [], threading.Event(), None
     try:
+        if view:
+            url = re.search(r"(http://\S+/)", emu.lines.get(timeout=10)).group(1)
+            viewer = threading.Thread(target=watch, args=(url, stop, frames), daemon=True)
+            viewer.start()
         socks = [open_robot(emu.host, p) for p in emu.ports]
         times = collect(socks, seconds)
         alive = emu.alive()
     finally:
+        stop.set()
+        if viewer is not None:
+            viewer.join(5)
         for sock, _ in socks:
             try:
                 sock.setblocking(True)
@@ -137,6 +169,10 @@ def sip_timing(robots: int, seconds: float, log=None, world_map=None) -> tuple[s
         pooled += iv
         lines.append(jitter_row(str(i), len(ts), iv))
     lines.append(jitter_row("**all**", sum(map(len, times)), pooled))
+    if view:
+        lines += ["", f"The viewer took {len(frames)} frames of the live view "
+                  f"({len(frames) / (seconds + 1):.1f} per s, {sum(frames) / max(len(frames), 1):.0f} "
+                  "bytes each) meanwhile."]
     silent = [i for i, ts in enumerate(times) if not ts]
     if silent:
         lines += ["", f"robots without any SIP after OPEN: {silent}"]
@@ -212,6 +248,7 @@ def main(argv=None) -> int:
     ap.add_argument("--log", action="store_true",
                     help="run the emulator with its run log (to a temporary file)")
     ap.add_argument("--map", help="run the emulator in this map (a shipped name or a file)")
+    ap.add_argument("--view", action="store_true", help="serve the live view, and watch it")
     args = ap.parse_args(argv)
     load = os.getloadavg()
     print(f"# appell emulator timing\n\n{os.cpu_count()} CPUs, load average "
@@ -219,7 +256,7 @@ def main(argv=None) -> int:
     if not args.no_sips:
         with tempfile.TemporaryDirectory() as tmp:
             log = Path(tmp) / "run.csv" if args.log else None
-            table, _ = sip_timing(args.robots, args.seconds, log, args.map)
+            table, _ = sip_timing(args.robots, args.seconds, log, args.map, args.view)
         print(table + "\n")
     print(real_time_factor(sorted({1, args.robots}), args.ticks, args.map))
     return 0

@@ -569,23 +569,25 @@ def test_vel_and_head_together_drive_and_turn(robot):
     wait_stopped(c)
 
 
-def test_rvel_0_then_move_goes_the_whole_distance(robot):
+@pytest.mark.parametrize("rotation", ["RVEL 0", "HEAD 45"])
+def test_move_goes_the_whole_distance_beside_a_rotation_command(robot, rotation):
+    """MOVE 500 with RVEL 0 before it (it used to stop after 8 mm) or HEAD 45 after it
+    (it used to move 0 mm): 0.5 m, straight or along an arc that ends at 45 degrees."""
     c = robot
     start = c.latest_sip()
-    c.rvel(0)
-    c.move(500)
+    if rotation == "RVEL 0":
+        c.rvel(0)
+        c.move(500)
+    else:
+        c.move(500)
+        c.head(45)
     s = c.wait_sip(lambda s: s.t - start.t > 1.0 and s.id == A.SIP_STOPPED, 8.0, pulse=True)
-    assert abs(math.hypot(s.x - start.x, s.y - start.y) - 0.5) < 0.015
-
-
-def test_move_and_head_together(robot):
-    c = robot
-    start = c.latest_sip()
-    c.move(500)
-    c.head(45)
-    s = c.wait_sip(lambda s: s.t - start.t > 1.0 and s.id == A.SIP_STOPPED, 8.0, pulse=True)
-    assert math.hypot(s.x - start.x, s.y - start.y) > 0.4       # an arc, 0.5 m long
-    assert abs(math.degrees(angle_diff(s.theta, math.radians(45)))) < 2
+    moved = math.hypot(s.x - start.x, s.y - start.y)
+    if rotation == "RVEL 0":
+        assert abs(moved - 0.5) < 0.015
+    else:
+        assert moved > 0.4                                        # the chord of the arc
+        assert abs(math.degrees(angle_diff(s.theta, math.radians(45)))) < 2
 
 
 def test_a_pioneer_announces_itself_as_one():

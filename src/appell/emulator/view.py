@@ -10,8 +10,8 @@
   stall flags, its latest sonar ranges and laser scan, and the friction-cone use
   |T| / (mu N) of each wheel, recovered from the model (what only appell has).
 
-The friction forces are recovered in a worker thread, so the SIP clock does not wait
-for them.  Frames are JSON, floats rounded to what a screen shows.
+The friction forces are recovered in a worker thread, twice a second, so the SIP clock
+does not wait for them.  Frames are JSON, floats rounded to what a screen shows.
 """
 from __future__ import annotations
 
@@ -23,6 +23,9 @@ from importlib import resources
 import numpy as np
 
 FRAME_PERIOD = 0.1           # s between frames
+#: frames between two recoveries of the friction forces (a worker thread that holds the
+#: GIL for about 2 ms with 10 robots: more often and the SIP clock feels it)
+FRICTION_EVERY = 5
 MAX_VIEWERS = 16
 
 
@@ -161,7 +164,7 @@ class View:
             await asyncio.sleep(FRAME_PERIOD)
             if not self.sockets:
                 continue
-            if pending is None or pending.done():
+            if pending is None or pending.done() and self.frames % FRICTION_EVERY == 0:
                 if pending is not None:
                     try:
                         use = pending.result()
