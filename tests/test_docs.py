@@ -9,7 +9,8 @@ files the documents assume a user has: ``robots/my_robot.toml`` and ``robots/my.
   and must exit 0 with no traceback or warning; a ``> FILE`` redirection is honoured.
   The install lines (``python3 -m venv ...``) are what CI itself runs, so they are not
   run again here.  Long documented sizes are made small (:data:`SMALLER`), and
-  ``appell emulate`` gets ``--duration 1 --port 0`` (a free port, one second).
+  ``appell emulate`` gets ``--duration 1 --port 0`` (a free port, one second), as
+  ``appell replay`` gets ``--duration 1 --view-port 0``.
 * ``python`` blocks run as written.
 """
 from __future__ import annotations
@@ -62,6 +63,8 @@ def shell_commands(text: str) -> list[str]:
             line = re.sub(r"--port \d+", "", line) + " --duration 1 --port 0"
             if "--view" in line.split():
                 line += " --view-port 0"
+        if line.split()[:2] == ["appell", "replay"]:
+            line += " --duration 1 --view-port 0"
         out.append(line)
     return out
 

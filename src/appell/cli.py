@@ -82,7 +82,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="how many robots (default 1, at most 100)")
     e.add_argument("--log", metavar="CSV", help="CSV of commanded and actual wheel speeds, "
                    "torques, pose and recovered friction forces (written when the emulator "
-                   "stops; 20-50 MB per robot-hour at the default rate)")
+                   "stops; 25-65 MB per robot-hour at the default rate)")
     e.add_argument("--log-every", type=integer(1, 60_000), default=10, metavar="MS",
                    help="milliseconds between the log's rows of each robot (default 10)")
     e.add_argument("--map", metavar="FILE.map", help="an ARIA map: its lines and points are "
@@ -95,6 +95,16 @@ def _parser() -> argparse.ArgumentParser:
                    help="port of the live view (default 8180; 0: any free port)")
     e.add_argument("--duration", type=TIME, help="stop after this many seconds")
     e.add_argument("--quiet", action="store_true", help="do not log client events")
+    r = sub.add_parser("replay", help="play a run log (appell emulate --log) back in the "
+                       "live view")
+    r.add_argument("log", metavar="LOG.csv", help="the run log")
+    _robot(r)
+    r.add_argument("--map", metavar="FILE.map", help="the map the run had (or a shipped one)")
+    r.add_argument("--view-port", type=integer(0, 65535), default=8180,
+                   help="port of the view on 127.0.0.1 (default 8180; 0: any free port)")
+    r.add_argument("--speed", type=positive_at_most(1000, "x"), default=1.0,
+                   help="times the recorded speed (default 1)")
+    r.add_argument("--duration", type=TIME, help="stop after this many seconds")
     sub.add_parser("robots", help="list the built-in robots")
     p.subcommands = dict(sub.choices)
     return p
@@ -339,6 +349,43 @@ def _emulate(args) -> int:
     return 0
 
 
+def _replay(args) -> int:
+    import asyncio
+    import signal
+
+    from . import load_robot
+    from .emulator.replay import ReplaySource
+    from .emulator.view import View
+    world_map = None
+    if args.map is not None:
+        from .emulator.maps import load_map
+        world_map = load_map(args.map)
+    source = ReplaySource(args.log, load_robot(args.robot), world_map, args.speed)
+
+    async def run():
+        asyncio.get_running_loop().add_signal_handler(signal.SIGTERM,
+                                                      asyncio.current_task().cancel)
+        view = View(source, "127.0.0.1", args.view_port)
+        await view.start()
+        print(f"appell replay: {source.count} robot(s), {source.t1 - source.t0:.1f} s of "
+              f"{args.log}, on {view.url}", flush=True)
+        try:
+            if args.duration is None:
+                await asyncio.Event().wait()
+            else:
+                await asyncio.sleep(args.duration)
+        finally:
+            await view.stop()
+    try:
+        asyncio.run(run())
+    except asyncio.CancelledError:
+        print("appell replay: stopped", file=sys.stderr)
+    except OSError as exc:
+        raise AppellError(f"cannot serve the view on 127.0.0.1:{args.view_port}: "
+                          f"{exc.strerror or exc}") from None
+    return 0
+
+
 def _robots(args) -> int:
     from .robots import builtin_robots, load_robot
     for name in builtin_robots():
@@ -375,7 +422,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         commands = {"derive": _derive, "verify": _verify, "simulate": _simulate,
                     "inverse": _inverse, "track": _track, "study": _study, "emulate": _emulate,
-                    "robots": _robots}
+                    "replay": _replay, "robots": _robots}
         import numpy as np
         with np.errstate(all="ignore"):     # results are checked for being finite instead
             return commands[args.command](args)

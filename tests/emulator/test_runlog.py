@@ -69,14 +69,14 @@ def test_rows_every_n_ms_short_numbers(world_factory, tmp_path, every):
 
 
 def test_size_per_robot_hour_as_documented(world_factory, tmp_path):
-    """The module docstring: 20-50 MB per robot-hour at 10 ms (one robot idle, one moving)."""
+    """The module docstring: 25-65 MB per robot-hour at 10 ms (one robot idle, one moving)."""
     world = world_factory(2)
     path = tmp_path / "run.csv"
     rows = _run(world, path, EVERY, 1000)
     header_bytes = len(",".join(rows[0])) + 2
     per_row = (path.stat().st_size - header_bytes) / (len(rows) - 1)
     per_hour_mb = per_row * 3600 * 1000 / EVERY / 1e6
-    assert 20 < per_hour_mb < 50, (per_row, per_hour_mb)
+    assert 25 < per_hour_mb < 65, (per_row, per_hour_mb)
 
 
 @pytest.mark.parametrize("every", [0, -10, 2.5, True, "10"])

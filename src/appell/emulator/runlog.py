@@ -10,13 +10,16 @@ work runs in a thread of its own, so the event loop (physics, SIPs) does not wai
 
 Numbers are written with 6 significant digits (``%.6g``), magnitudes below 1e-9 (in SI
 units: a nanometre per second, a nanonewton) as ``0``, and the time ``t`` in seconds to
-the millisecond.  A row of the AmigoBot takes 60 bytes standing still and 130-140 bytes
-moving, so the log grows by 20-50 MB per robot-hour at the default 10 ms (100 rows per second), 2-5 MB at
-``every=100`` and 0.2-0.5 MB at ``every=1000``; idle robots are logged like moving ones.
+the millisecond.  The last columns are each sonar transducer's latest range (max range
+before its first reading), which a replay draws (``appell replay``).  A row of the
+AmigoBot takes about 150 bytes on average, one robot standing and one moving (measured by
+tests/emulator/test_runlog.py), so the log grows by 25-65 MB per robot-hour at the default 10 ms (100 rows per second), 2.5-6.5 MB at
+``every=100`` and 0.25-0.65 MB at ``every=1000``; idle robots are logged like moving ones.
 """
 from __future__ import annotations
 
 import csv
+import math
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -53,11 +56,16 @@ class RunLog:
         self.out = csv.writer(self.file)
         cm = world.compiled
         self.wheels = [c.name for c in world.model.system.contacts]
+        sonar = world.emulator.sonar
+        # each transducer's latest range, for a replay (no reading yet: max range)
+        self.sonar_units = len(sonar.units) if sonar is not None else 0
+        self.sonar_none = sonar.max_range if sonar is not None else 0.0
         self.out.writerow(["t", "robot", "cmd_right_m_s", "cmd_left_m_s", "right_m_s",
                            "left_m_s", *cm.input_names, "x_m", "y_m", "beta_rad",
                            "odometry_x_m", "odometry_y_m", "odometry_theta_rad",
                            *[f"{k}_{w}_N" for w in self.wheels for k in ("T", "T0")],
-                           *[f"N_{s.name}_N" for s in world.model.system.supports]])
+                           *[f"N_{s.name}_N" for s in world.model.system.supports],
+                           *[f"sonar_{n}_m" for n in range(self.sonar_units)]])
         self.every = every
         self.block = max(1, BLOCK_TICKS // self.every)
         self.rows = [[] for _ in world.robots]
@@ -74,8 +82,9 @@ class RunLog:
         for robot in w.robots:
             i = robot.index
             fw, odo = robot.firmware, robot.odometry
+            sonar = tuple(robot.sonar.latest) if robot.sonar is not None else ()
             self.rows[i].append((w.time, *fw.wheel_setpoints, w.x[i].copy(), w.tau[i].copy(),
-                                 (odo.x, odo.y, odo.theta)))
+                                 (odo.x, odo.y, odo.theta), sonar))
         if len(self.rows[0]) >= self.block:
             self.flush()
 
@@ -102,8 +111,9 @@ class RunLog:
                 x = row[3]
                 friction = [v for j in range(len(self.wheels))
                             for v in (forces.longitudinal[k, j], forces.lateral[k, j])]
+                sonar = [v if math.isfinite(v) else self.sonar_none for v in row[6]]
                 values = [row[1], row[2], x[n] * r, x[n + 1] * r, *row[4], *x[w.pose],
-                          *row[5], *friction, *forces.normal[k]]
+                          *row[5], *friction, *forces.normal[k], *sonar]
                 self.out.writerow([f"{row[0]:.3f}", i, *map(number, values)])
         self.file.flush()
 

@@ -57,9 +57,10 @@ class Emulator:
         self.world = World(robot, count, world_map=world_map, seed=seed)
         self.latest_scans: dict[int, dict] = {}     # robot -> its last laser scan (the view)
         self.view = None
+        self.watched = False                        # someone looks at the live view
         if view is not None:                        # (host, port) of the live view
-            from .view import View
-            self.view = View(self, *view)
+            from .view import EmulatorSource, View
+            self.view = View(EmulatorSource(self), *view)
         self.host, self.port, self.count, self.name = host, port, count, name
         self.connections: list[Connection] = []
         self.servers: list[asyncio.base_events.Server] = []
@@ -332,7 +333,7 @@ class Emulator:
                 w.time = self.now() - PHYSICS_DT
                 behind = PHYSICS_DT
             # the sonar fires for robots a client listens to (readings nobody gets are waste)
-            w.sensing = (None if self.view is not None and self.view.sockets
+            w.sensing = (None if self.watched
                          else {conn.robot for conn in self.connections if conn.open})
             for _ in range(int(behind / PHYSICS_DT)):
                 w.step(PHYSICS_DT)

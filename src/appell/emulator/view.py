@@ -92,11 +92,47 @@ def friction_use(world) -> np.ndarray:
         return contact_forces(world.model, cm, motion).friction_use
 
 
-class View:
-    """The view's web server, started on the emulator's running loop."""
+class EmulatorSource:
+    """What the view shows of a running emulator: its world, its state now."""
 
-    def __init__(self, emulator, host: str = "127.0.0.1", port: int = 8180):
-        self.emulator, self.host, self.port = emulator, host, port
+    def __init__(self, emulator):
+        self.emulator = emulator
+        self.use = None
+        self.pending = None
+        self.count = 0
+
+    def start(self, loop) -> None:
+        # the friction equations take a few seconds to build: in the background, now
+        from ..contact.report import _functions
+        loop.run_in_executor(None, _functions, self.emulator.world.model)
+
+    def describe(self) -> dict:
+        return world_description(self.emulator)
+
+    def frame(self, loop) -> dict:
+        """The state now, with the friction-cone use of the last recovery (started in a
+        worker thread every FRICTION_EVERY frames)."""
+        self.count += 1
+        if self.pending is None or self.pending.done() and self.count % FRICTION_EVERY == 0:
+            if self.pending is not None:
+                try:
+                    self.use = self.pending.result()
+                except Exception:                  # a frame without it, not a crash
+                    self.use = None
+            self.pending = loop.run_in_executor(None, friction_use, self.emulator.world)
+        return frame(self.emulator, self.use)
+
+    def watched(self, on: bool) -> None:
+        """While someone watches, every robot's sonar fires."""
+        self.emulator.watched = on
+
+
+class View:
+    """The view's web server on the running loop; ``source`` gives what it shows
+    (:class:`EmulatorSource`, or a replay's)."""
+
+    def __init__(self, source, host: str = "127.0.0.1", port: int = 8180):
+        self.source, self.host, self.port = source, host, port
         self.sockets: set = set()
         self.runner = None
         self.task = None
@@ -108,16 +144,15 @@ class View:
         app.router.add_get("/", self._index)
         app.router.add_get("/world.json", self._world)
         app.router.add_get("/ws", self._socket)
-        app.router.add_get("/favicon.ico", lambda request: web.Response(status=204))
+        app.router.add_get("/favicon.ico", self._no_icon)
         self.runner = web.AppRunner(app, access_log=None)
         await self.runner.setup()
         site = web.TCPSite(self.runner, self.host, self.port)
         await site.start()
         self.port = site._server.sockets[0].getsockname()[1]
         self.task = asyncio.create_task(self._broadcast())
-        # the friction equations take a few seconds to build: in the background, now
-        from ..contact.report import _functions
-        asyncio.get_running_loop().run_in_executor(None, _functions, self.emulator.world.model)
+        if hasattr(self.source, "start"):
+            self.source.start(asyncio.get_running_loop())
 
     async def stop(self) -> None:
         if self.task is not None:
@@ -138,9 +173,13 @@ class View:
             encoding="utf-8")
         return web.Response(text=page, content_type="text/html")
 
+    async def _no_icon(self, request):
+        from aiohttp import web
+        return web.Response(status=204)
+
     async def _world(self, request):
         from aiohttp import web
-        return web.json_response(world_description(self.emulator))
+        return web.json_response(self.source.describe())
 
     async def _socket(self, request):
         from aiohttp import web
@@ -158,20 +197,13 @@ class View:
 
     async def _broadcast(self) -> None:
         loop = asyncio.get_running_loop()
-        use = None
-        pending = None
         while True:
             await asyncio.sleep(FRAME_PERIOD)
+            if hasattr(self.source, "watched"):
+                self.source.watched(bool(self.sockets))
             if not self.sockets:
                 continue
-            if pending is None or pending.done() and self.frames % FRICTION_EVERY == 0:
-                if pending is not None:
-                    try:
-                        use = pending.result()
-                    except Exception:              # a frame without it, not a crash
-                        use = None
-                pending = loop.run_in_executor(None, friction_use, self.emulator.world)
-            text = json.dumps(frame(self.emulator, use), separators=(",", ":"))
+            text = json.dumps(self.source.frame(loop), separators=(",", ":"))
             self.frames += 1
             for ws in list(self.sockets):
                 if not ws.closed:
