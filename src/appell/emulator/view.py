@@ -10,7 +10,7 @@
   stall flags, its latest sonar ranges and laser scan, and the friction-cone use
   |T| / (mu N) of each wheel, recovered from the model (what only appell has).
 
-The friction forces are recovered in a worker thread, twice a second, so the SIP clock
+The friction forces are recovered in a worker thread, once a second, so the SIP clock
 does not wait for them.  Frames are JSON, floats rounded to what a screen shows.
 """
 from __future__ import annotations
@@ -25,7 +25,7 @@ import numpy as np
 FRAME_PERIOD = 0.1           # s between frames
 #: frames between two recoveries of the friction forces (a worker thread that holds the
 #: GIL for about 2 ms with 10 robots: more often and the SIP clock feels it)
-FRICTION_EVERY = 5
+FRICTION_EVERY = 10
 MAX_VIEWERS = 16
 
 
@@ -108,6 +108,10 @@ class EmulatorSource:
 
     def describe(self) -> dict:
         return world_description(self.emulator)
+
+    def clock(self) -> float:
+        """The emulator's clock, on which its SIPs fall every 100 ms."""
+        return self.emulator.now()
 
     def frame(self, loop) -> dict:
         """The state now, with the friction-cone use of the last recovery (started in a
@@ -197,8 +201,13 @@ class View:
 
     async def _broadcast(self) -> None:
         loop = asyncio.get_running_loop()
+        clock = getattr(self.source, "clock", None)
         while True:
-            await asyncio.sleep(FRAME_PERIOD)
+            if clock is None:
+                await asyncio.sleep(FRAME_PERIOD)
+            else:       # halfway between two SIPs, so that a frame never delays one
+                now = clock()
+                await asyncio.sleep((math.floor(now / FRAME_PERIOD) + 1.5) * FRAME_PERIOD - now)
             if hasattr(self.source, "watched"):
                 self.source.watched(bool(self.sockets))
             if not self.sockets:
