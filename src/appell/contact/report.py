@@ -43,11 +43,8 @@ class ContactForces:
 
     @property
     def friction_use(self) -> np.ndarray:
-        """(N, wheels) |T| / (mu N); NaN where mu is not given, inf where N <= 0."""
-        mag = np.hypot(self.longitudinal, self.lateral)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            use = mag / (self.mu * self.wheel_normal)
-        return np.where(self.wheel_normal > 0, use, np.inf)
+        """(N, wheels) |T| / (mu N): :func:`friction_use`."""
+        return friction_use(self.longitudinal, self.lateral, self.wheel_normal, self.mu)
 
     def to_csv(self, path) -> None:
         cols = ["t"] + [f"{k}_{w}" for w in self.wheels for k in ("T", "T0")]
@@ -107,6 +104,15 @@ def contact_forces(model, compiled, motion, load_transfer: bool = True) -> Conta
         indeterminate=tuple(indeterminate_combinations(A0, eqs.names)),
         determined=tuple(bool(d) for d in determined(A0)), friction_names=eqs.names,
         residual=float(residual.max(initial=0.0)))
+
+
+def friction_use(longitudinal, lateral, normal, mu) -> np.ndarray:
+    """|T| / (mu N) of each wheel, T = (longitudinal, lateral): the share of its friction
+    cone a wheel uses; NaN where mu is not given, inf where N <= 0."""
+    mag = np.hypot(longitudinal, lateral)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        use = mag / (mu * normal)
+    return np.where(normal > 0, use, np.inf)
 
 
 @lru_cache(maxsize=16)

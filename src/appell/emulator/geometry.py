@@ -74,16 +74,18 @@ def near(segments, center, reach: float) -> np.ndarray:
 
 
 def placed(outline, pose) -> np.ndarray:
-    """The outline's vertices (K, 2), given in the robot's frame, at pose (x, y, theta)."""
-    x, y, theta = pose
+    """The outline's vertices (K, 2), given in the robot's frame, at pose (x, y, theta);
+    for poses (N, 3), every robot's at once: (N, K, 2)."""
+    pose = np.asarray(pose, dtype=float)
+    x, y, theta = (pose[..., k, None] for k in range(3))
     c, s = np.cos(theta), np.sin(theta)
-    return np.column_stack([x + c * outline[:, 0] - s * outline[:, 1],
-                            y + s * outline[:, 0] + c * outline[:, 1]])
+    return np.stack([x + c * outline[:, 0] - s * outline[:, 1],
+                     y + s * outline[:, 0] + c * outline[:, 1]], axis=-1)
 
 
 def edges(polygon) -> np.ndarray:
-    """The closed polygon's edges as segments: (K, 4)."""
-    return np.hstack([polygon, np.roll(polygon, -1, axis=0)])
+    """The closed polygon's edges as segments: (K, 4); for polygons (N, K, 2), (N, K, 4)."""
+    return np.concatenate([polygon, np.roll(polygon, -1, axis=-2)], axis=-1)
 
 
 def segments_cross(first, second) -> bool:

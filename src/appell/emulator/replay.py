@@ -16,8 +16,8 @@ import time
 
 import numpy as np
 
+from ..contact.report import friction_use
 from ..errors import AppellError
-from ..robots.aria import emulator_of
 from ..tables import read_table
 
 MAX_ROBOTS = 100
@@ -72,20 +72,11 @@ class ReplaySource:
         return np.array(out)
 
     def describe(self) -> dict:
-        e = emulator_of(self.spec)
-        m = self.map
-        return {
-            "robot": self.spec.name, "robots": self.count, "map": m.file,
-            "replay": self.file, "lines": np.round(m.lines, 4).tolist(),
-            "points": np.round(m.points, 4).tolist(), "point_radius": m.resolution / 2,
-            "cairns": [{"kind": c.kind, "x": c.x, "y": c.y, "theta": c.theta,
-                        "label": c.label, "points": list(c.points)} for c in m.cairns],
-            "outline": [list(v) for v in e.outline] or [[0.2, 0.15], [-0.2, 0.15],
-                                                         [-0.2, -0.15], [0.2, -0.15]],
-            "sonar": [list(u) for u in e.sonar.units] if e.sonar and self.sonar else [],
-            "sonar_max_range": e.sonar.max_range if e.sonar else 0.0, "laser": None,
-            "wheels": self.wheels,
-        }
+        from .view import description
+        out = description(self.spec, self.map, self.count, self.wheels,
+                          sonar=bool(self.sonar), laser=False)
+        out["replay"] = self.file
+        return out
 
     def time_now(self) -> float:
         """The log time to show: from its start, ``speed`` times the wall clock, looping."""
@@ -101,11 +92,8 @@ class ReplaySource:
         for rows in self.rows:
             k = max(0, min(len(rows) - 1, int(np.searchsorted(rows[:, 0], t, "right")) - 1))
             row = rows[k]
-            T = np.array([math.hypot(row[c[f"T_{w}_N"]], row[c[f"T0_{w}_N"]])
-                          for w in self.wheels])
-            N = np.array([row[c[f"N_{w}_N"]] for w in self.wheels])
-            with np.errstate(all="ignore"):
-                use = T / (self.mu * N)
+            use = friction_use(*(np.array([row[c[f"{k}_{w}_N"]] for w in self.wheels])
+                                 for k in ("T", "T0", "N")), self.mu)
             robots.append({
                 "pose": [round(float(row[c[n]]), 4) for n in POSE],
                 "odometry": [round(float(row[c[n]]), 4) for n in ODOMETRY],

@@ -22,6 +22,8 @@ from importlib import resources
 
 import numpy as np
 
+from ..robots.aria import emulator_of
+
 FRAME_PERIOD = 0.1           # s between frames
 #: frames between two recoveries of the friction forces (a worker thread that holds the
 #: GIL for about 2 ms with 10 robots: more often and the SIP clock feels it)
@@ -29,24 +31,32 @@ FRICTION_EVERY = 10
 MAX_VIEWERS = 16
 
 
-def world_description(emulator) -> dict:
-    """The parts of the world that do not move (SI: m, rad)."""
-    w = emulator.world
-    e = w.emulator
-    m = w.map
+def description(spec, world_map, robots: int, wheels, sonar: bool = True,
+                laser: bool = True) -> dict:
+    """What the view draws and does not move (SI: m, rad): the map's walls, points and
+    objects, the robot's outline, its sonar transducers and laser (``sonar``, ``laser``:
+    whether the frames carry their readings), how many robots, the wheels' names."""
+    from ..robots.aria import outline_of
+    e, m = emulator_of(spec), world_map
     return {
-        "robot": w.spec.name, "robots": len(w.robots), "map": m.file,
+        "robot": spec.name, "robots": robots, "map": m.file,
         "lines": np.round(m.lines, 4).tolist(), "points": np.round(m.points, 4).tolist(),
-        "point_radius": w.point_radius,
+        "point_radius": m.resolution / 2,
         "cairns": [{"kind": c.kind, "x": c.x, "y": c.y, "theta": c.theta, "label": c.label,
                     "points": list(c.points)} for c in m.cairns],
-        "outline": np.round(w.outline, 4).tolist(),
-        "sonar": [list(u) for u in e.sonar.units] if e.sonar else [],
+        "outline": np.round(outline_of(spec), 4).tolist(),
+        "sonar": [list(u) for u in e.sonar.units] if e.sonar and sonar else [],
         "sonar_max_range": e.sonar.max_range if e.sonar else 0.0,
         "laser": ({"x": e.laser.x, "y": e.laser.y, "heading": e.laser.heading,
-                   "max_range": e.laser.max_range} if e.laser else None),
-        "wheels": [c.name for c in w.model.system.contacts],
+                   "max_range": e.laser.max_range} if e.laser and laser else None),
+        "wheels": list(wheels),
     }
+
+
+def world_description(emulator) -> dict:
+    """The running emulator's :func:`description`."""
+    w = emulator.world
+    return description(w.spec, w.map, len(w.robots), [c.name for c in w.model.system.contacts])
 
 
 def _r(v, digits=4):
@@ -153,7 +163,7 @@ class View:
         await self.runner.setup()
         site = web.TCPSite(self.runner, self.host, self.port)
         await site.start()
-        self.port = site._server.sockets[0].getsockname()[1]
+        self.port = self.runner.addresses[0][1]          # the one bound (port 0: any)
         self.task = asyncio.create_task(self._broadcast())
         if hasattr(self.source, "start"):
             self.source.start(asyncio.get_running_loop())

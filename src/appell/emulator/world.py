@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import AppellError
-from ..robots.aria import emulator_of
+from ..robots.aria import emulator_of, outline_of
 from . import geometry as G
 from .firmware import Firmware, Limits, Odometry
 from .laser import Laser
@@ -73,7 +73,7 @@ class World:
         self.status = np.zeros(count, dtype=np.int32)
         self.time = 0.0
         self.map = world_map if world_map is not None else empty_map()
-        self.outline = np.array(self.emulator.outline or self._default_outline(spec))
+        self.outline = np.array(outline_of(spec))
         self.reach = float(np.hypot(*self.outline.T).max())     # outline's bounding circle
         self.point_radius = self.map.resolution / 2
         self._nearby: list = [None] * count                     # walls near each robot
@@ -108,22 +108,6 @@ class World:
         k = (i - len(starts) + 1) * 0.8
         return x - k * math.cos(theta), y - k * math.sin(theta), theta
 
-    def _default_outline(self, spec) -> list[tuple[float, float]]:
-        """Without an outline in the robot file: the rectangle around its wheels."""
-        values = {par.symbol: par.value for par in spec.parameters.values()}
-        xs, ys = [], []
-        for w in spec.wheels:
-            x, y = (float(c.xreplace(values)) for c in w.position)
-            r = float(w.radius.xreplace(values))
-            xs += [x - r, x + r]
-            ys += [y - r / 2, y + r / 2]
-        for c in spec.passive_castors:
-            x, y = (float(v.xreplace(values)) for v in c.position)
-            xs.append(x)
-            ys.append(y)
-        x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
-        return [(x1, y1), (x0, y1), (x0, y0), (x1, y0)]
-
     def _limits(self) -> Limits:
         """The firmware's limits at the start of a session: the robot file's [emulator]."""
         e = self.emulator
@@ -136,7 +120,7 @@ class World:
     def _geometry(spec) -> tuple[float, float]:
         """Wheel radius and half-track from the two driven wheels' positions."""
         driven = [w for w in spec.wheels if w.driven]
-        values = {par.symbol: par.value for par in spec.parameters.values()}
+        values = spec.values()
         r = float(driven[0].radius.xreplace(values))
         ys = [float(w.position[1].xreplace(values)) for w in driven]
         return r, abs(ys[0] - ys[1]) / 2
@@ -158,6 +142,7 @@ class World:
             self.x[i] = before[i]
             self.x[i, self.compiled.n:] = 0.0
             self.robots[i].collisions += 1
+            self._edges_at = None                   # it is back where it was
         for r in self.robots:
             right, left = self.x[r.index, self.wheels]
             r.odometry.update(float(right), float(left))
@@ -168,10 +153,6 @@ class World:
                                self.map.points, self.point_radius)
 
     # -- obstacles ---------------------------------------------------------------------
-    def outline_at(self, i: int) -> np.ndarray:
-        """Robot i's outline in the world (K, 2)."""
-        return G.placed(self.outline, self.true_pose(i))
-
     def walls_for(self, i: int, reach: float = math.inf) -> np.ndarray:
         """What robot i's sensors see within ``reach`` (m): the map's walls and the outlines
         of the other robots that close."""
@@ -188,11 +169,7 @@ class World:
     def _robot_edges(self) -> np.ndarray:
         """Every robot's outline edges now: (N, K, 4), computed once per step."""
         if self._edges_at != self.time:
-            poses = self.x[:, self.pose]
-            c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
-            ox, oy = self.outline[:, 0], self.outline[:, 1]
-            vx, vy = poses[:, 0:1] + c * ox - s * oy, poses[:, 1:2] + s * ox + c * oy
-            self._edges = np.stack([vx, vy, np.roll(vx, -1, 1), np.roll(vy, -1, 1)], axis=2)
+            self._edges = G.edges(G.placed(self.outline, self.x[:, self.pose]))
             self._edges_at = self.time
         return self._edges
 
@@ -240,8 +217,7 @@ class World:
             self._pairs_until = self.time + 0.1
         if len(poses) > 1:
             for i, j in self._pairs:
-                if G.polygon_touches(G.placed(self.outline, poses[i]),
-                                     G.edges(G.placed(self.outline, poses[j]))):
+                if G.polygon_touches(G.placed(self.outline, poses[i]), self._robot_edges()[j]):
                     out.update((int(i), int(j)))
         return sorted(out)
 

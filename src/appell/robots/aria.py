@@ -108,6 +108,28 @@ def emulator_of(spec) -> EmulatorSpec:
     return EmulatorSpec("Pioneer", spec.name, "appell", **default_motion(spec.limits))
 
 
+def outline_of(spec) -> tuple[tuple[float, float], ...]:
+    """The robot's outline: its file's, or else the rectangle around its wheels (their
+    contact points or swivel axes, one radius ahead and behind, half a radius aside) and
+    its passive castors."""
+    outline = emulator_of(spec).outline
+    if outline:
+        return outline
+    values = spec.values()
+    xs, ys = [], []
+    for w in spec.wheels:
+        x, y = (float(c.xreplace(values)) for c in w.position)
+        r = float(w.radius.xreplace(values))
+        xs += [x - r, x + r]
+        ys += [y - r / 2, y + r / 2]
+    for c in spec.passive_castors:
+        x, y = (float(v.xreplace(values)) for v in c.position)
+        xs.append(x)
+        ys.append(y)
+    x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
+    return ((x1, y1), (x0, y1), (x0, y0), (x1, y0))
+
+
 def parse_emulator(rd, raw: Any, name: str, limits: dict) -> EmulatorSpec:
     """The [emulator] table of a robot file (``rd``: the file's reader, for messages)."""
     if raw is None:
