@@ -218,3 +218,32 @@ def test_with_its_sonar_off_the_wandering_client_hits_a_wall():
     world = World("amigobot", 1, world_map=load_map("corridor"))
     assert _wander(world, 60.0, sonar_on=False)[0] > 0
     assert world.robots[0].firmware.stall == [True, True]
+
+
+@pytest.mark.parametrize("wall_mm", [4100, 4200, 4300])
+def test_a_fast_robot_does_not_slip_through_a_wall_between_two_looks(tmp_path, wall_mm):
+    """The walls near a robot are looked up every 0.1 s; the margin of that look comes
+    from the robot's top speed, so a robot file that allows 6 m/s stops at the wall too
+    (a fixed 0.25 m margin let it 0.09-0.29 m into these walls)."""
+    from importlib import resources
+    text = (resources.files("appell.robots") / "data" / "amigobot.toml").read_text()
+    text = text.replace("max_speed = 0.75          # m/s: MobileSim's amigo-sh model",
+                        "max_speed = 6.0 #", 1)
+    text = text.replace("max_speed = 0.75           # m/s: MobileSim's AmigoBot model",
+                        "max_speed = 6.0\ntop_speed = 6.0\n#", 1)
+    text = text.replace("acceleration = 0.3         # m/s^2", "acceleration = 6.0 #", 1)
+    text = text.replace("max_wheel_torque = 0.3", "max_wheel_torque = 5.0", 1)
+    robot = tmp_path / "fast.toml"
+    robot.write_text(text)
+    world = World(robot, 1, world_map=parse_map(f"2D-Map\nLINES\n{wall_mm} -2000 {wall_mm} 2000\n"))
+    assert world.emulator.top_speed == 6.0
+    fw = world.robots[0].firmware
+    fw.set_velocity(6.0)
+    fastest = 0.0
+    for _ in range(4000):
+        fw.touch(world.time)
+        world.step()
+        fastest = max(fastest, world.wheel_speeds(0)[0] * world.radius)
+    assert fastest > 5.0                              # it did go fast
+    assert world.true_pose(0)[0] + world.outline[:, 0].max() < wall_mm / 1000
+    assert world.robots[0].collisions > 0

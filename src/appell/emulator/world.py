@@ -31,6 +31,7 @@ from .sonar import SonarRing
 PHYSICS_DT = 1e-3        # s: the model is integrated at 1 kHz
 SIGN_SMOOTHING = 1e-3    # rad/s: rolling resistance tanh(w / s), stable for RK4 at 1 ms
 EMPTY_SPACING = 10.0     # m between the robots of a world without a map
+NEAR_FOR = 0.1           # s for which the walls near a robot and the close pairs are cached
 
 
 @dataclass
@@ -81,6 +82,9 @@ class World:
         self._clearance = [(np.inf, 0.0, 0.0)] * count
         self._edges_at, self._edges = None, None
         self._walled = bool(len(self.map.lines) or len(self.map.points))
+        # the caches look this much further than the outline: two robots closing at their
+        # top speed within NEAR_FOR, and a little more
+        self._margin = 2 * self.emulator.top_speed * NEAR_FOR + 0.05
         self._pairs, self._pairs_until = np.zeros((0, 2), dtype=int), -1.0
         #: the robots whose sensors run (the server: those with an open connection); all if None
         self.sensing: set[int] | None = None
@@ -174,17 +178,17 @@ class World:
         return self._edges
 
     def _near_obstacles(self, i: int, pose) -> tuple[np.ndarray, np.ndarray]:
-        """The walls and map points within reach of robot i in the next 0.1 s (cached
-        that long: at most 1.2 m/s x 0.1 s of travel inside the 0.25 m margin)."""
+        """The walls and map points within reach of robot i in the next NEAR_FOR s (cached
+        that long: the margin covers its travel at top speed)."""
         if self.time > self._nearby_until[i]:
-            reach = self.reach + 0.25
+            reach = self.reach + self._margin
             points = self.map.points
             if len(points):
                 points = points[np.hypot(points[:, 0] - pose[0], points[:, 1] - pose[1])
                                 <= reach + self.point_radius]
             walls = G.near(self.map.lines, pose[:2], reach)
             self._nearby[i] = (walls, points)
-            self._nearby_until[i] = self.time + 0.1
+            self._nearby_until[i] = self.time + NEAR_FOR
             # how far the nearest of them is: until the robot has moved that far less its
             # reach, no polygon test is needed
             gaps = [np.inf]
@@ -211,10 +215,10 @@ class World:
                     G.placed(self.outline, pose), walls, points, self.point_radius):
                 out.add(i)
         if len(poses) > 1 and self.time > self._pairs_until:
-            # the pairs that can meet in the next 0.1 s (each at most 0.12 m away)
+            # the pairs that can meet in the next NEAR_FOR s
             gaps = np.hypot(*(poses[:, None, :2] - poses[None, :, :2]).transpose(2, 0, 1))
-            self._pairs = np.argwhere(np.triu(gaps <= 2 * self.reach + 0.25, 1))
-            self._pairs_until = self.time + 0.1
+            self._pairs = np.argwhere(np.triu(gaps <= 2 * self.reach + self._margin, 1))
+            self._pairs_until = self.time + NEAR_FOR
         if len(poses) > 1:
             for i, j in self._pairs:
                 if G.polygon_touches(G.placed(self.outline, poses[i]), self._robot_edges()[j]):
