@@ -170,9 +170,10 @@ def sip_timing(robots: int, seconds: float, log=None, world_map=None,
         lines.append(jitter_row(str(i), len(ts), iv))
     lines.append(jitter_row("**all**", sum(map(len, times)), pooled))
     if view:
+        size = sum(frames) / max(len(frames), 1)
         lines += ["", f"The viewer took {len(frames)} frames of the live view "
-                  f"({len(frames) / (seconds + 1):.1f} per s, {sum(frames) / max(len(frames), 1):.0f} "
-                  "bytes each) meanwhile."]
+                  f"({len(frames) / (seconds + 1):.1f} per s, {size:.0f} bytes each) "
+                  "meanwhile."]
     silent = [i for i, ts in enumerate(times) if not ts]
     if silent:
         lines += ["", f"robots without any SIP after OPEN: {silent}"]

@@ -460,11 +460,12 @@ def sip(state: SipState) -> bytes:
 
     Every value is rounded and clamped to its field's range (non-finite values never
     raise). After SONAR COUNT come the sonar readings (number u8, range u16 mm; at most
-    MAX_SIP_SONAR, the newest). The tail is sent in full: GRIP_STATE..DIGOUT 0, BATTERYx10 = battery in
-    0.1 V, CHARGESTATE 0 (not charging), ROTVEL in 0.1 deg/s, FAULTFLAGS 0, LATVEL in
-    mm/s, TEMPERATURE in deg C (-127 if unknown; known values clamped to -126..127),
-    STATE OF CHARGE in percent (0, which ARIA takes as "no state of charge", if None),
-    uC time in microseconds modulo 2**32 (ARIA reads it as microseconds), FLAGS3 0.
+    MAX_SIP_SONAR, the newest). The tail is sent in full: GRIP_STATE..DIGOUT 0,
+    BATTERYx10 = battery in 0.1 V, CHARGESTATE 0 (not charging), ROTVEL in 0.1 deg/s,
+    FAULTFLAGS 0, LATVEL in mm/s, TEMPERATURE in deg C (-127 if unknown; known values
+    clamped to -126..127), STATE OF CHARGE in percent (0, which ARIA takes as "no state
+    of charge", if None), uC time in microseconds modulo 2**32 (ARIA reads it as
+    microseconds), FLAGS3 0.
     """
     stall = (STALL_LEFT if state.stall_left else 0) | (STALL_RIGHT if state.stall_right else 0)
     flags = ((FLAG_MOTORS if state.motors_enabled else 0) | (FLAG_ESTOP if state.estop else 0)

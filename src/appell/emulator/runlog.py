@@ -13,8 +13,9 @@ units: a nanometre per second, a nanonewton) as ``0``, and the time ``t`` in sec
 the millisecond.  The last columns are each sonar transducer's latest range (max range
 before its first reading), which a replay draws (``appell replay``).  A row of the
 AmigoBot takes about 150 bytes on average, one robot standing and one moving (measured by
-tests/emulator/test_runlog.py), so the log grows by 25-65 MB per robot-hour at the default 10 ms (100 rows per second), 2.5-6.5 MB at
-``every=100`` and 0.25-0.65 MB at ``every=1000``; idle robots are logged like moving ones.
+tests/emulator/test_runlog.py), so the log grows by 25-65 MB per robot-hour at the
+default 10 ms (100 rows per second), 2.5-6.5 MB at ``every=100`` and 0.25-0.65 MB at
+``every=1000``; idle robots are logged like moving ones.
 """
 from __future__ import annotations
 

@@ -398,10 +398,10 @@ class Emulator:
 
 _LASER_COMMANDS = {P.Command.LASER_ENABLE, P.Command.LASER_START, P.Command.LASER_END,
                    P.Command.LASER_INCREMENT}
-_INT_COMMANDS = _LASER_COMMANDS | {P.Command.SIM_STAT} | {P.Command.ENABLE, P.Command.VEL, P.Command.RVEL, P.Command.ROTATE,
-                 P.Command.SETV, P.Command.SETRV, P.Command.SETA, P.Command.SETRA,
-                 P.Command.MOVE, P.Command.HEAD, P.Command.DHEAD, P.Command.DCHEAD,
-                 P.Command.SONAR}
+_INT_COMMANDS = _LASER_COMMANDS | {
+    P.Command.SIM_STAT, P.Command.ENABLE, P.Command.VEL, P.Command.RVEL, P.Command.ROTATE,
+    P.Command.SETV, P.Command.SETRV, P.Command.SETA, P.Command.SETRA, P.Command.MOVE,
+    P.Command.HEAD, P.Command.DHEAD, P.Command.DCHEAD, P.Command.SONAR}
 
 
 async def serve(robot="amigobot", count=1, host="127.0.0.1", port=8101, log_path=None,
