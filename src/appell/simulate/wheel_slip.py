@@ -1,0 +1,538 @@
+"""Wheel slip: each wheel rolls while its friction force stays inside its friction cone and
+slides with Coulomb friction when the force would leave it -- a hybrid system.
+
+In all coordinates (eqs. 11, 14), with the rolling wheels' constraints A_R^T q-dot = 0
+(A = dPi/dlambda, the friction forces' generalized-force columns: J = A^T), the motion
+solves
+
+    M_q q-ddot + h_q = Pi_0(q, q-dot, tau) + A_R lambda_R + A_S f_S,
+    A_R^T q-ddot + gamma_R = 0,            gamma = d(A^T)/dt q-dot,
+
+where f_S are the sliding wheels' friction forces, -mu N v / |v| against their slip
+velocity v = A_S^T q-dot (each wheel's rolling and lateral components).  The normal
+loads N are linear in q-ddot (Newton-Euler with load transfer,
+:mod:`appell.contact.loads`), so one linear solve gives q-ddot, lambda_R and N together.
+While every wheel rolls these are the reduced Maggi model's equations (a test compares
+them); a sliding wheel's two constraints are released, giving two more degrees of freedom.
+
+Which rolling forces: where A_R has a null space (a differential drive's two lateral
+forces act along one line, the axle, and only their sum is fixed) the split is the one
+that uses the friction least, min over the split of max_w |lambda_w| / (mu_w N_w): the
+wheels roll as long as some split keeps every one inside its cone.
+
+State machine of each wheel (the switches are events of the adaptive integrator):
+
+    ROLLING --the least use reaches 1----------> SLIDING, for the wheels at that use
+                                                 (both wheels of an axle at once when the
+                                                 lateral force is what saturates)
+    SLIDING --|v| <= V_SLIP and rolling again--> ROLLING (q-dot projected onto the
+              would need a force in the cone      constraints)
+
+Below the slip speed V_SLIP (1e-5 m/s) a sliding wheel's force is -mu N v / V_SLIP, so the
+friction force is continuous in the state and a wheel that starts to slide from v = 0
+finds its own direction (the slip grows against the force, as Coulomb's law wants);
+above it the force is exactly -mu N v / |v|.
+
+Impact-free switches: ROLLING -> SLIDING keeps q-dot, and the force is continuous (the
+least use is 1, the slip 0).  SLIDING -> ROLLING projects q-dot onto the constraints in
+M_q's metric: an impulse taking the kinetic energy of a slip speed below V_SLIP (about
+1e-10 J for these robots), which the run reports (``impulse_energy``).  The wheels'
+rolling resistance N f sign(w) is smoothed here (tanh(w / s), s = ``sign_smoothing``),
+because a braked wheel's spin may cross zero while it slides.  The sliding phases are
+stiff (the force turns fast with the slip direction at small slip), so the integrator is
+an implicit one (Radau).
+
+``brakes`` name coordinates (wheel angles) held at their speed by a brake strong enough
+to hold them: their q-ddot = 0 rows join the constraints.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from itertools import combinations
+
+import numpy as np
+import sympy as sp
+from scipy.integrate import solve_ivp
+
+from ..contact.loads import load_transfer_terms
+from ..errors import AppellError
+
+ROLLING, SLIDING = 0, 1
+#: Slip speed (m/s) below which a sliding wheel's force is viscous and it may roll again.
+V_SLIP = 1e-5
+MAX_SWITCHES = 10_000
+_SPEED = sp.Symbol("_sign_smoothing_speed")
+
+
+def _smooth_sign(x: float, s: float) -> float:
+    if s > 0:
+        return math.tanh(x / s)
+    return float(x > 0) - float(x < 0)
+
+
+class _SmoothSign(sp.Function):
+    nargs = 2
+
+
+@dataclass(frozen=True, eq=False)
+class FullModel:
+    """The model in all coordinates at fixed parameter values (constant, as a Pinocchio
+    ``Model``): one compiled function of (q, q-dot, tau) giving M_q, Pi_0 - h_q, A, gamma
+    and the normal loads' N = N0 + N1 q-ddot."""
+    n: int
+    wheels: tuple[str, ...]          # the rolling contacts, in the order of A's column pairs
+    supports: tuple[str, ...]
+    wheel_support: np.ndarray        # (W,) index of each wheel's support
+    mu: np.ndarray                   # (W,) friction coefficients (inf: not given)
+    coordinates: tuple[str, ...]
+    inputs: tuple[str, ...]
+    sign_smoothing: float
+    _parts: object = field(repr=False)
+
+    def parts(self, q, qd, tau):
+        """(M (n, n), Pi_0 - h (n), A (n, 2W), gamma (2W), N0 (S), N1 (S, n))."""
+        n, W, S = self.n, len(self.wheels), len(self.supports)
+        flat = np.array(self._parts(*q, *qd, *tau, self.sign_smoothing), dtype=float)
+        out, at = [], 0
+        for shape in ((n, n), (n,), (n, 2 * W), (2 * W,), (3,), (3, n), (S, 2)):
+            size = math.prod(shape)
+            out.append(flat[at:at + size].reshape(shape))
+            at += size
+        M, rhs, A, gamma, T0, T1, P = out
+        N0, N1 = _normal_loads(P, T0, T1)
+        return M, rhs, A, gamma, N0, N1
+
+
+def full_model(model, values: dict[str, float], sign_smoothing: float = 1e-4) -> FullModel:
+    """The model's full-coordinate equations with the parameters at ``values``."""
+    system, c = model.system, model.system.coords
+    contacts = tuple(s.name for s in system.contacts)
+    if not contacts:
+        raise AppellError(f"{model.name}: no rolling contacts, so no wheel slip")
+    if len(model.friction) != 2 * len(contacts):
+        raise AppellError(f"{model.name}: wheel slip needs two friction forces per contact")
+    by_symbol = {p.symbol: sp.Float(float(values[p.name])) for p in model.parameters.values()}
+    support_of = {s.contact: i for i, s in enumerate(system.supports) if s.contact}
+    mu = np.array([_mu(s, by_symbol) for s in system.supports if s.contact])
+    A = model.Pi_friction.jacobian(model.friction)
+    qd = sp.Matrix(c.qd)
+    gamma = (A.T * qd).jacobian(c.q) * qd       # d/dt (A^T q-dot) = A^T q-ddot + gamma
+    # the loads do not depend on where the robot is: taken at x = y = 0, so that no
+    # position's size costs digits (a Jacobian's finite difference may try 1e15 m)
+    here = {s: 0 for s in c.q if s.name in system.pose[:2]}
+    terms = load_transfer_terms(system).xreplace(here)
+    points = sp.Matrix([[s.point[0], s.point[1]] for s in system.supports]).xreplace(here)
+    blocks = [model.M_q, model.Pi.xreplace({T: 0 for T in model.friction}) - model.h_q, A,
+              gamma, terms.xreplace({a: 0 for a in c.qdd}), terms.jacobian(c.qdd), points]
+    exprs = [sp.sympify(sp.sympify(e).xreplace(by_symbol)).replace(
+        sp.sign, lambda x: _SmoothSign(x, _SPEED)) for b in blocks for e in b]
+    args = [*c.q, *c.qd, *model.inputs, _SPEED]
+    fn = sp.lambdify(args, exprs, modules=[{"_SmoothSign": _smooth_sign}, "math"], cse=True)
+    return FullModel(
+        n=len(c.q), wheels=contacts, supports=tuple(s.name for s in system.supports),
+        wheel_support=np.array([support_of[w] for w in contacts]), mu=mu,
+        coordinates=tuple(s.name for s in c.q), inputs=tuple(s.name for s in model.inputs),
+        sign_smoothing=float(sign_smoothing), _parts=fn)
+
+
+def _mu(support, by_symbol) -> float:
+    if support.friction_coefficient is None:
+        return math.inf
+    return float(sp.sympify(support.friction_coefficient).xreplace(by_symbol))
+
+
+def _normal_loads(P, T0, T1):
+    """N = N0 + N1 q-ddot from Newton-Euler's three equations (appell.contact.loads),
+    about the supports' centroid (minimum norm with more than three supports)."""
+    centre = P.mean(axis=0)
+    X = P - centre
+    G = np.vstack([np.ones(len(P)), X[:, 1], X[:, 0]])
+    w0, w1 = T0[0], T1[0]
+    b = np.column_stack([[w0, T0[1] - w0 * centre[1], T0[2] - w0 * centre[0]],
+                         np.vstack([w1, T1[1] - w1 * centre[1], T1[2] - w1 * centre[0]])])
+    N = np.linalg.solve(G, b) if len(P) == 3 else np.linalg.pinv(G) @ b
+    return N[:, 0], N[:, 1:]
+
+
+@dataclass
+class ContactState:
+    """What the contacts do at one state, in one combination of modes."""
+    qdd: np.ndarray            # (n,)
+    force: np.ndarray          # (W, 2) friction force, (rolling, lateral) directions, N
+    normal: np.ndarray         # (S,) normal loads, N
+    slip: np.ndarray           # (W, 2) slip velocity of each contact point, m/s
+    use: np.ndarray            # (W,) |force| / (mu N): 1 on the cone
+    least_use: float           # the rolling wheels' largest use, at the least-use split
+    brake: np.ndarray          # (held,) the brakes' holding generalized forces
+
+
+def contact_state(fm: FullModel, q, qd, tau, modes, held=(), parts=None) -> ContactState:
+    """Accelerations, friction forces and normal loads with the wheels in ``modes``
+    (ROLLING or SLIDING) and the coordinates ``held`` (indices) braked; ``parts``: fm.parts
+    at this state, if already evaluated."""
+    M, rhs, A, gamma, N0, N1 = parts or fm.parts(q, qd, tau)
+    n, W = fm.n, len(fm.wheels)
+    slip = (A.T @ qd).reshape(W, 2)
+    rolling = [j for w in range(W) if modes[w] == ROLLING for j in (2 * w, 2 * w + 1)]
+    C = np.hstack([A[:, rolling], np.eye(n)[:, list(held)]])
+    c_bias = np.concatenate([gamma[rolling], np.zeros(len(held))])
+    sliding = [w for w in range(W) if modes[w] == SLIDING]
+    unit = {w: -slip[w] / max(np.linalg.norm(slip[w]), V_SLIP) for w in sliding}
+    for _ in range(2):          # a second pass only if a sliding wheel lifted off
+        K, b = M.copy(), rhs.copy()
+        for w in sliding:
+            col = fm.mu[w] * (A[:, 2 * w:2 * w + 2] @ unit[w])
+            s = fm.wheel_support[w]
+            K -= np.outer(col, N1[s])
+            b += col * N0[s]
+        r = C.shape[1]
+        kkt = np.zeros((n + r, n + r))
+        kkt[:n, :n], kkt[:n, n:], kkt[n:, :n] = K, -C, C.T
+        rhs_k = np.concatenate([b, -c_bias])
+        # redundant rows (an axle's two lateral constraints) need the least-squares solve
+        z = np.linalg.solve(kkt, rhs_k) if not r else \
+            np.linalg.lstsq(kkt, rhs_k, rcond=1e-12)[0]
+        qdd = z[:n]
+        normal = N0 + N1 @ qdd
+        lifted = [w for w in sliding if normal[fm.wheel_support[w]] < 0]
+        if not lifted:
+            break
+        sliding = [w for w in sliding if w not in lifted]
+    force = np.zeros((W, 2))
+    for w in sliding:
+        force[w] = fm.mu[w] * normal[fm.wheel_support[w]] * unit[w]
+    brake = z[n + len(rolling):]
+    Nw = normal[fm.wheel_support]
+    capacity = fm.mu * np.maximum(Nw, 0.0)
+    least = 0.0
+    if rolling:
+        b = M @ qdd - rhs - A @ force.reshape(-1) - np.eye(n)[:, list(held)] @ brake
+        lam, least = least_use_split(A[:, rolling], b, capacity[[j // 2 for j in rolling[::2]]])
+        force.reshape(-1)[rolling] = lam
+    with np.errstate(divide="ignore", invalid="ignore"):
+        use = np.where(capacity > 0, np.linalg.norm(force, axis=1) / capacity,
+                       np.where(np.linalg.norm(force, axis=1) > 0, np.inf, 0.0))
+    return ContactState(qdd, force, normal, slip, use, float(least), brake)
+
+
+def least_use_split(A_R, b, capacity) -> tuple[np.ndarray, float]:
+    """The rolling wheels' forces lambda (2 per wheel) with A_R lambda = b that minimize the
+    largest use max_w |lambda_w| / capacity_w, and that use.
+
+    The solutions are lambda_p + t z over A_R's null space; with a one-dimensional null
+    space (a differential drive's axle) the minimum of this convex, piecewise function
+    of t is at a wheel's own minimum or where two wheels' uses are equal (a quadratic),
+    so it is found exactly among those candidates; a larger null space falls back to the
+    minimum-norm split."""
+    U, sv, Vt = np.linalg.svd(A_R)
+    rank = int(np.sum(sv > 1e-10 * max(sv.max(initial=0.0), 1e-300)))
+    lam_p = Vt[:rank].T @ ((U[:, :rank].T @ b) / sv[:rank])
+    cap = np.where(capacity > 0, capacity, 1e-300)
+    pairs = lam_p.reshape(-1, 2)
+    if Vt.shape[0] - rank != 1:
+        return lam_p, float(np.max(np.linalg.norm(pairs, axis=1) / cap))
+    z = Vt[rank].reshape(-1, 2)
+
+    def worst(t):
+        return float(np.max(np.linalg.norm(pairs + t * z, axis=1) / cap))
+    aa, ab, bb = (pairs * pairs).sum(1), (pairs * z).sum(1), (z * z).sum(1)
+    candidates = [0.0] + [-ab[i] / bb[i] for i in range(len(z)) if bb[i] > 1e-300]
+    for i, j in combinations(range(len(z)), 2):
+        ci, cj = cap[i] ** 2, cap[j] ** 2
+        roots = np.roots([bb[i] * cj - bb[j] * ci, 2 * (ab[i] * cj - ab[j] * ci),
+                          aa[i] * cj - aa[j] * ci])
+        candidates += [float(r.real) for r in np.atleast_1d(roots) if abs(r.imag) < 1e-12]
+    t = min(candidates, key=worst)
+    return lam_p + t * z.reshape(-1), worst(t)
+
+
+def project(fm: FullModel, q, qd, tau, modes, held=()) -> tuple[np.ndarray, float]:
+    """q-dot moved in M_q's metric onto the rolling wheels' (and brakes') constraints, and
+    the kinetic energy that takes (the impulse of a re-stick)."""
+    M, _, A, _, _, _ = fm.parts(q, qd, tau)
+    rolling = [j for w in range(len(modes)) if modes[w] == ROLLING for j in (2 * w, 2 * w + 1)]
+    C = np.hstack([A[:, rolling], np.eye(fm.n)[:, list(held)]])
+    if not C.shape[1]:
+        return qd.copy(), 0.0
+    Minv_C = np.linalg.solve(M, C)
+    lam = np.linalg.lstsq(C.T @ Minv_C, C.T @ qd, rcond=1e-12)[0]
+    new = qd - Minv_C @ lam
+    return new, float(0.5 * qd @ M @ qd - 0.5 * new @ M @ new)
+
+
+def saturated(state: ContactState, modes, tol: float = 1e-6) -> list[int]:
+    """The rolling wheels at the largest use (those that slide when it reaches 1)."""
+    return [w for w in range(len(modes)) if modes[w] == ROLLING
+            and state.use[w] >= state.least_use * (1 - tol)]
+
+
+def restick(fm: FullModel, q, qd, tau, modes, tried, held=()):
+    """Let the sliding wheels ``tried`` (slip speed at most V_SLIP) roll again, together if
+    they can (their constraints couple through M_q): q-dot projected onto the
+    constraints, kept if the least use of the rolling wheels then stays within 1; else
+    the wheel used most keeps sliding and the rest are tried again.
+
+    Returns (modes, q-dot, the kinetic energy the projection took, the wheels rolled)."""
+    tried = list(tried)
+    while tried:
+        trial = np.array(modes).copy()
+        trial[tried] = ROLLING
+        new, lost = project(fm, q, qd, tau, trial, held)
+        after = contact_state(fm, q, new, tau, trial, held)
+        if after.least_use <= 1.0:
+            return trial, new, lost, tried
+        tried.remove(max(tried, key=lambda w: after.use[w]))
+    return np.array(modes).copy(), qd, 0.0, []
+
+
+@dataclass
+class SlipInterval:
+    """One stretch of time a wheel slid."""
+    wheel: str
+    start: float
+    end: float
+    peak_slip: float           # m/s, the largest slip speed seen at the samples
+    open: bool = False         # still sliding when the run ended
+
+
+@dataclass
+class HybridRun:
+    t: np.ndarray              # (N,)
+    q: np.ndarray              # (N, n)
+    qd: np.ndarray             # (N, n)
+    tau: np.ndarray            # (N, k)
+    modes: np.ndarray          # (N, W) ROLLING / SLIDING
+    force: np.ndarray          # (N, W, 2)
+    normal: np.ndarray         # (N, S)
+    slip: np.ndarray           # (N, W, 2)
+    wheels: tuple[str, ...]
+    supports: tuple[str, ...]
+    coordinates: tuple[str, ...]
+    intervals: list = field(default_factory=list)    # SlipInterval, in order of start
+    switches: int = 0
+    impulse_energy: float = 0.0                       # J taken by the re-stick projections
+    evaluations: int = 0
+
+
+def simulate_wheel_slip(model, compiled, q0, qd0, torques, duration: float, *,
+                        dt: float = 0.01, rtol: float = 1e-9, atol: float = 1e-11,
+                        sign_smoothing: float = 1e-4, brakes=(),
+                        fm: FullModel | None = None) -> HybridRun:
+    """Simulate from (q0, q-dot0) with wheel slip; ``torques`` as :func:`simulate` takes
+    them (constants, f(t), a controller f(t, q, u) of the independent speeds u, or a CSV).
+
+    While every wheel rolls (and nothing is braked) the reduced Maggi model ``compiled``
+    (native code, DOP853) is integrated, with the friction forces recovered at each step
+    for the switching test; while a wheel slides, the equations in all coordinates
+    (Radau).  A q-dot0 off the rolling constraints starts those wheels sliding (e.g. a
+    robot whose wheels lock at speed: q-dot0 with the wheel angles' speeds zero, and
+    ``brakes`` them).
+    """
+    from .run import torque_input
+    values = compiled.parameters
+    fm = fm or full_model(model, values, sign_smoothing)
+    reduced = compiled.with_parameters(sign_smoothing_speed=fm.sign_smoothing) \
+        if "sign_smoothing_speed" in values else compiled
+    c = model.system.coords
+    n, W, k = fm.n, len(fm.wheels), len(fm.inputs)
+    names = list(fm.coordinates)
+    unknown = sorted(set(brakes) - set(names))
+    if unknown:
+        raise AppellError(f"brakes: {', '.join(unknown)} not coordinates of {model.name} "
+                          f"({', '.join(names)})")
+    held = tuple(names.index(b) for b in brakes)
+    u_index = [c.qd.index(s) for s in model.u]
+    pose_xy = [names.index(p) for p in model.system.pose[:2] if p in names]
+    tau_of = torque_input(torques, fm.inputs)
+    x = np.concatenate([np.asarray(q0, float).reshape(n), np.asarray(qd0, float).reshape(n)])
+    if not np.all(np.isfinite(x)):
+        raise AppellError("the initial state is not finite")
+    if not (dt > 0 and 0 < duration <= 1e7 * dt):
+        raise AppellError(f"duration {duration} s and dt {dt} s: need dt > 0 and "
+                          "0 < duration <= 1e7 dt")
+    steps = int(round(duration / dt))
+    t_grid = np.linspace(0.0, steps * dt, steps + 1)
+    run = HybridRun(*(np.empty(0),) * 8, wheels=fm.wheels, supports=fm.supports,
+                    coordinates=fm.coordinates)
+
+    def tau_at(t, y):
+        return np.asarray(tau_of(t, y[:n], y[n:][u_index]), float).reshape(k)
+
+    cache, trials = {}, {}
+
+    def evaluate(t, y, modes):
+        """The contacts at (t, y) with the wheels in ``modes``."""
+        key = (t, y.tobytes(), modes.tobytes())
+        if key not in cache:
+            cache.clear()
+            trials.clear()
+            run.evaluations += 1
+            q, qd, tau = y[:n], y[n:], tau_at(t, y)
+            parts = fm.parts(q, qd, tau)
+            cache[key] = contact_state(fm, q, qd, tau, modes, held, parts), parts, tau
+        return cache[key][0]
+
+    def rolled(t, y, modes, w):
+        """The least use if sliding wheel w rolled at (t, y) (for its switching function)."""
+        evaluate(t, y, modes)
+        if w not in trials:
+            _, parts, tau = next(iter(cache.values()))
+            trial = modes.copy()
+            trial[w] = ROLLING
+            trials[w] = contact_state(fm, y[:n], y[n:], tau, trial, held, parts).least_use
+        return trials[w]
+
+    modes = np.full(W, ROLLING)
+    started = np.full(W, np.nan)
+    slip0 = np.linalg.norm(contact_state(fm, x[:n], x[n:], tau_at(0.0, x), modes, held).slip,
+                           axis=1)
+    modes[slip0 > V_SLIP] = SLIDING            # already sliding at the start
+    first = evaluate(0.0, x, modes)
+    if first.least_use > 1:
+        modes[saturated(first, modes)] = SLIDING
+    started[modes == SLIDING] = 0.0
+    ts, xs, ms = [0.0], [x.copy()], [modes.copy()]
+    t0 = 0.0
+    while t0 < t_grid[-1]:
+        now = modes.copy()
+        wanted = t_grid[t_grid > t0]
+        if np.all(now == ROLLING) and not held:
+            sol, ys = _roll(reduced, fm, model, x, t0, t_grid[-1], wanted, tau_at, evaluate,
+                            now, rtol, atol)
+            events = [None]
+        else:
+            events = _events(now, lambda t, y: evaluate(t, y, now),
+                             lambda t, y, w: rolled(t, y, now, w))
+
+            def rhs(t, y, now=now):
+                return np.concatenate([y[n:], evaluate(t, y, now).qdd])
+            sol = solve_ivp(rhs, (t0, t_grid[-1]), x, method="Radau", t_eval=wanted,
+                            rtol=rtol, atol=atol, events=events,
+                            jac=_jacobian(rhs, fixed=pose_xy))
+            ys = np.asarray(sol.y, float).reshape(2 * n, -1).T
+        if sol.status == -1:
+            raise AppellError(f"the wheel-slip integration stopped at t = {t0:.6g} s: "
+                              f"{sol.message}")
+        ts += list(sol.t)
+        xs += list(ys)
+        ms += [now.copy()] * len(sol.t)
+        if sol.status != 1:
+            break
+        t_hit, which, x = min(((te[0], getattr(ev, "wheel", None), ye[0]) for te, ye, ev
+                               in zip(sol.t_events, sol.y_events, events) if len(te)),
+                              key=lambda h: h[0])
+        x = np.array(x, dtype=float)
+        if len(x) != 2 * n:                                # from the reduced state (q, u)
+            x = np.concatenate([x[:n], reduced.qdot(x[:n], x[n:])])
+        run.switches += 1
+        if run.switches > MAX_SWITCHES:
+            raise AppellError(f"the wheels switched between rolling and sliding "
+                              f"{MAX_SWITCHES} times by t = {t_hit:.6g} s")
+        state = evaluate(t_hit, x, modes)
+        if which is None:                                  # the rolling wheels saturate
+            slide = saturated(state, modes)
+            modes[slide], started[slide] = SLIDING, t_hit
+        else:                                              # slow sliding wheels roll again
+            slow = np.linalg.norm(state.slip, axis=1) <= 2 * V_SLIP
+            tried = [w for w in range(W) if modes[w] == SLIDING and (w == which or slow[w])]
+            modes, qd, lost, back = restick(fm, x[:n], x[n:], tau_at(t_hit, x), modes,
+                                            tried, held)
+            x = np.concatenate([x[:n], qd])
+            run.impulse_energy += lost
+            run.intervals += [SlipInterval(fm.wheels[w], float(started[w]), t_hit, 0.0)
+                              for w in back]
+        if len(sol.t) and sol.t[-1] == t_hit:
+            xs[-1], ms[-1] = x.copy(), modes.copy()
+        t0 = t_hit
+    run.intervals += [SlipInterval(fm.wheels[w], float(started[w]), float(ts[-1]), 0.0,
+                                   open=True) for w in np.flatnonzero(modes == SLIDING)]
+    _record(run, fm, t_grid, ts, xs, ms, tau_at, held)
+    return run
+
+
+def _roll(reduced, fm, model, x, t0, t_end, wanted, tau_at, evaluate, modes, rtol, atol):
+    """Every wheel rolls: the reduced model in (q, u) from the full state x, with the
+    rolling wheels' least use as the switching function.  Returns the solution and its
+    samples as full states (q, q-dot)."""
+    n = fm.n
+    u_index = [model.system.coords.qd.index(s) for s in model.u]
+
+    def full(y):
+        return np.concatenate([y[:n], reduced.qdot(y[:n], y[n:])])
+
+    def rhs(t, y):
+        qdot, udot = reduced.forward_dynamics(y[:n], y[n:], tau_at(t, full(y)))
+        return np.concatenate([qdot, udot])
+
+    def saturate(t, y):
+        return 1.0 - min(evaluate(t, full(y), modes).least_use, 10.0)
+    saturate.terminal, saturate.direction = True, -1
+    y0 = np.concatenate([x[:n], x[n:][u_index]])
+    sol = solve_ivp(rhs, (t0, t_end), y0, method="DOP853", t_eval=wanted, rtol=rtol,
+                    atol=atol, events=[saturate])
+    sol.t_events, sol.y_events = sol.t_events, sol.y_events
+    ys = np.asarray(sol.y, float).reshape(len(y0), -1).T
+    return sol, np.array([full(y) for y in ys]).reshape(len(ys), 2 * n)
+
+
+def _jacobian(rhs, fixed=()):
+    """Forward differences with steps sqrt(eps) max(1, |y_i|): SciPy's own estimate grows
+    the step of a column the right-hand side does not depend on without bound.  The
+    columns ``fixed`` (where the robot is: x, y) are zero, the motion being the same
+    everywhere on the ground."""
+    def jac(t, y):
+        f0 = rhs(t, y)
+        out = np.zeros((len(y), len(y)))
+        for i in range(len(y)):
+            if i in fixed:
+                continue
+            h = 1.5e-8 * max(1.0, abs(y[i]))
+            z = y.copy()
+            z[i] += h
+            out[:, i] = (rhs(t, z) - f0) / h
+        return out
+    return jac
+
+
+def _events(modes, evaluate, rolled):
+    """One switching function for the rolling wheels together (their least use reaches 1)
+    and one per sliding wheel (its slip is at most V_SLIP and it could roll)."""
+    out = []
+    if np.any(modes == ROLLING):
+        def saturate(t, y):
+            return 1.0 - min(evaluate(t, y).least_use, 10.0)
+        saturate.wheel = None
+        out.append(saturate)
+    for w in np.flatnonzero(modes == SLIDING):
+        def roll(t, y, w=int(w)):
+            slip = np.linalg.norm(evaluate(t, y).slip[w]) / V_SLIP - 1.0
+            return slip if slip > 0 else max(slip, min(rolled(t, y, w), 10.0) - 1.0)
+        roll.wheel = int(w)
+        out.append(roll)
+    for g in out:
+        g.terminal, g.direction = True, -1
+    return out
+
+
+def _record(run, fm, t_grid, ts, xs, ms, tau_at, held):
+    """The samples at the grid times (the last one where a switch fell on one) and what
+    the contacts did there."""
+    n, W = fm.n, len(fm.wheels)
+    T, X, MS = np.array(ts), np.array(xs), np.array(ms)
+    keep = np.isin(T, t_grid)
+    keep[0] = True
+    T, X, MS = T[keep], X[keep], MS[keep]
+    last = np.r_[T[1:] != T[:-1], True]
+    T, X, MS = T[last], X[last], MS[last]
+    taus = np.array([tau_at(t, y) for t, y in zip(T, X)]).reshape(len(T), -1)
+    states = [contact_state(fm, y[:n], y[n:], tau, md, held) for y, tau, md in zip(X, taus, MS)]
+    run.t, run.q, run.qd, run.tau, run.modes = T, X[:, :n], X[:, n:], taus, MS
+    run.force = np.array([s.force for s in states]).reshape(len(T), W, 2)
+    run.normal = np.array([s.normal for s in states]).reshape(len(T), -1)
+    run.slip = np.array([s.slip for s in states]).reshape(len(T), W, 2)
+    speed = np.linalg.norm(run.slip, axis=2)
+    for iv in run.intervals:
+        inside = (T >= iv.start) & (T <= iv.end)
+        iv.peak_slip = float(speed[inside, fm.wheels.index(iv.wheel)].max(initial=0.0))
+    run.intervals.sort(key=lambda i: (i.start, i.wheel))
