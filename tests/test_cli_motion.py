@@ -25,6 +25,42 @@ def test_simulate_writes_the_issue_columns_and_a_plot(tmp_path):
     assert "energy: drive work" in out
 
 
+def test_simulate_wheel_slip_names_the_slip_intervals_it_simulated(tmp_path):
+    """The README's run with --wheel-slip: the slide is simulated, not only warned about."""
+    result = appell("simulate", "--torques", "0.05,0.02", "--duration", "7", "--wheel-slip",
+                    "--output", "slip.csv", "--plot", "slip.png", "--contacts", "c.csv",
+                    cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    out = result.stdout
+    assert "wheel slip: wheel_1 slid from 5.3" in out and "wheel slip: wheel_2 slid" in out
+    assert "SLIP" not in out and "re-stick impulses" in out
+    header = (tmp_path / "slip.csv").read_text().splitlines()[0].split(",")
+    assert header[:11] == ["t", "x_A", "y_A", "beta", "alpha1", "alpha2", "x_A_dot", "y_A_dot",
+                           "beta_dot", "alpha1_dot", "alpha2_dot"]
+    table = np.loadtxt(tmp_path / "slip.csv", delimiter=",", skiprows=1)
+    col = {name: table[:, j] for j, name in enumerate(header)}
+    sliding = col["sliding_wheel_1"] == 1
+    assert 10 < sliding.sum() < len(table) / 2
+    assert np.all(np.abs(col["slip0_wheel_1"][sliding]) > 1e-5)        # it moves sideways
+    assert np.all(np.abs(col["slip0_wheel_1"][~sliding]) < 1e-6)       # rolling: it does not
+    mu_N = 0.6 * col["N_wheel_1"][sliding]
+    np.testing.assert_allclose(np.hypot(col["T_wheel_1"], col["T0_wheel_1"])[sliding], mu_N,
+                               rtol=1e-9)
+    assert (tmp_path / "slip.png").read_bytes().startswith(PNG)
+    assert (tmp_path / "c.csv").read_text().startswith("t,T_wheel_1,T0_wheel_1")
+
+
+def test_simulate_wheel_slip_with_locked_wheels_says_where_the_model_stops_holding(tmp_path):
+    """Wheels locked at 0.5 m/s on mu = 0.6: the braking tips AmigoBot's light rear up."""
+    result = appell("simulate", "--torques", "0,0", "--initial", "alpha1_dot=10,alpha2_dot=10",
+                    "--duration", "0.2", "--dt", "0.001", "--wheel-slip", "--brake",
+                    "alpha1,alpha2", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "alpha1, alpha2 braked" in result.stdout
+    assert "wheel_1 slid from 0 s to 0.0716" in result.stdout
+    assert "castor_rear" in result.stdout and "lifts off from t = 0.000 s" in result.stdout
+
+
 def test_inverse_torques_drive_the_robot_along_the_figure_eight(tmp_path):
     """inverse -> torques.csv -> simulate --torques torques.csv retraces the path."""
     result = appell("inverse", "amigobot", "--trajectory", "figure8", "--output", "torques.csv",
@@ -68,6 +104,14 @@ def test_inverse_of_waypoints_and_of_wheel_angles(tmp_path):
     (["simulate", "--torques", "0.1,0.1", "--initial", "gamma=1"], ["--initial", "gamma"]),
     (["simulate", "--torques", "0.1,0.1", "--initial", "beta=x"], ["--initial", "beta"]),
     (["simulate", "--torques", "0.1,0.1", "--duration", "-1"], ["--duration"]),
+    (["simulate", "--torques", "0,0", "--brake", "alpha1"], ["--brake", "--wheel-slip"]),
+    (["simulate", "--torques", "0,0", "--wheel-slip", "--brake", "alpha9"],
+     ["--brake", "alpha9", "not a coordinate"]),
+    (["simulate", "--voltages", "1,1", "--wheel-slip"], ["--wheel-slip", "--voltages"]),
+    (["simulate", "--torques", "0,0", "--wheel-slip", "--method", "rk4"],
+     ["--wheel-slip", "--method rk4"]),
+    (["simulate", "--torques", "0,0", "--wheel-slip", "--friction", "sign"],
+     ["--wheel-slip", "--friction sign"]),
     (["inverse", "--trajectory", "spiral"], ["--trajectory", "spiral"]),
     (["inverse", "--trajectory", "circle", "--size", "2"], ["circle", "size"]),
 ])

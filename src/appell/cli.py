@@ -169,6 +169,16 @@ def _motion_parsers(sub) -> None:
     s.add_argument("--sign-smoothing", type=positive, default=1e-4, metavar="SPEED",
                    help="with --friction smooth: the speed of tanh(w/SPEED), rad/s "
                    "(default 1e-4)")
+    s.add_argument("--wheel-slip", action="store_true",
+                   help="let the wheels slide where their friction force would leave the "
+                   "friction cone (mu N with load transfer): the reduced model while every "
+                   "wheel rolls, Coulomb sliding in all coordinates while one slides; the "
+                   "report names each slip interval (rolling resistance smoothed with "
+                   "--sign-smoothing; DOP853 while rolling, Radau while sliding)")
+    s.add_argument("--brake", default="", metavar="ANGLES",
+                   help="with --wheel-slip: wheel angles (e.g. alpha1,alpha2) locked from "
+                   "t = 0 by a brake that holds them (their speed set to 0, the rest of "
+                   "--initial kept): a robot whose wheels lock at speed")
     s.add_argument("--batch", type=integer(1, 10**8), metavar="N",
                    help="simulate N robots at once (RK4 steps of --dt, constant torques); "
                    "--output gets each robot's final state and parameters")

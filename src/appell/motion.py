@@ -198,6 +198,10 @@ def run_simulate(args) -> str:
     spec = robot_spec(args)
     steps = whole_steps(args.duration, args.dt, "--duration", "--dt")
     drive, flag, command = _command(args)
+    if args.wheel_slip:
+        _check_wheel_slip(args, drive, flag)
+    elif args.brake:
+        raise AppellError("--brake is for --wheel-slip runs")
     motors = ()
     if drive != "torque":
         from .actuators import motors_of
@@ -219,6 +223,8 @@ def run_simulate(args) -> str:
         check_memory(args.batch * per_robot, f"--batch {args.batch}", "lower --batch")
     model, compiled = _prepare(args, spec)
     q0, u0 = parse_initial(args.initial, compiled)
+    if args.wheel_slip:
+        return _simulate_wheel_slip(args, targets, model, compiled, torques, q0, u0)
     dry = compiled.layout.friction_terms > 0
     if dry and args.friction == "smooth":
         compiled = compiled.with_parameters(sign_smoothing_speed=args.sign_smoothing)
@@ -241,6 +247,93 @@ def run_simulate(args) -> str:
     head = [f"appell simulate {compiled.name}: {args.duration:g} s by {args.method}, {what}"
             f" ({compiled.backend} backend{'; ' + how if how else ''})"]
     return _finish(args, targets, model, compiled, motion, head, motors=motors)
+
+
+def _check_wheel_slip(args, drive: str, flag: str) -> None:
+    if drive != "torque":
+        raise AppellError(f"--wheel-slip takes --torques, not {flag}")
+    if args.batch is not None:
+        raise AppellError("--wheel-slip simulates single runs, not --batch")
+    if args.method != "DOP853":
+        raise AppellError(f"--wheel-slip chooses its integrators (DOP853 while every wheel "
+                          f"rolls, Radau while one slides): drop --method {args.method}")
+    if args.friction != "stick-slip":
+        raise AppellError("--wheel-slip smooths the rolling resistance (--sign-smoothing): "
+                          f"drop --friction {args.friction}")
+
+
+def _simulate_wheel_slip(args, targets, model, compiled, torques, q0, u0) -> str:
+    from .contact.report import ContactForces
+    from .files import Outputs, csv_text
+    from .simulate.run import SimulationResult
+    from .simulate.wheel_slip import full_model, simulate_wheel_slip
+    names = compiled.coordinate_names
+    brakes = tuple(filter(None, (b.strip() for b in args.brake.split(","))))
+    fm = full_model(model, compiled.parameters, args.sign_smoothing)
+    qd0 = compiled.qdot(q0, u0)
+    for b in brakes:
+        if b not in names:
+            raise AppellError(f"--brake: {b[:40]!r} is not a coordinate of {compiled.name} "
+                              f"({', '.join(names)})")
+        qd0[names.index(b)] = 0.0
+    run = simulate_wheel_slip(model, compiled, q0, qd0, torques, args.duration, dt=args.dt,
+                              sign_smoothing=args.sign_smoothing, brakes=brakes, fm=fm)
+    u_index = [model.system.coords.qd.index(s) for s in model.u]
+    motion = SimulationResult(run.t, run.q, run.qd[:, u_index], run.tau, names,
+                              compiled.speed_names, compiled.input_names)
+    forces = ContactForces(
+        t=run.t, wheels=run.wheels, longitudinal=run.force[:, :, 0],
+        lateral=run.force[:, :, 1], supports=run.supports, normal=run.normal,
+        mu=np.where(np.isfinite(fm.mu), fm.mu, np.nan), load_transfer=True, indeterminate=(),
+        determined=(), friction_names=tuple(s.name for s in model.friction), residual=0.0)
+    what = (f"torques from {torques}" if isinstance(torques, Path) else "torques " +
+            ", ".join(f"{n} = {v:g}" for n, v in zip(compiled.input_names, torques)) + " N m")
+    braked = f"; {', '.join(brakes)} braked" if brakes else ""
+    head = f"appell simulate {compiled.name} --wheel-slip: {args.duration:g} s, {what}{braked}"
+    check_finite(motion, head.split(":")[0])
+    lines = [head, *pose_lines(compiled, motion), *wheel_slip_lines(run, fm)]
+    slid = [(iv.start, iv.end) for iv in run.intervals]
+    with Outputs() as outputs:
+        outputs.add_text(targets["output"], csv_text(run.columns, run.table()))
+        outputs.add(targets["contacts"], forces.to_csv)
+        if targets["plot"]:
+            from .plotting import plot_motion
+            outputs.add(targets["plot"], lambda tmp: plot_motion(
+                motion, forces, title=head, path=tmp, model=model, slid=slid))
+    for key, what in (("output", f"{len(run.t)} rows: {','.join(run.columns)}"),
+                      ("contacts", "contact forces"), ("plot", "")):
+        if targets[key]:
+            lines.append(f"wrote {targets[key]}" + (f" ({what})" if what else ""))
+    return "\n".join(lines) + "\n"
+
+
+def wheel_slip_lines(run, fm) -> list[str]:
+    """The slip intervals a wheel-slip run simulated, its normal loads and its energy."""
+    out = []
+    for s, name in enumerate(run.supports):
+        lo, hi = run.normal[:, s].min(), run.normal[:, s].max()
+        lift = f" (lifts off from t = {run.t[int(np.argmax(run.normal[:, s] <= 0))]:.3f} s: " \
+               "the rigid model is not valid there)" if lo <= 0 else ""
+        out.append(f"normal load on {name}: {lo:.3f} to {hi:.3f} N{lift}")
+    if not run.intervals:
+        out.append(f"wheel slip: none; every wheel rolled (largest friction use "
+                   f"{np.nanmax(_use(run, fm), initial=0.0):.3f} of its cone)")
+    for iv in run.intervals:
+        end = "the end of the run" if iv.open else f"{iv.end:.6g} s"
+        out.append(f"wheel slip: {iv.wheel} slid from {iv.start:.6g} s to {end} "
+                   f"(peak slip speed {iv.peak_slip:.4g} m/s)")
+    power = np.einsum("nwk,nwk->n", run.force, run.slip)
+    work = float(-simpson(power, x=run.t)) if len(run.t) > 2 else 0.0
+    out.append(f"sliding friction dissipated {work:.6g} J; {run.switches} switch"
+               f"{'' if run.switches == 1 else 'es'} of mode, the re-stick impulses took "
+               f"{run.impulse_energy:.2g} J")
+    return out
+
+
+def _use(run, fm):
+    capacity = fm.mu * run.normal[:, fm.wheel_support]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.linalg.norm(run.force, axis=2) / capacity
 
 
 def _command(args) -> tuple[str, str, str]:

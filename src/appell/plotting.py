@@ -21,14 +21,17 @@ def _pyplot():
     return plt
 
 
-def plot_motion(motion, forces=None, reference=None, title: str = "", path=None, model=None):
+def plot_motion(motion, forces=None, reference=None, title: str = "", path=None, model=None,
+                slid=None):
     """A 2 x 2 figure: the path (x, y) with heading ticks, speeds, torques, friction use.
 
     ``motion``: a SimulationResult (pose columns ``x_A, y_A, beta`` if present, else
     the first three coordinates); ``forces``: ContactForces or None; ``reference``:
     (N, 2) points of a reference path to draw under it; ``model``: the DynamicModel,
-    which ties each speed and torque to its wheel (see :func:`wheel_labels`).  Saved
-    to ``path`` when given (PNG, PDF or SVG by its suffix); the Figure is returned.
+    which ties each speed and torque to its wheel (see :func:`wheel_labels`); ``slid``:
+    the (start, end) intervals a wheel-slip run simulated sliding (shaded, and the path
+    drawn red there).  Saved to ``path`` when given (PNG, PDF or SVG by its suffix); the
+    Figure is returned.
     """
     plt = _pyplot()
     fig, ax = plt.subplots(2, 2, figsize=(11, 8), constrained_layout=True)
@@ -40,6 +43,9 @@ def plot_motion(motion, forces=None, reference=None, title: str = "", path=None,
     if reference is not None:
         a.plot(reference[:, 0], reference[:, 1], color="0.7", lw=3, label="reference")
     a.plot(x, y, color="C0", label="robot (point A)")
+    for k, (t0, t1) in enumerate(slid or ()):
+        inside = (t >= t0) & (t <= t1)
+        a.plot(x[inside], y[inside], color="red", lw=2.5, label="sliding" if k == 0 else None)
     every = max(1, len(t) // 25)
     a.quiver(x[::every], y[::every], np.cos(beta[::every]), np.sin(beta[::every]),
              angles="xy", scale=25, width=0.004, color="C0", alpha=0.6)
@@ -56,7 +62,8 @@ def plot_motion(motion, forces=None, reference=None, title: str = "", path=None,
         a.plot(t, motion.tau[:, j], label=labels.get(name, name))
     a.set(xlabel="t [s]", ylabel="[N m]", title="drive torques")
     a.legend(fontsize=8)
-    friction_panel(ax[1, 1], forces, "friction use (slip above 1)", labels)
+    friction_panel(ax[1, 1], forces, "friction use (slip above 1)" if slid is None else
+                   "friction use (1: on the cone, sliding)", labels, slid)
     if title:
         import textwrap
         fig.suptitle("\n".join(textwrap.wrap(title, 110)))
@@ -66,11 +73,13 @@ def plot_motion(motion, forces=None, reference=None, title: str = "", path=None,
     return fig
 
 
-def friction_panel(a, forces, title: str = "friction-cone use", labels=None) -> None:
+def friction_panel(a, forces, title: str = "friction-cone use", labels=None,
+                   slid=None) -> None:
     """|T| / (mu N) per wheel against time, the limit 1, slip intervals shaded.
 
     ``labels``: display names of the wheels (default :func:`wheel_labels` of the
-    contact names)."""
+    contact names); ``slid``: the intervals a wheel-slip run simulated sliding (shaded
+    instead of where the use exceeds 1, which it then never does)."""
     from matplotlib.patches import Patch
 
     from .contact.report import slip_events
@@ -85,14 +94,15 @@ def friction_panel(a, forces, title: str = "friction-cone use", labels=None) -> 
     for j, wheel in enumerate(forces.wheels):
         a.plot(forces.t, use[:, j], label=labels.get(wheel, wheel))
     a.axhline(1.0, color="red", ls="--", lw=1, label="friction limit")
-    events = slip_events(forces)
-    for e in events:
-        a.axvspan(e.start, max(e.end, e.start + 1e-9), color="red", alpha=0.15)
+    events = [(e.start, e.end) for e in slip_events(forces)] if slid is None else slid
+    for start, end in events:
+        a.axvspan(start, max(end, start + 1e-9), color="red", alpha=0.15)
     top = float(np.nanmax(np.where(np.isfinite(use), use, 0.0), initial=0.0))
     a.set(xlabel="t [s]", ylabel="|T| / (mu N)", ylim=(0, max(1.2, 1.1 * top)))
     handles, names = a.get_legend_handles_labels()
     handles.append(Patch(color="red", alpha=0.15))
-    names.append("slip (shaded)" if events else "slip: none")
+    names.append(("slip (shaded)" if slid is None else "simulated sliding (shaded)")
+                 if events else "slip: none")
     a.legend(handles, names, fontsize=8)
 
 

@@ -309,10 +309,27 @@ class HybridRun:
     wheels: tuple[str, ...]
     supports: tuple[str, ...]
     coordinates: tuple[str, ...]
+    inputs: tuple[str, ...]
     intervals: list = field(default_factory=list)    # SlipInterval, in order of start
     switches: int = 0
     impulse_energy: float = 0.0                       # J taken by the re-stick projections
     evaluations: int = 0
+
+    @property
+    def columns(self) -> list[str]:
+        """t, every coordinate and its speed, the inputs, and per wheel its mode (1 sliding),
+        slip velocity (rolling and lateral, m/s), friction forces T, T0 and normal load."""
+        per_wheel = [f"{k}_{w}" for w in self.wheels
+                     for k in ("sliding", "slip", "slip0", "T", "T0", "N")]
+        return ["t", *self.coordinates, *[f"{c}_dot" for c in self.coordinates],
+                *self.inputs, *per_wheel]
+
+    def table(self) -> np.ndarray:
+        wheel_normal = self.normal[:, [self.supports.index(w) for w in self.wheels]]
+        per_wheel = [col for j in range(len(self.wheels)) for col in (
+            self.modes[:, j], self.slip[:, j, 0], self.slip[:, j, 1], self.force[:, j, 0],
+            self.force[:, j, 1], wheel_normal[:, j])]
+        return np.column_stack([self.t, self.q, self.qd, self.tau, *per_wheel])
 
 
 def simulate_wheel_slip(model, compiled, q0, qd0, torques, duration: float, *,
@@ -354,7 +371,7 @@ def simulate_wheel_slip(model, compiled, q0, qd0, torques, duration: float, *,
     steps = int(round(duration / dt))
     t_grid = np.linspace(0.0, steps * dt, steps + 1)
     run = HybridRun(*(np.empty(0),) * 8, wheels=fm.wheels, supports=fm.supports,
-                    coordinates=fm.coordinates)
+                    coordinates=fm.coordinates, inputs=fm.inputs)
 
     def tau_at(t, y):
         return np.asarray(tau_of(t, y[:n], y[n:][u_index]), float).reshape(k)
