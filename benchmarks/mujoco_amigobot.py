@@ -31,7 +31,9 @@ LOSS = 0.01                           # s: a contact missing this long counts as
 
 def mjcf(P: dict, dt: float, *, cone: str = "pyramidal", impratio: float = 1.0,
          noslip_iterations: int = 0, friction: float | None = None, solref=None,
-         integrator: str = "Euler") -> str:
+         integrator: str = "Euler", brake: float | None = None) -> str:
+    """``brake``: the wheel hinges' dry friction in N m instead of the rolling resistance
+    N f (a brake that holds up to that torque)."""
     r, l1, l2, m1, m3 = P["r"], P["l1"], P["l2"], P["m1"], P["m3"]
     Iz1, Ix1, Iz3, xc = P["Iz1"], P["Ix1"], P["Iz3"], P["xc"]
     zs = P.get("h3", r) - r                 # centre of mass above the axle
@@ -46,10 +48,13 @@ def mjcf(P: dict, dt: float, *, cone: str = "pyramidal", impratio: float = 1.0,
         flag = '<flag override="enable"/>'
     fr = f"{friction} 0.005 0.0001"
 
+    def hold(i):
+        return P[f"N{i}"] * P[f"f{i}"] if brake is None else brake
+
     def wheel(i, y):
         return f"""
       <body name="wheel{i}" pos="0 {y!r} 0">
-        <joint name="alpha{i}" type="hinge" axis="0 1 0" frictionloss="{P[f'N{i}'] * P[f'f{i}']!r}"/>
+        <joint name="alpha{i}" type="hinge" axis="0 1 0" frictionloss="{hold(i)!r}"/>
         <inertial pos="0 0 0" mass="{m1!r}" diaginertia="{Ix1!r} {Iz1!r} {Ix1!r}"/>
         <geom name="wheel{i}" type="sphere" size="{r!r}" friction="{fr}"/>
       </body>"""

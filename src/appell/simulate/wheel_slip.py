@@ -62,6 +62,8 @@ ROLLING, SLIDING = 0, 1
 #: Slip speed (m/s) below which a sliding wheel's force is viscous and it may roll again.
 V_SLIP = 1e-5
 MAX_SWITCHES = 10_000
+#: The integrator while a wheel slides (stiff: an implicit one).
+SLIDING_METHOD = "Radau"
 _SPEED = sp.Symbol("_sign_smoothing_speed")
 
 
@@ -424,7 +426,7 @@ def simulate_wheel_slip(model, compiled, q0, qd0, torques, duration: float, *,
 
             def rhs(t, y, now=now):
                 return np.concatenate([y[n:], evaluate(t, y, now).qdd])
-            sol = solve_ivp(rhs, (t0, t_grid[-1]), x, method="Radau", t_eval=wanted,
+            sol = solve_ivp(rhs, (t0, t_grid[-1]), x, method=SLIDING_METHOD, t_eval=wanted,
                             rtol=rtol, atol=atol, events=events,
                             jac=_jacobian(rhs, fixed=pose_xy))
             ys = np.asarray(sol.y, float).reshape(2 * n, -1).T
