@@ -79,23 +79,34 @@ class _SmoothSign(sp.Function):
 
 @dataclass(frozen=True, eq=False)
 class FullModel:
-    """The model in all coordinates at fixed parameter values (constant, as a Pinocchio
-    ``Model``): one compiled function of (q, q-dot, tau) giving M_q, Pi_0 - h_q, A, gamma
-    and the normal loads' N = N0 + N1 q-ddot."""
+    """The model in all coordinates (constant, as a Pinocchio ``Model``): one compiled
+    function of (q, q-dot, tau) and the parameter ``values`` giving M_q, Pi_0 - h_q, A,
+    gamma and the normal loads' N = N0 + N1 q-ddot.  :meth:`with_values` gives the same
+    functions at other parameter values (a payload), without compiling again."""
     n: int
     wheels: tuple[str, ...]          # the rolling contacts, in the order of A's column pairs
     supports: tuple[str, ...]
     wheel_support: np.ndarray        # (W,) index of each wheel's support
-    mu: np.ndarray                   # (W,) friction coefficients (inf: not given)
     coordinates: tuple[str, ...]
     inputs: tuple[str, ...]
+    parameter_names: tuple[str, ...]
+    values: np.ndarray               # in the order of parameter_names
     sign_smoothing: float
+    mu: np.ndarray                   # (W,) friction coefficients at values (inf: not given)
     _parts: object = field(repr=False)
+    _mu: object = field(repr=False)
+
+    def with_values(self, values) -> FullModel:
+        """The same model at other parameter values (``parameter_names`` order)."""
+        from dataclasses import replace
+        values = np.asarray(values, dtype=float).reshape(len(self.parameter_names)).copy()
+        return replace(self, values=values, mu=_friction_coefficients(self._mu, values))
 
     def parts(self, q, qd, tau):
         """(M (n, n), Pi_0 - h (n), A (n, 2W), gamma (2W), N0 (S), N1 (S, n))."""
         n, W, S = self.n, len(self.wheels), len(self.supports)
-        flat = np.array(self._parts(*q, *qd, *tau, self.sign_smoothing), dtype=float)
+        flat = np.array(self._parts(*q, *qd, *tau, *self.values, self.sign_smoothing),
+                        dtype=float)
         out, at = [], 0
         for shape in ((n, n), (n,), (n, 2 * W), (2 * W,), (3,), (3, n), (S, 2)):
             size = math.prod(shape)
@@ -107,16 +118,17 @@ class FullModel:
 
 
 def full_model(model, values: dict[str, float], sign_smoothing: float = 1e-4) -> FullModel:
-    """The model's full-coordinate equations with the parameters at ``values``."""
+    """The model's full-coordinate equations, at the parameters ``values`` (a dict with at
+    least the model's parameters)."""
     system, c = model.system, model.system.coords
     contacts = tuple(s.name for s in system.contacts)
     if not contacts:
         raise AppellError(f"{model.name}: no rolling contacts, so no wheel slip")
     if len(model.friction) != 2 * len(contacts):
         raise AppellError(f"{model.name}: wheel slip needs two friction forces per contact")
-    by_symbol = {p.symbol: sp.Float(float(values[p.name])) for p in model.parameters.values()}
+    names = tuple(model.parameters)
+    symbols = [model.parameters[n].symbol for n in names]
     support_of = {s.contact: i for i, s in enumerate(system.supports) if s.contact}
-    mu = np.array([_mu(s, by_symbol) for s in system.supports if s.contact])
     A = model.Pi_friction.jacobian(model.friction)
     qd = sp.Matrix(c.qd)
     gamma = (A.T * qd).jacobian(c.q) * qd       # d/dt (A^T q-dot) = A^T q-ddot + gamma
@@ -127,21 +139,24 @@ def full_model(model, values: dict[str, float], sign_smoothing: float = 1e-4) ->
     points = sp.Matrix([[s.point[0], s.point[1]] for s in system.supports]).xreplace(here)
     blocks = [model.M_q, model.Pi.xreplace({T: 0 for T in model.friction}) - model.h_q, A,
               gamma, terms.xreplace({a: 0 for a in c.qdd}), terms.jacobian(c.qdd), points]
-    exprs = [sp.sympify(sp.sympify(e).xreplace(by_symbol)).replace(
-        sp.sign, lambda x: _SmoothSign(x, _SPEED)) for b in blocks for e in b]
-    args = [*c.q, *c.qd, *model.inputs, _SPEED]
+    exprs = [sp.sympify(e).replace(sp.sign, lambda x: _SmoothSign(x, _SPEED))
+             for b in blocks for e in b]
+    args = [*c.q, *c.qd, *model.inputs, *symbols, _SPEED]
     fn = sp.lambdify(args, exprs, modules=[{"_SmoothSign": _smooth_sign}, "math"], cse=True)
+    mu = [sp.sympify(s.friction_coefficient) if s.friction_coefficient is not None else sp.oo
+          for s in system.supports if s.contact]
+    mu_fn = sp.lambdify(symbols, mu, modules="math")
+    vector = np.array([float(values[n]) for n in names])
     return FullModel(
         n=len(c.q), wheels=contacts, supports=tuple(s.name for s in system.supports),
-        wheel_support=np.array([support_of[w] for w in contacts]), mu=mu,
+        wheel_support=np.array([support_of[w] for w in contacts]),
         coordinates=tuple(s.name for s in c.q), inputs=tuple(s.name for s in model.inputs),
-        sign_smoothing=float(sign_smoothing), _parts=fn)
+        parameter_names=names, values=vector, sign_smoothing=float(sign_smoothing),
+        mu=_friction_coefficients(mu_fn, vector), _parts=fn, _mu=mu_fn)
 
 
-def _mu(support, by_symbol) -> float:
-    if support.friction_coefficient is None:
-        return math.inf
-    return float(sp.sympify(support.friction_coefficient).xreplace(by_symbol))
+def _friction_coefficients(fn, values) -> np.ndarray:
+    return np.array(fn(*values), dtype=float).reshape(-1)
 
 
 def _normal_loads(P, T0, T1):
