@@ -11,7 +11,7 @@ from appell.numeric import compile_model
 from appell.robots.spec import with_slope
 from appell.simulate import simulate
 from appell.simulate.wheel_slip import (ROLLING, SLIDING, V_SLIP, contact_state, full_model,
-                                        least_use_split, simulate_wheel_slip)
+                                        least_use_split, moreau_step, simulate_wheel_slip)
 
 SMOOTH = 1e-4
 
@@ -213,3 +213,43 @@ def test_bad_arguments_are_refused_by_name(amigobot, amigo):
         simulate_wheel_slip(amigobot, amigo, np.zeros(5), np.zeros(5), [0, 0], 0.0)
     with pytest.raises(AppellError, match="not finite"):
         simulate_wheel_slip(amigobot, amigo, np.zeros(5), [np.nan] * 5, [0, 0], 1.0)
+
+
+def test_the_time_stepping_law_brakes_within_a_step_of_the_closed_form(braking):
+    """Moreau's fixed step (the emulator's) on the locked-wheel stop: first order, short
+    of v^2 / (2a) by about v dt / 2, and at rest exactly once stopped."""
+    c, fm, _ = braking
+    a, N_w, _ = _braking(c.parameters, 0.1)
+    q, qd, qdd, dt = np.zeros(5), np.array([0.5, 0, 0, 0, 0]), None, 1e-3
+    for k in range(800):
+        step = moreau_step(fm, q, qd, np.zeros(2), dt, held=(3, 4), qdd=qdd)
+        q, qd, qdd = step.q, step.qd, step.qdd
+        if k == 100:
+            assert np.all(step.sliding)
+            np.testing.assert_allclose(step.normal[:2].sum(), N_w, rtol=1e-9)
+            np.testing.assert_allclose(np.linalg.norm(step.impulse, axis=1),
+                                       0.1 * step.normal[:2] * dt, rtol=1e-9)
+    exact = 0.5 ** 2 / (2 * -a)
+    assert exact - 0.5 * dt <= q[0] <= exact
+    assert q[0] == pytest.approx(exact - 0.5 * dt / 2, abs=2e-5)
+    assert np.all(np.abs(qd) < 1e-12) and not np.any(step.sliding)
+
+
+def test_the_time_stepping_law_slides_where_the_hybrid_run_does(turning):
+    """As the emulator uses it: the rolling model's cone test starts it where the wheels
+    saturate; from the hybrid run's state just after that, Moreau's steps slide at once
+    and roll again near where the hybrid run's wheels do (first order: within 30 ms of
+    a 0.6 s slide)."""
+    c, fm, hybrid, _ = turning
+    first = hybrid.intervals[0]
+    i0 = int(np.searchsorted(hybrid.t, first.start))
+    q, qd, qdd, dt = hybrid.q[i0], hybrid.qd[i0], None, 1e-3
+    slid = []
+    for k in range(1000):
+        step = moreau_step(fm, q, qd, np.array([0.05, 0.02]), dt, qdd=qdd)
+        q, qd, qdd = step.q, step.qd, step.qdd
+        slid.append(np.all(step.sliding))
+    slid = np.array(slid)
+    t = hybrid.t[i0] + dt * np.arange(1, len(slid) + 1)
+    assert slid[0]
+    assert t[np.argmax(~slid)] == pytest.approx(first.end, abs=0.03)
