@@ -109,6 +109,10 @@ def _parser() -> argparse.ArgumentParser:
                    "http://127.0.0.1:VIEW_PORT/ (map, robots, sonar, laser, friction use)")
     e.add_argument("--view-port", type=integer(0, 65535), default=8180,
                    help="port of the live view (default 8180; 0: any free port)")
+    e.add_argument("--wheel-slip", action="store_true", help="let the wheels slide where "
+                   "their friction force would leave the friction cone (Coulomb, load "
+                   "transfer; logged as it starts and ends): the odometry then drifts from "
+                   "the true pose as on the real robot")
     e.add_argument("--duration", type=TIME, help="stop after this many seconds")
     e.add_argument("--quiet", action="store_true", help="do not log client events")
     r = sub.add_parser("replay", help="play a run log (appell emulate --log) back in the "
@@ -373,7 +377,8 @@ def _emulate(args) -> int:
                                                       asyncio.current_task().cancel)
         await serve(args.robot, args.robots, args.host, args.port, log, args.duration, ready,
                     log_every=args.log_every, world_map=world_map, seed=args.seed,
-                    view=("127.0.0.1", args.view_port) if args.view else None)
+                    view=("127.0.0.1", args.view_port) if args.view else None,
+                    wheel_slip=args.wheel_slip)
     try:
         asyncio.run(run())
     except asyncio.CancelledError:

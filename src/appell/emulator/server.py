@@ -53,8 +53,10 @@ class Emulator:
 
     def __init__(self, robot="amigobot", count: int = 1, host: str = "127.0.0.1",
                  port: int = 8101, log_path=None, name: str = "appell", log_every: int = 10,
-                 world_map=None, seed: int = 0, view=None):
-        self.world = World(robot, count, world_map=world_map, seed=seed)
+                 world_map=None, seed: int = 0, view=None, wheel_slip: bool = False):
+        self.world = World(robot, count, world_map=world_map, seed=seed,
+                           wheel_slip=wheel_slip)
+        self._slips_told = (0, 0)                   # slip intervals logged: started, ended
         self.latest_scans: dict[int, dict] = {}     # robot -> its last laser scan (the view)
         self.view = None
         self.watched = False                        # someone looks at the live view
@@ -339,7 +341,21 @@ class Emulator:
                 w.step(PHYSICS_DT)
                 if self.logger is not None:
                     self.logger.tick()
+            if w.wheel_slip:
+                self._tell_slips()
             await asyncio.sleep(0.002)
+
+    def _tell_slips(self) -> None:
+        """Log each slip interval of the world as it starts and as it ends."""
+        intervals = self.world.slip_intervals
+        started, ended = self._slips_told
+        for robot, start, _ in intervals[started:]:
+            log.info("robot %d: wheels slide from t = %.3f s", robot, start)
+        ends = [iv for iv in intervals if iv[2] is not None]
+        for robot, start, end in ends[ended:]:
+            log.info("robot %d: wheels roll again at t = %.3f s (slid %.3f s)", robot, end,
+                     end - start)
+        self._slips_told = (len(intervals), len(ends))
 
     async def _sips(self) -> None:
         """A SIP every 100 ms to every open connection, on a fixed schedule."""
@@ -406,14 +422,15 @@ _INT_COMMANDS = _LASER_COMMANDS | {
 
 async def serve(robot="amigobot", count=1, host="127.0.0.1", port=8101, log_path=None,
                 duration: float | None = None, ready=None, log_every: int = 10,
-                world_map=None, seed: int = 0, view=None) -> Emulator:
+                world_map=None, seed: int = 0, view=None, wheel_slip: bool = False) -> Emulator:
     """Run the emulator until cancelled (or for ``duration`` s); ``ready(emulator)`` is
-    called once it listens.  ``log_every``: ms between the run log's rows per robot."""
+    called once it listens.  ``log_every``: ms between the run log's rows per robot;
+    ``wheel_slip``: the wheels may slide (:class:`~appell.emulator.world.World`)."""
     import sys
     # the log thread holds the GIL for at most 1 ms at a time (default 5 ms): SIPs stay on time
     sys.setswitchinterval(0.001)
     emu = Emulator(robot, count, host, port, log_path, log_every=log_every,
-                   world_map=world_map, seed=seed, view=view)
+                   world_map=world_map, seed=seed, view=view, wheel_slip=wheel_slip)
     await emu.start()
     if ready is not None:
         ready(emu)

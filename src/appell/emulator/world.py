@@ -7,6 +7,14 @@ row with its own motor torques and parameters (a payload).  Each robot has its f
 sonar ring.  The map's walls and points, and the other robots' outlines, are what
 the sonar sees and what a robot collides with.
 
+With ``wheel_slip`` the wheels may slide (appell.simulate.wheel_slip): a rolling robot's
+friction forces are checked against their cones every SLIP_CHECK ticks (every tick once
+they use more than NEAR_CONE of it); where they would leave it, that robot is stepped in
+all coordinates by Moreau's time-stepping (Coulomb friction against the slip, load
+transfer) until no wheel has slid for ROLL_AGAIN ticks, and then by the rolling model
+again.  Its wheel encoders (the odometry) count the wheels' turns, so a slide shows as
+odometry drift, as on the real robot.  ``slip_intervals`` lists (robot, start, end).
+
 Collisions are kinematic, as in MobileSim: a step that would make a robot's
 outline touch a wall, a map point or another robot is undone and the robot's
 speeds are set to zero (a perfectly plastic stop, no impulse, no bounce, no
@@ -32,6 +40,10 @@ from .sonar import SonarRing
 PHYSICS_DT = 1e-3        # s: the model is integrated at 1 kHz
 EMPTY_SPACING = 10.0     # m between the robots of a world without a map
 NEAR_FOR = 0.1           # s for which the walls near a robot and the close pairs are cached
+SLIP_CHECK = 10          # ticks between friction-cone checks of a rolling robot
+NEAR_CONE = 0.8          # friction use above which it is checked every tick
+ROLL_AGAIN = 5           # ticks without a sliding wheel before a robot rolls again
+SLIDING_SMOOTHING = 0.1  # rad/s: tanh(w / s) for rolling resistance while it slides
 
 
 @dataclass
@@ -49,7 +61,7 @@ class World:
     """N robots of one model. ``x`` rows are (q, u) in the model's order."""
 
     def __init__(self, spec_name_or_path="amigobot", count: int = 1, *, compiled=None,
-                 model=None, world_map=None, seed: int = 0):
+                 model=None, world_map=None, seed: int = 0, wheel_slip: bool = False):
         from .. import derive, load_robot
         from ..numeric import compile_model
         from ..robots.spec import with_payload
@@ -101,6 +113,19 @@ class World:
                                             phase=sonar.cycle * i / count) if sonar else None,
                                   Laser(laser, seed=seed * 1000 + 500 + i) if laser else None)
                        for i in range(count)]
+        self.wheel_slip = bool(wheel_slip)
+        self.sliding = np.zeros(count, dtype=bool)
+        self.full = np.zeros((count, 2 * cm.n))       # (q, q-dot) of the sliding robots
+        self.full_qdd = np.zeros((count, cm.n))
+        self.friction_use = np.zeros(count)           # rolling robots' last least use
+        self.slip_intervals: list[list] = []          # [robot, start, end or None]
+        self._next_check = np.zeros(count, dtype=int)
+        self._rolled_for = np.zeros(count, dtype=int)
+        if self.wheel_slip:
+            from ..simulate.wheel_slip import full_model
+            self._full_model = full_model(self.model, cm.parameters, SLIDING_SMOOTHING)
+            self._u_index = [self.model.system.coords.qd.index(u) for u in self.model.u]
+            self._full_rows: dict = {}
         for i in range(count):
             self.set_pose(i, *self.start_pose(i))
 
@@ -177,11 +202,14 @@ class World:
         before = self.x.copy()
         self.compiled.rk4_stick_slip_batch(self.x, self.modes, self.tau, dt, 1, self.params,
                                            self.status)
+        if self.wheel_slip:
+            self._slip(dt, before)
         self.time += dt
         for i in self._touching():
             self.x[i] = before[i]
             self.x[i, self.compiled.n:] = 0.0
             self.modes[i] = 2
+            self._roll_again(i)
             self.robots[i].collisions += 1
             self._edges_at = None                   # it is back where it was
         for r in self.robots:
@@ -192,6 +220,72 @@ class World:
                 r.sonar.update(self.time, self.true_pose(r.index),
                                self.walls_for(r.index, r.sonar.spec.max_range),
                                self.map.points, self.point_radius)
+
+    # -- wheel slip --------------------------------------------------------------------
+    def _full_of(self, i: int):
+        """Robot i's model in all coordinates, at its parameters (its payload)."""
+        fm = self._full_model
+        row = self.params[i, [self.compiled.parameter_names.index(p)
+                              for p in fm.parameter_names]]
+        key = row.tobytes()
+        if key not in self._full_rows:
+            if len(self._full_rows) > 4 * len(self.robots):
+                self._full_rows.clear()
+            self._full_rows[key] = fm.with_values(row)
+        return self._full_rows[key]
+
+    def _slip(self, dt: float, before: np.ndarray) -> None:
+        """The sliding robots' Moreau steps (their rolling step undone), and the cone check
+        of the rolling ones that are due."""
+        from ..simulate.wheel_slip import ROLLING, contact_state
+        n = self.compiled.n
+        for i in range(len(self.robots)):
+            if self.sliding[i]:
+                step = self._moreau(i, dt)
+                self._rolled_for[i] = 0 if step.sliding.any() else self._rolled_for[i] + 1
+                if self._rolled_for[i] >= ROLL_AGAIN:
+                    self._roll_again(i)
+                continue
+            self._next_check[i] -= 1
+            if self._next_check[i] > 0:
+                continue
+            q, u = self.x[i, :n], self.x[i, n:]
+            qd = self.compiled.qdot(q, u)
+            fm = self._full_of(i)
+            state = contact_state(fm, q, qd, self.tau[i], np.full(len(fm.wheels), ROLLING))
+            self.friction_use[i] = state.least_use
+            self._next_check[i] = 1 if state.least_use > NEAR_CONE else SLIP_CHECK
+            if state.least_use > 1.0:        # from the start of the tick, by Moreau's step
+                q0, u0 = before[i, :n], before[i, n:]
+                self.full[i] = np.concatenate([q0, self.compiled.qdot(q0, u0)])
+                self.full_qdd[i] = state.qdd
+                self.sliding[i] = True
+                self._rolled_for[i] = 0
+                self.slip_intervals.append([i, self.time, None])
+                self._moreau(i, dt)
+
+    def _moreau(self, i: int, dt: float):
+        """One Moreau step of sliding robot i from its full state; its row of x follows."""
+        from ..simulate.wheel_slip import moreau_step
+        n = self.compiled.n
+        step = moreau_step(self._full_of(i), self.full[i, :n], self.full[i, n:], self.tau[i],
+                           dt, qdd=self.full_qdd[i])
+        self.full[i] = np.concatenate([step.q, step.qd])
+        self.full_qdd[i] = step.qdd
+        self.x[i, :n], self.x[i, n:] = step.q, step.qd[self._u_index]
+        return step
+
+    def _roll_again(self, i: int) -> None:
+        """Robot i rolls (the reduced model, from its q and independent speeds)."""
+        if not self.sliding[i]:
+            return
+        self.sliding[i] = False
+        self.modes[i] = 2
+        self._next_check[i] = 0
+        for interval in reversed(self.slip_intervals):
+            if interval[0] == i and interval[2] is None:
+                interval[2] = self.time
+                break
 
     # -- obstacles ---------------------------------------------------------------------
     def walls_for(self, i: int, reach: float = math.inf) -> np.ndarray:
@@ -270,6 +364,7 @@ class World:
         """SIM_SET_POSE: the robot is put there at rest; odometry says so too."""
         self.x[i] = 0.0
         self.x[i, self.pose] = (x, y, theta)
+        self._roll_again(i)
         self.modes[i] = 2
         self.status[i] = 0
         robot = self.robots[i]

@@ -549,9 +549,7 @@ def simulate_wheel_slip(model, compiled, q0, qd0, torques, duration: float, *,
     slip0 = np.linalg.norm(contact_state(fm, x[:n], x[n:], tau_at(0.0, x), modes, held).slip,
                            axis=1)
     modes[slip0 > V_SLIP] = SLIDING            # already sliding at the start
-    first = evaluate(0.0, x, modes)
-    if first.least_use > 1:
-        modes[saturated(first, modes)] = SLIDING
+    _release(lambda m: evaluate(0.0, x, m), modes, started, 0.0, saturate=False)
     started[modes == SLIDING] = 0.0
     ts, xs, ms = [0.0], [x.copy()], [modes.copy()]
     t0 = 0.0
@@ -592,14 +590,14 @@ def simulate_wheel_slip(model, compiled, q0, qd0, torques, duration: float, *,
                               f"{MAX_SWITCHES} times by t = {t_hit:.6g} s")
         state = evaluate(t_hit, x, modes)
         if which is None:                                  # the rolling wheels saturate
-            slide = saturated(state, modes)
-            modes[slide], started[slide] = SLIDING, t_hit
+            _release(lambda m: evaluate(t_hit, x, m), modes, started, t_hit)
         else:                                              # slow sliding wheels roll again
             slow = np.linalg.norm(state.slip, axis=1) <= 2 * V_SLIP
             tried = [w for w in range(W) if modes[w] == SLIDING and (w == which or slow[w])]
             modes, qd, lost, back = restick(fm, x[:n], x[n:], tau_at(t_hit, x), modes,
                                             tried, held)
             x = np.concatenate([x[:n], qd])
+            _release(lambda m: evaluate(t_hit, x, m), modes, started, t_hit, saturate=False)
             run.impulse_energy += lost
             run.intervals += [SlipInterval(fm.wheels[w], float(started[w]), t_hit, 0.0)
                               for w in back]
@@ -635,6 +633,20 @@ def _roll(reduced, fm, model, x, t0, t_end, wanted, tau_at, evaluate, modes, rto
     sol.t_events, sol.y_events = sol.t_events, sol.y_events
     ys = np.asarray(sol.y, float).reshape(len(y0), -1).T
     return sol, np.array([full(y) for y in ys]).reshape(len(ys), 2 * n)
+
+
+def _release(state_in, modes, started, t: float, saturate: bool = True) -> None:
+    """Let the rolling wheels at the largest use slide, and again while the rest would
+    still need more than their cones (a wheel that slides moves its load onto the
+    others); ``saturate``: the least use is at 1 already (an event), so slide once even
+    if rounding leaves it a hair below."""
+    while np.any(modes == ROLLING):
+        state = state_in(modes)
+        if state.least_use <= 1.0 and not saturate:
+            return
+        slide = saturated(state, modes)
+        modes[slide], started[slide] = SLIDING, t
+        saturate = False
 
 
 def _jacobian(rhs, fixed=()):
