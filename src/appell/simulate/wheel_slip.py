@@ -509,6 +509,7 @@ def simulate_wheel_slip(model, compiled, q0, qd0, torques, duration: float, *,
     x = np.concatenate([np.asarray(q0, float).reshape(n), np.asarray(qd0, float).reshape(n)])
     if not np.all(np.isfinite(x)):
         raise AppellError("the initial state is not finite")
+    _check_finite(0.0, x)
     if not (dt > 0 and 0 < duration <= 1e7 * dt):
         raise AppellError(f"duration {duration} s and dt {dt} s: need dt > 0 and "
                           "0 < duration <= 1e7 dt")
@@ -530,8 +531,12 @@ def simulate_wheel_slip(model, compiled, q0, qd0, torques, duration: float, *,
             trials.clear()
             run.evaluations += 1
             q, qd, tau = y[:n], y[n:], tau_at(t, y)
-            parts = fm.parts(q, qd, tau)
-            cache[key] = contact_state(fm, q, qd, tau, modes, held, parts), parts, tau
+            _check_finite(t, y, tau)
+            with np.errstate(all="ignore"):
+                parts = fm.parts(q, qd, tau)
+                state = contact_state(fm, q, qd, tau, modes, held, parts)
+            _check_finite(t, state.qdd)
+            cache[key] = state, parts, tau
         return cache[key][0]
 
     def rolled(t, y, modes, w):
@@ -621,7 +626,10 @@ def _roll(reduced, fm, model, x, t0, t_end, wanted, tau_at, evaluate, modes, rto
         return np.concatenate([y[:n], reduced.qdot(y[:n], y[n:])])
 
     def rhs(t, y):
-        qdot, udot = reduced.forward_dynamics(y[:n], y[n:], tau_at(t, full(y)))
+        tau = tau_at(t, full(y))
+        _check_finite(t, y, tau)
+        qdot, udot = reduced.forward_dynamics(y[:n], y[n:], tau)
+        _check_finite(t, udot)
         return np.concatenate([qdot, udot])
 
     def saturate(t, y):
@@ -633,6 +641,17 @@ def _roll(reduced, fm, model, x, t0, t_end, wanted, tau_at, evaluate, modes, rto
     sol.t_events, sol.y_events = sol.t_events, sol.y_events
     ys = np.asarray(sol.y, float).reshape(len(y0), -1).T
     return sol, np.array([full(y) for y in ys]).reshape(len(ys), 2 * n)
+
+
+def _check_finite(t: float, *arrays) -> None:
+    """A state, input or acceleration that is not finite or beyond DIVERGED stops the
+    run with the time (not a traceback from deep in the linear algebra)."""
+    from .run import DIVERGED, SimulationError
+    for a in arrays:
+        if not np.all(np.isfinite(a)) or np.max(np.abs(a), initial=0.0) > DIVERGED:
+            raise SimulationError(f"the wheel-slip run diverged at t = {t:.6g} s: a state, "
+                                  "torque or acceleration is not finite or beyond 1e9 (the "
+                                  "torques or speeds are beyond what the model can take)")
 
 
 def _release(state_in, modes, started, t: float, saturate: bool = True) -> None:
