@@ -169,7 +169,8 @@ def appell_batch(cm):
 def section_agreement(cm, floor, batch, rng, out):
     rows = []
     x0 = np.zeros(7)
-    res = simulate(cm, x0[:5], x0[5:], TAU, 1.0, method="rk4", dt=1e-3)
+    # the floor writes rolling resistance with the plain sign, as rk4_batch steps it
+    res = simulate(cm, x0[:5], x0[5:], TAU, 1.0, method="rk4", dt=1e-3, friction="sign")
     ref = np.concatenate([res.q[-1], res.u[-1]])
     x = x0[None].copy()
     floor.run(x, np.array([TAU]), 1e-3, 1000)

@@ -231,6 +231,19 @@ def test_singular_mass_matrix_is_an_error(models, backend):
         massless.forward_dynamics_batch(np.zeros((3, 5)), np.ones((3, 2)), np.ones((3, 2)))
 
 
+@requires_cc
+def test_an_indefinite_mass_matrix_falls_back_to_the_pivoting_solve(models, derived):
+    """The C solves M u-dot = b by an unrolled LDL^T, which needs M positive definite; a
+    non-physical M (a negative inertia: indefinite, not singular) takes the pivoting
+    solve instead and gives what the NumPy backend gives."""
+    c, py = backends(models, "amigobot")
+    c, py = (b.with_parameters(Iz3=-0.5) for b in (c, py))
+    for q, u, tau, _ in states(derived("amigobot"), count=5):
+        assert np.linalg.eigvalsh(py.mass_matrix(q)).min() < 0
+        for a, b in zip(c.forward_dynamics(q, u, tau), py.forward_dynamics(q, u, tau)):
+            close(a, b)
+
+
 def test_wrong_shapes_are_rejected(models):
     cm = models["amigobot"]["numpy"]
     with pytest.raises(ValueError, match=r"q: expected shape \(5,\)"):

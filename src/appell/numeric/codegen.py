@@ -91,6 +91,8 @@ __all__ = ["Layout", "c_declarations", "c_source", "layout", "numpy_source"]
 
 GENERATOR_VERSION = 7
 SINGULAR_PIVOT = 1e-14
+#: The largest m whose mass-matrix solve is generated as unrolled LDL^T.
+MAX_UNROLLED = 24
 SIGN_SMOOTHING = "sign_smoothing_speed"
 
 
@@ -587,6 +589,47 @@ static int appell_solve_(int n, double *A, double *b)
 }
 '''
 
+def _c_spd_solve(m: int) -> str:
+    """C of ``appell_solve_spd_(A, b)``: A x = b for the model's m x m mass matrix, which is
+    symmetric positive definite, by an LDL^T factorization unrolled for this m (no
+    pivoting, no square root, straight-line code the compiler schedules; only A's lower
+    triangle is read).  Returns 1, leaving b as it was, where a pivot d_j is not above
+    SINGULAR_PIVOT times the largest diagonal entry; the caller then falls back to the
+    pivoting solve, so which matrices are refused as singular does not change."""
+    lines = [
+        "/* A x = b for the symmetric positive definite m x m mass matrix: LDL^T unrolled",
+        "   for this m (generated).  1 (b untouched) when a pivot is not above",
+        f"   {SINGULAR_PIVOT!r} times the largest diagonal entry. */",
+        "static int appell_solve_spd_(const double *A, double *b)",
+        "{",
+        "    double scale = 0.0;",
+    ]
+    if m > MAX_UNROLLED:        # m^3 / 6 lines: past this, the pivoting solve alone
+        return "\n".join(lines[:5] + ["    (void)A; (void)b;", "    return 1;", "}", ""])
+    for j in range(m):
+        lines.append(f"    if (fabs(A[{j * m + j}]) > scale) scale = fabs(A[{j * m + j}]);")
+    lines.append("    if (!(scale > 0.0 && scale < HUGE_VAL)) return 1;")
+    lines.append(f"    const double tiny = {SINGULAR_PIVOT!r} * scale;")
+    for j in range(m):
+        d = f"A[{j * m + j}]" + "".join(f" - l{j}_{k} * e{j}_{k}" for k in range(j))
+        lines.append(f"    const double d{j} = {d};")
+        lines.append(f"    if (!(d{j} > tiny)) return 1;")
+        for i in range(j + 1, m):
+            # e_i_j = L[i][j] d_j, then L[i][j] = e / d_j
+            e = f"A[{i * m + j}]" + "".join(f" - l{i}_{k} * e{j}_{k}" for k in range(j))
+            lines.append(f"    const double e{i}_{j} = {e};")
+            lines.append(f"    const double l{i}_{j} = e{i}_{j} / d{j};")
+    for i in range(m):
+        y = f"b[{i}]" + "".join(f" - l{i}_{k} * y{k}" for k in range(i))
+        lines.append(f"    const double y{i} = {y};")
+    for i in reversed(range(m)):
+        x = f"y{i} / d{i}" + "".join(f" - l{k}_{i} * x{k}" for k in range(i + 1, m))
+        lines.append(f"    const double x{i} = {x};")
+    lines += [f"    b[{i}] = x{i};" for i in range(m)]
+    lines += ["    return 0;", "}", ""]
+    return "\n".join(lines)
+
+
 _C_SIGN = r'''
 /* sign(x), or tanh(x / speed) when the smoothing speed is positive. */
 static double appell_sign_(double x, double speed)
@@ -1039,6 +1082,7 @@ def c_source(model) -> str:
         f"#define APPELL_NP {lay.n_parameters}",
         f"#define APPELL_NC {lay.friction_terms}",
         _C_SOLVE % {"pivot": SINGULAR_PIVOT},
+        _c_spd_solve(m),
         _C_SIGN,
         "void appell_dims(int *dims)",
         "{",
@@ -1072,7 +1116,7 @@ def c_source(model) -> str:
         _assign("qdot", forward[:n]) + _assign("A", forward[n:n + m * m])
         + _assign("b", forward[n + m * m:]),
         head=[f"    double A[{m * m}], b[{m}];"],
-        tail=["    if (appell_solve_(APPELL_M, A, b)) {",
+        tail=["    if (appell_solve_spd_(A, b) && appell_solve_(APPELL_M, A, b)) {",
               "        for (int i = 0; i < APPELL_M; ++i) udot[i] = NAN;",
               "        return 1;",
               "    }",
