@@ -428,8 +428,11 @@ def _replay(args) -> int:
 
 def _robots(args) -> int:
     from .robots import builtin_robots, load_robot
+    from .robots.mobility import mobility
     for name in builtin_robots():
-        print(f"{name:<18} {load_robot(name).description}")
+        spec = load_robot(name)
+        kind = mobility(spec).type
+        print(f"{name:<18} ({kind[0]},{kind[1]})  {spec.description}")
     return 0
 
 

@@ -101,10 +101,17 @@ def contact_forces(model, compiled, motion, load_transfer: bool = True) -> Conta
     by_symbol = dict(zip((p.symbol for p in model.parameters.values()), values))
     mu = np.array([_value(s.friction_coefficient, by_symbol)
                    for s in system.supports if s.contact])
-    if not all(len(c.forces) == 2 for c in system.contacts):
-        raise AppellError(f"{model.name}: every contact needs a longitudinal and a lateral force")
+    # a Swedish wheel has one force, along its roller axis: reported as T, with T0 = 0
+    first = np.cumsum([0] + [len(c.forces) for c in system.contacts])[:-1]
+    odd = [c.name for c in system.contacts if len(c.forces) not in (1, 2)]
+    if odd:
+        raise AppellError(f"{model.name}: contact {odd[0]} has neither one nor two friction "
+                          "forces")
+    longitudinal = lam[:, first]
+    lateral = np.column_stack([lam[:, i + 1] if len(c.forces) == 2 else np.zeros(count)
+                               for i, c in zip(first, system.contacts)])
     return ContactForces(
-        t=np.asarray(t), wheels=wheels, longitudinal=lam[:, 0::2], lateral=lam[:, 1::2],
+        t=np.asarray(t), wheels=wheels, longitudinal=longitudinal, lateral=lateral,
         supports=loads.names, normal=normal, mu=mu, load_transfer=load_transfer,
         indeterminate=tuple(indeterminate_combinations(A0, eqs.names)),
         determined=tuple(bool(d) for d in determined(A0)), friction_names=eqs.names,

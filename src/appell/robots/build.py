@@ -37,9 +37,15 @@ def chassis_chain(spec: RobotSpec, coords: Coordinates):
 
 
 def wheel_parts(spec: RobotSpec, wheel: Wheel, coords: Coordinates, base):
-    """Bodies, contact and loads of one wheel; the fork too for a castor."""
+    """Bodies, contact and loads of one wheel; the fork too for a castor.
+
+    A fixed or castor wheel's contact point has no material velocity along the
+    mounting x (rolling) and y (lateral): two constraints, two friction forces T, T0.
+    A Swedish wheel's rollers turn freely, so only the velocity along the roller axis
+    at the contact, e = sin(g) x + cos(g) y (g the rollers' angle to the axle y), is
+    held: one constraint and one friction force T along e."""
     r, N = wheel.radius, sp.Symbol(wheel.normal_load, positive=True)
-    if wheel.kind == "fixed":
+    if wheel.kind in ("fixed", "swedish"):
         px, py = wheel.position
         mount = (*base, Translation((px, py, r)), Rotation("z", wheel.orientation))
         trail, bodies = (), []
@@ -58,10 +64,16 @@ def wheel_parts(spec: RobotSpec, wheel: Wheel, coords: Coordinates, base):
     if wheel.motor is not None:
         bodies.append(rotor_body(wheel, hub, _sym(coords, wheel.angle)))
     R = orientation(hub)
-    contact = RollingContact(
-        name=f"wheel_{wheel.name}", body=f"wheel_{wheel.name}",
-        point=position(hub, (0, 0, -r)), directions=(R * X, R * Y),
-        forces=(sp.Symbol(f"T{wheel.name}", real=True), sp.Symbol(f"T0{wheel.name}", real=True)))
+    if wheel.kind == "swedish":
+        g = wheel.roller_angle
+        directions = (R * (sp.sin(g) * X + sp.cos(g) * Y),)
+        forces = (sp.Symbol(f"T{wheel.name}", real=True),)
+    else:
+        directions = (R * X, R * Y)
+        forces = (sp.Symbol(f"T{wheel.name}", real=True), sp.Symbol(f"T0{wheel.name}", real=True))
+    contact = RollingContact(name=f"wheel_{wheel.name}", body=f"wheel_{wheel.name}",
+                             point=position(hub, (0, 0, -r)), directions=directions,
+                             forces=forces)
     axle = R * Y
     spin = _speed(coords, wheel.angle)  # the wheel's spin relative to the ground
     loads = []

@@ -92,10 +92,12 @@ class Motor:
 
 @dataclass(frozen=True)
 class Wheel:
-    """A wheel: ``kind`` is 'fixed' or 'castor' (off-centred orientable).
+    """A wheel: ``kind`` is 'fixed', 'castor' (off-centred orientable) or 'swedish'
+    (a fixed hub with free rollers on its rim, their axes at ``roller_angle`` to the
+    wheel's axle: 90 degrees an omni wheel, 45 a mecanum wheel).
 
-    ``position`` is the contact point of a fixed wheel, or the swivel axis of a
-    castor, in the chassis frame (x forward, y left, origin at the reference point).
+    ``position`` is the contact point of a fixed or Swedish wheel, or the swivel axis of
+    a castor, in the chassis frame (x forward, y left, origin at the reference point).
     """
     name: str
     kind: str
@@ -116,6 +118,7 @@ class Wheel:
     fork_yaw_inertia: sp.Expr = sp.Integer(0)
     friction_coefficient: sp.Expr | None = None   # tyre-ground mu, for the slip check
     motor: Motor | None = None                    # a driven wheel's DC motor and gearbox
+    roller_angle: sp.Expr | None = None           # a Swedish wheel's rollers, rad
 
 
 @dataclass(frozen=True)
@@ -580,15 +583,17 @@ _MOTOR_OPTIONAL = {"inductance", "back_emf_constant", "rotor_diametral_inertia",
                    "gear_efficiency", "max_voltage", "max_current"}
 _FIXED_KEYS = {"position"}, {"orientation"}
 _CASTOR_KEYS = {"pivot", "trail", "swivel"}, {"fork_mass", "fork_yaw_inertia"}
+_SWEDISH_KEYS = {"position", "roller_angle"}, {"orientation"}
+_WHEEL_KINDS = {"fixed": _FIXED_KEYS, "castor": _CASTOR_KEYS, "swedish": _SWEDISH_KEYS}
 
 
 def _wheel(rd: _Reader, raw: Any, key: str) -> Wheel:
     if not isinstance(raw, dict):
         rd.fail(key, f"must be a table, got {_kind(raw)}")
     kind = rd.string(raw.get("type", "fixed"), f"{key}.type")
-    if kind not in ("fixed", "castor"):
-        rd.fail(f"{key}.type", f"must be 'fixed' or 'castor', got {kind!r}")
-    req, opt = _FIXED_KEYS if kind == "fixed" else _CASTOR_KEYS
+    if kind not in _WHEEL_KINDS:
+        rd.fail(f"{key}.type", f"must be 'fixed', 'castor' or 'swedish', got {kind[:40]!r}")
+    req, opt = _WHEEL_KINDS[kind]
     t = rd.table(raw, key, (_WHEEL_COMMON - {"type"}) | req, _WHEEL_OPTIONAL | opt | {"type"})
     e = lambda k, default=None: rd.expr(t[k] if default is None else t.get(k, default),
                                         f"{key}.{k}")
@@ -625,6 +630,15 @@ def _wheel(rd: _Reader, raw: Any, key: str) -> Wheel:
     if kind == "fixed":
         return Wheel(position=rd.vector2(t["position"], f"{key}.position"),
                      orientation=e("orientation", 0), **common)
+    if kind == "swedish":
+        gamma = e("roller_angle")
+        value = rd.value(gamma, f"{key}.roller_angle")
+        # rollers along the axle (0) would leave the wheel no rolling constraint at all
+        if not 1e-3 <= abs(value) <= math.pi / 2 + 1e-12:
+            rd.fail(f"{key}.roller_angle", "the rollers' angle to the axle must be within "
+                    f"[0.001, pi/2] rad in size (pi/2: omni, pi/4: mecanum), got {value:g}")
+        return Wheel(position=rd.vector2(t["position"], f"{key}.position"),
+                     orientation=e("orientation", 0), roller_angle=gamma, **common)
     trail = e("trail")
     rd.positive(trail, f"{key}.trail", "castor trail")
     fork_mass, fork_inertia = e("fork_mass", 0), e("fork_yaw_inertia", 0)

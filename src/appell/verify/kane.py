@@ -13,7 +13,9 @@ are those of ``appell.robots.build``:
 * a castor: pivot at (px, py, r), fork yawed by the swivel angle, wheel centre
   at (-trail, 0, 0) in the fork frame, spinning about the fork y;
 * the contact point is directly below the wheel centre; the wheel's material
-  velocity there vanishes along the mounting x (rolling) and y (lateral).
+  velocity there vanishes along the mounting x (rolling) and y (lateral), or, for a
+  Swedish wheel whose rollers are at angle g to the axle, along sin(g) x + cos(g) y
+  alone.
 
 Generalized speeds are u_i = q-dot_i.  KanesMethod returns the equations for
 all speeds, the dynamic rows stacked on the differentiated velocity
@@ -99,7 +101,7 @@ class _Model:
         mount_point = A.locatenew(f"P_{w.name}", px * B.x + py * B.y + r * B.z)
         mount_point.v2pt_theory(A, N, B)
         F = ReferenceFrame(f"F_{w.name}")          # mounting frame (fork of a castor)
-        if w.kind == "fixed":
+        if w.kind in ("fixed", "swedish"):
             F.orient_axis(B, B.z, w.orientation)
             centre = mount_point
         else:
@@ -124,7 +126,9 @@ class _Model:
                                          (inertia(R, Jd, Js, Jd), centre)))
         contact = centre.locatenew(f"K_{w.name}", -r * N.z)
         v = contact.v2pt_theory(centre, N, W)     # material point of the wheel
-        for e in (F.x, F.y):
+        held = ((sp.sin(w.roller_angle) * F.x + sp.cos(w.roller_angle) * F.y,)
+                if w.kind == "swedish" else (F.x, F.y))   # free rollers: one direction
+        for e in held:
             self.constraints.append(sp.expand(v.dot(e).xreplace(self.qdot_to_u)))
         spin = self.u[w.angle]
         N_load = sp.Symbol(w.normal_load, positive=True)

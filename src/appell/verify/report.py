@@ -68,6 +68,12 @@ def verify_model(model: DynamicModel, spec: RobotSpec | None = None, *,
     run("Lagrange augmented system: forward dynamics",
         lambda: forward_dynamics_agree(model) < 1e-30, "20 points x 50 digits, no D used")
     if spec is not None:
+        from ..robots.mobility import mobility
+        kind = mobility(spec)
+        # every wheel angle of a fixed, castor or Swedish wheel follows from the chassis's
+        # motion, so the independent speeds are exactly its degrees of freedom
+        run("independent speeds = degree of mobility + steerability",
+            lambda: len(model.u) == kind.manoeuvrability, kind.describe())
         from .kane import kane_equations_agree
         run("SymPy KanesMethod: M and forcing",
             lambda: kane_equations_agree(model, spec, method="numeric" if numeric else "symbolic"),

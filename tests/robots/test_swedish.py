@@ -1,0 +1,116 @@
+"""Swedish (mecanum, omni) wheels: the constraint of the contact roller, against the
+platforms' inverse kinematics from the literature, energy conservation, Campion's type."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import sympy as sp
+
+import appell
+from appell.errors import AppellError
+from appell.numeric import compile_model
+from appell.robots.mobility import mobility
+from appell.simulate import simulate
+
+
+def _wheel_speeds(model):
+    """r w_i as SymPy expressions of the chassis-frame speeds (vx, vy, w), from D."""
+    c = model.system.coords
+    beta = c.q[c.index("beta")]
+    vx, vy, w = sp.symbols("vx vy w", real=True)
+    world = {model.u[0]: vx * sp.cos(beta) - vy * sp.sin(beta),
+             model.u[1]: vx * sp.sin(beta) + vy * sp.cos(beta), model.u[2]: w}
+    qdot = (model.D * sp.Matrix(model.u)).xreplace(world)
+    r = model.parameters["r"].symbol
+    return {name: sp.simplify(r * qdot[c.index(name)]) for name in
+            (s.name for s in c.q) if name.startswith("phi")}, (vx, vy, w)
+
+
+def test_mecanum_kinematics_are_the_textbook_inverse_kinematics(derived):
+    """r w = vx -+ vy -+ (lx + ly) w with the rollers in the X pattern (e.g. Taheri, Qiao,
+    Ghaeminezhad, Int. J. Computer Applications 113 (2015), eq. 4), derived here from the
+    rollers' constraint alone."""
+    model = derived("mecanum4")
+    speeds, (vx, vy, w) = _wheel_speeds(model)
+    p = model.parameters
+    lx, ly = p["lx"].symbol, p["ly"].symbol
+    expected = {"phiFL": vx - vy - (lx + ly) * w, "phiFR": vx + vy + (lx + ly) * w,
+                "phiRL": vx + vy - (lx + ly) * w, "phiRR": vx - vy + (lx + ly) * w}
+    gamma = p["gamma"].symbol
+    for name, value in expected.items():
+        assert sp.simplify(speeds[name].subs(gamma, sp.pi / 4) - value) == 0, name
+
+
+def test_kiwi_kinematics_are_the_textbook_inverse_kinematics(derived):
+    """r w_i = -sin(t_i) vx + cos(t_i) vy + L w for omni wheels at angles t_i rolling
+    tangentially (e.g. Siegwart and Nourbakhsh, Autonomous Mobile Robots, sec. 3.2)."""
+    model = derived("kiwi3")
+    speeds, (vx, vy, w) = _wheel_speeds(model)
+    L = model.parameters["L"].symbol
+    for name, degrees in (("phi1", 0), ("phi2", 120), ("phi3", 240)):
+        t = sp.pi * degrees / 180
+        assert sp.simplify(speeds[name] - (-sp.sin(t) * vx + sp.cos(t) * vy + L * w)) == 0
+
+
+@pytest.mark.parametrize("name", ["mecanum4", "kiwi3"])
+def test_without_torque_or_rolling_resistance_the_kinetic_energy_stays(derived, name):
+    """10 s coasting from a strafe-and-spin, no dissipation: T = u^T M u / 2 constant."""
+    c = compile_model(derived(name)).with_parameters(f=0.0)
+    u0 = np.array([0.3, -0.2, 1.1])
+    run = simulate(c, np.zeros(c.n), u0, np.zeros(c.k), 10.0, friction="sign",
+                   rtol=1e-13, atol=1e-14)
+    T = np.array([0.5 * u @ c.mass_matrix(q) @ u for q, u in zip(run.q, run.u)])
+    assert T[0] > 0.1
+    np.testing.assert_allclose(T, T[0], rtol=1e-12)
+    assert np.ptp(run.q[:, 2]) > 5.0                    # it really spun
+
+
+def test_campion_types():
+    assert mobility(appell.load_robot("amigobot")).type == (2, 0)
+    assert mobility(appell.load_robot("amigobot_castor")).type == (2, 0)
+    assert mobility(appell.load_robot("mecanum4")).type == (3, 0)
+    assert mobility(appell.load_robot("kiwi3")).type == (3, 0)
+
+
+def test_verify_checks_the_independent_speeds_against_the_type(derived):
+    from appell.verify.report import verify_model
+    report = verify_model(derived("kiwi3"), appell.load_robot("kiwi3"))
+    check = next(c for c in report.checks if c.name.startswith("independent speeds"))
+    assert check.ok and "(3,0)" in check.detail
+
+
+def test_a_swedish_robot_strafes_under_the_torques_the_kinematics_say(derived):
+    """Mecanum torques in the pattern of a pure sideways motion move it sideways only."""
+    c = compile_model(derived("mecanum4"))
+    run = simulate(c, np.zeros(c.n), np.zeros(3), [0.5, -0.5, -0.5, 0.5], 2.0)
+    assert run.q[-1, 1] < -1.0
+    np.testing.assert_allclose(run.q[:, [0, 2]], 0.0, atol=1e-9)
+
+
+
+@pytest.mark.parametrize("value, reason", [("0", "within [0.001, pi/2]"),
+                                           ("2", "within [0.001, pi/2]")])
+def test_a_roller_angle_outside_its_range_is_refused_by_key(tmp_path, value, reason):
+    from importlib.resources import files
+    base = (files("appell.robots") / "data" / "mecanum4.toml").read_text()
+    path = tmp_path / "robot.toml"
+    path.write_text(base.replace('roller_angle = "gamma"', f"roller_angle = {value}", 1))
+    with pytest.raises(appell.RobotFileError, match=r"wheel\[1\]\.roller_angle") as exc:
+        appell.load_robot(path)
+    assert reason in str(exc.value)
+    path.write_text(base.replace('roller_angle = "gamma"\n', "", 1))
+    with pytest.raises(appell.RobotFileError, match="roller_angle"):
+        appell.load_robot(path)
+
+
+def test_what_does_not_take_swedish_wheels_says_so(derived):
+    from appell.emulator.world import World
+    from appell.simulate.wheel_slip import full_model
+    model = derived("mecanum4")
+    with pytest.raises(AppellError, match="two friction forces per contact"):
+        full_model(model, compile_model(model).parameters)
+    with pytest.raises(AppellError, match="differential-drive"):
+        World("mecanum4")
+    assert math.isclose(model.parameters["gamma"].value, math.pi / 4)
