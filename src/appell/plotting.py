@@ -51,11 +51,19 @@ def plot_motion(motion, forces=None, reference=None, title: str = "", path=None,
              angles="xy", scale=25, width=0.004, color="C0", alpha=0.6)
     a.plot(x[:1], y[:1], "o", color="C2", label="start")
     a.set(xlabel="x [m]", ylabel="y [m]", title="path (arrows: heading)", aspect="equal")
+    spans = np.array([np.ptp(x), np.ptp(y)])
+    if spans.max() > 0 and spans.min() < 0.2 * spans.max():   # a straight run: not a sliver
+        half = 0.55 * spans.max()
+        a.set(xlim=(x.mean() - half, x.mean() + half), ylim=(y.mean() - half, y.mean() + half))
     a.legend(loc="best", fontsize=8)
     a = ax[0, 1]
+    linear = {f"{n}_dot" for n in motion.q_names[:2]}      # a holonomic robot's x, y speeds
     for j, name in enumerate(motion.u_names):
-        a.plot(t, motion.u[:, j], label=labels.get(name, name))
-    a.set(xlabel="t [s]", ylabel="[rad/s]", title="independent speeds")
+        unit = " [m/s]" if name in linear else ""
+        a.plot(t, motion.u[:, j], label=labels.get(name, name) + unit)
+    a.set(xlabel="t [s]", ylabel="[m/s]" if set(motion.u_names) <= linear else
+          "[rad/s]" if not linear & set(motion.u_names) else "[rad/s; m/s as marked]",
+          title="independent speeds")
     a.legend(fontsize=8)
     a = ax[1, 0]
     for j, name in enumerate(motion.input_names):
