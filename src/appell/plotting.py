@@ -53,8 +53,8 @@ def plot_motion(motion, forces=None, reference=None, title: str = "", path=None,
     a.set(xlabel="x [m]", ylabel="y [m]", title="path (arrows: heading)", aspect="equal")
     spans = np.array([np.ptp(x), np.ptp(y)])
     if spans.max() > 0 and spans.min() < 0.2 * spans.max():   # a straight run: not a sliver
-        half = 0.55 * spans.max()
-        a.set(xlim=(x.mean() - half, x.mean() + half), ylim=(y.mean() - half, y.mean() + half))
+        half, cx, cy = 0.55 * spans.max(), (x.min() + x.max()) / 2, (y.min() + y.max()) / 2
+        a.set(xlim=(cx - half, cx + half), ylim=(cy - half, cy + half))
     a.legend(loc="best", fontsize=8)
     a = ax[0, 1]
     linear = {f"{n}_dot" for n in motion.q_names[:2]}      # a holonomic robot's x, y speeds
