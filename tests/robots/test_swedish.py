@@ -114,3 +114,34 @@ def test_what_does_not_take_swedish_wheels_says_so(derived):
     with pytest.raises(AppellError, match="differential-drive"):
         World("mecanum4")
     assert math.isclose(model.parameters["gamma"].value, math.pi / 4)
+
+
+def test_an_over_actuated_base_gets_the_least_norm_torques(derived):
+    """Four mecanum torques for three speeds: inverse_dynamics gives the tau of least norm
+    that makes the motion (forward dynamics gives the accelerations back, and tau has no
+    part in B's null space, which would change nothing)."""
+    c = compile_model(derived("mecanum4"))
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        q, u, udot = rng.uniform(-1, 1, c.n), rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3)
+        tau = c.inverse_dynamics(q, u, udot)
+        np.testing.assert_allclose(c.forward_dynamics(q, u, tau)[1], udot, atol=1e-9)
+        B = c.input_map(q)[0]
+        null = np.linalg.svd(B)[2][3:]
+        np.testing.assert_allclose(null @ tau, 0.0, atol=1e-12)
+
+
+def test_computed_torque_tracks_a_figure_eight_on_the_mecanum_base(tmp_path):
+    """The path turns the base as it goes; the computed-torque loop through the least-norm
+    allocation follows it to a fraction of a millimetre, and the energy counts each
+    wheel's power tau_j (B^T u)_j."""
+    import json
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-m", "appell.cli", "track", "mecanum4",
+                          "--trajectory", "figure8", "--duration", "10", "--format", "json"],
+                         capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert out.returncode == 0, out.stderr
+    metrics = json.loads(out.stdout)
+    assert metrics["rms_position_error_m"] < 1e-3
+    assert metrics["energy_J"] > 0 and metrics["slip_events"] == 0

@@ -7,10 +7,21 @@ import numpy as np
 from scipy.integrate import trapezoid
 
 
-def energy_used(motion) -> float:
-    """Mechanical energy the motors deliver, J: the integral of sum_j max(tau_j u_j, 0)
-    (braking is not recovered), by the trapezoidal rule over the control instants."""
-    power = np.sum(np.maximum(motion.tau * motion.u, 0.0), axis=1)
+def energy_used(motion, compiled=None) -> float | None:
+    """Mechanical energy the motors deliver, J: the integral of sum_j max(tau_j w_j, 0)
+    (braking is not recovered), by the trapezoidal rule over the control instants.
+
+    w_j is the speed input j drives, (B^T u)_j with Q = B tau + Q0: the inputs' power is
+    tau . B^T u.  Where the inputs are the independent speeds' own torques (AmigoBot:
+    B = I) that is u itself, and ``compiled`` is not needed; else it gives B (None
+    without it)."""
+    if compiled is not None and compiled.layout.affine_inputs:
+        speeds = np.array([compiled.input_map(q)[0].T @ u for q, u in zip(motion.q, motion.u)])
+    elif motion.tau.shape == motion.u.shape:
+        speeds = motion.u
+    else:
+        return None
+    power = np.sum(np.maximum(motion.tau * speeds.reshape(motion.tau.shape), 0.0), axis=1)
     return float(trapezoid(power, motion.t)) if len(motion.t) > 1 else 0.0
 
 
@@ -41,7 +52,7 @@ def tracking_metrics(result, model=None, transient: float = 0.0,
         "rms_heading_error_rad": _rms(h),
         "rms_torque_Nm": _rms(tau),
         "peak_torque_Nm": _finite(np.max(np.abs(tau))) if tau.size else None,
-        "energy_J": _finite(energy_used(result.motion)),
+        "energy_J": _finite(energy_used(result.motion, plant)),
         "saturated_fraction": _finite(np.mean(result.saturated)) if result.saturated.size
         else None,
         "final_position_error_m": _finite(result.position_error[-1]),
@@ -67,7 +78,9 @@ def peak_friction_use(forces) -> float | None:
 
 
 def _finite(value) -> float | None:
-    """``value`` as a float, or None when it is NaN or infinite (not JSON)."""
+    """``value`` as a float, or None when it is None, NaN or infinite (not JSON)."""
+    if value is None:
+        return None
     value = float(value)
     return value if math.isfinite(value) else None
 

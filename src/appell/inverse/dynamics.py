@@ -56,9 +56,12 @@ def _speeds_for(compiled, q, pose_idx, pose_rate, t) -> np.ndarray:
 
 
 def _torques(compiled, q, u, udot) -> np.ndarray:
-    if not compiled.layout.square_inputs:
+    """The inputs along the motion: unique for as many inputs as speeds, the least-norm
+    allocation for more (CompiledModel.inverse_dynamics)."""
+    lay = compiled.layout
+    if not (lay.square_inputs or (lay.affine_inputs and lay.k > lay.m)):
         raise AppellError(f"{compiled.name}: its inputs do not determine the generalized "
-                          "forces one to one, so no unique torques exist")
+                          "forces, so no torques give this motion")
     return np.array([compiled.inverse_dynamics(a, b, c) for a, b, c in zip(q, u, udot)])
 
 

@@ -847,15 +847,20 @@ class CompiledModel:
         return out
 
     def inverse_dynamics(self, q, u, udot, data: Data | None = None) -> np.ndarray:
-        """The inputs tau with Q(q, tau) = M u-dot + C u + F (square, affine input maps).
+        """The inputs tau with Q(q, tau) = M u-dot + C u + F (affine input maps).
 
-        For AmigoBot Q = tau, so this is M u-dot + C u + F itself.
+        For AmigoBot Q = tau, so this is M u-dot + C u + F itself.  With more inputs than
+        speeds (an over-actuated base: four mecanum wheels, three speeds) many tau do it;
+        this is the one of least norm, tau = B^+ (M u-dot + C u + F - Q0), the usual
+        torque allocation (least sum of squared torques).
         """
         f, lay = self._functions, self._layout
+        if lay.affine_inputs and lay.k > lay.m:
+            return self._least_norm_inputs(q, u, udot)
         if not lay.square_inputs:
             raise AppellError(
-                f"{self.name}: the inputs do not determine the generalized forces one to one "
-                f"({lay.k} inputs, {lay.m} speeds, or Q not affine in them); use "
+                f"{self.name}: the inputs do not determine the generalized forces ("
+                f"{lay.k} inputs, {lay.m} speeds, or Q not affine in them); use "
                 "inverse_dynamics_generalized for M u-dot + C u + F")
         cache, (out,), (h,) = self._outputs(data, ("tau", lay.k))
         if f.inverse_inputs(f.prepare(cache, 0, q, lay.n, "q"), f.prepare(cache, 2, u, lay.m, "u"),
@@ -863,6 +868,21 @@ class CompiledModel:
             raise AppellError(f"{self.name}: the input map dQ/dtau is singular at "
                               f"q = {np.asarray(q).tolist()}")
         return out
+
+    def _least_norm_inputs(self, q, u, udot) -> np.ndarray:
+        B, Q0 = self.input_map(q)
+        G = self.inverse_dynamics_generalized(q, u, udot)
+        return _least_norm(B.copy(), G - Q0, self.name, q)
+
+
+def _least_norm(B, rhs, name: str, q) -> np.ndarray:
+    """The least-norm tau with B tau = rhs; an error where B (m x k, k > m) has rank < m."""
+    tau, _, rank, _ = np.linalg.lstsq(B, rhs, rcond=1e-12)
+    if rank < B.shape[0]:
+        raise AppellError(f"{name}: the input map dQ/dtau has rank {rank} < {B.shape[0]} at "
+                          f"q = {np.asarray(q).tolist()}: the inputs cannot give every "
+                          "generalized force")
+    return tau
 
 
 def compile_model(model, backend: str = "auto", cache_dir=None) -> CompiledModel:
