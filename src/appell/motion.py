@@ -157,7 +157,7 @@ def check_finite(motion, what: str) -> None:
 def _finish(args, targets, model, compiled, motion, head: list[str], reference=None,
             motors=()) -> str:
     from .contact import contact_forces, slip_report
-    from .files import Outputs, csv_text
+    from .plotting import plot_motion
     check_finite(motion, head[0].split(":")[0])
     lines = list(head)
     lines += pose_lines(compiled, motion)
@@ -170,21 +170,24 @@ def _finish(args, targets, model, compiled, motion, head: list[str], reference=N
     lines += stick_lines(motion)
     forces = contact_forces(model, compiled, motion, load_transfer=not args.no_load_transfer)
     lines.append(slip_report(forces).rstrip())
-    with Outputs() as outputs:          # every file, or none: after the whole run
-        outputs.add_text(targets["output"], csv_text(motion.columns, motion.table()))
+    lines += write_outputs(targets, motion.columns, motion.table(), forces, lambda tmp: (
+        plot_motion(motion, forces, reference, title=head[0], path=tmp, model=model)))
+    return "\n".join(lines) + "\n"
+
+
+def write_outputs(targets, columns, table, forces, plot) -> list[str]:
+    """The CSV, the contact forces and the figure (``plot(path)``) where asked, every file
+    or none, after the whole run; the report's lines saying what was written."""
+    from .files import Outputs, csv_text
+    with Outputs() as outputs:
+        outputs.add_text(targets["output"], csv_text(columns, table))
         outputs.add(targets["contacts"], forces.to_csv)
         if targets["plot"]:
-            from .plotting import plot_motion
-            outputs.add(targets["plot"], lambda tmp: plot_motion(
-                motion, forces, reference, title=head[0], path=tmp, model=model))
-    if targets["output"]:
-        lines.append(f"wrote {targets['output']} ({len(motion.t)} rows: "
-                     f"{','.join(motion.columns)})")
-    if targets["contacts"]:
-        lines.append(f"wrote {targets['contacts']} (contact forces)")
-    if targets["plot"]:
-        lines.append(f"wrote {targets['plot']}")
-    return "\n".join(lines) + "\n"
+            outputs.add(targets["plot"], plot)
+    what = {"output": f"{len(table)} rows: {','.join(columns)}", "contacts": "contact forces",
+            "plot": ""}
+    return [f"wrote {targets[key]}" + (f" ({text})" if text else "")
+            for key, text in what.items() if targets[key]]
 
 
 def run_simulate(args) -> str:
@@ -264,7 +267,7 @@ def _check_wheel_slip(args, drive: str, flag: str) -> None:
 
 def _simulate_wheel_slip(args, targets, model, compiled, torques, q0, u0) -> str:
     from .contact.report import ContactForces
-    from .files import Outputs, csv_text
+    from .plotting import plot_motion
     from .simulate.run import SimulationResult
     from .simulate.wheel_slip import full_model, simulate_wheel_slip
     names = compiled.coordinate_names
@@ -291,23 +294,14 @@ def _simulate_wheel_slip(args, targets, model, compiled, torques, q0, u0) -> str
     braked = f"; {', '.join(brakes)} braked" if brakes else ""
     head = f"appell simulate {compiled.name} --wheel-slip: {args.duration:g} s, {what}{braked}"
     check_finite(motion, head.split(":")[0])
-    lines = [head, *pose_lines(compiled, motion), *wheel_slip_lines(run, fm)]
+    lines = [head, *pose_lines(compiled, motion), *wheel_slip_lines(run, forces)]
     slid = [(iv.start, iv.end) for iv in run.intervals]
-    with Outputs() as outputs:
-        outputs.add_text(targets["output"], csv_text(run.columns, run.table()))
-        outputs.add(targets["contacts"], forces.to_csv)
-        if targets["plot"]:
-            from .plotting import plot_motion
-            outputs.add(targets["plot"], lambda tmp: plot_motion(
-                motion, forces, title=head, path=tmp, model=model, slid=slid))
-    for key, what in (("output", f"{len(run.t)} rows: {','.join(run.columns)}"),
-                      ("contacts", "contact forces"), ("plot", "")):
-        if targets[key]:
-            lines.append(f"wrote {targets[key]}" + (f" ({what})" if what else ""))
+    lines += write_outputs(targets, run.columns, run.table(), forces, lambda tmp: plot_motion(
+        motion, forces, title=head, path=tmp, model=model, slid=slid))
     return "\n".join(lines) + "\n"
 
 
-def wheel_slip_lines(run, fm) -> list[str]:
+def wheel_slip_lines(run, forces) -> list[str]:
     """The slip intervals a wheel-slip run simulated, its normal loads and its energy."""
     out = []
     for s, name in enumerate(run.supports):
@@ -317,7 +311,7 @@ def wheel_slip_lines(run, fm) -> list[str]:
         out.append(f"normal load on {name}: {lo:.3f} to {hi:.3f} N{lift}")
     if not run.intervals:
         out.append(f"wheel slip: none; every wheel rolled (largest friction use "
-                   f"{np.nanmax(_use(run, fm), initial=0.0):.3f} of its cone)")
+                   f"{np.nanmax(forces.friction_use, initial=0.0):.3f} of its cone)")
     for iv in run.intervals:
         end = "the end of the run" if iv.open else f"{iv.end:.6g} s"
         out.append(f"wheel slip: {iv.wheel} slid from {iv.start:.6g} s to {end} "
@@ -328,12 +322,6 @@ def wheel_slip_lines(run, fm) -> list[str]:
                f"{'' if run.switches == 1 else 'es'} of mode, the re-stick impulses took "
                f"{run.impulse_energy:.2g} J")
     return out
-
-
-def _use(run, fm):
-    capacity = fm.mu * run.normal[:, fm.wheel_support]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.linalg.norm(run.force, axis=2) / capacity
 
 
 def _command(args) -> tuple[str, str, str]:

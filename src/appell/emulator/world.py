@@ -124,6 +124,8 @@ class World:
         if self.wheel_slip:
             from ..simulate.wheel_slip import full_model
             self._full_model = full_model(self.model, cm.parameters, SLIDING_SMOOTHING)
+            self._full_columns = [cm.parameter_names.index(p)
+                                  for p in self._full_model.parameter_names]
             self._u_index = [self.model.system.coords.qd.index(u) for u in self.model.u]
             self._full_rows: dict = {}
         for i in range(count):
@@ -225,8 +227,7 @@ class World:
     def _full_of(self, i: int):
         """Robot i's model in all coordinates, at its parameters (its payload)."""
         fm = self._full_model
-        row = self.params[i, [self.compiled.parameter_names.index(p)
-                              for p in fm.parameter_names]]
+        row = self.params[i, self._full_columns]
         key = row.tobytes()
         if key not in self._full_rows:
             if len(self._full_rows) > 4 * len(self.robots):

@@ -551,8 +551,7 @@ def simulate_wheel_slip(model, compiled, q0, qd0, torques, duration: float, *,
 
     modes = np.full(W, ROLLING)
     started = np.full(W, np.nan)
-    slip0 = np.linalg.norm(contact_state(fm, x[:n], x[n:], tau_at(0.0, x), modes, held).slip,
-                           axis=1)
+    slip0 = np.linalg.norm((fm.columns(x[:n]).T @ x[n:]).reshape(W, 2), axis=1)
     modes[slip0 > V_SLIP] = SLIDING            # already sliding at the start
     _release(lambda m: evaluate(0.0, x, m), modes, started, 0.0, saturate=False)
     started[modes == SLIDING] = 0.0
@@ -638,7 +637,6 @@ def _roll(reduced, fm, model, x, t0, t_end, wanted, tau_at, evaluate, modes, rto
     y0 = np.concatenate([x[:n], x[n:][u_index]])
     sol = solve_ivp(rhs, (t0, t_end), y0, method="DOP853", t_eval=wanted, rtol=rtol,
                     atol=atol, events=[saturate])
-    sol.t_events, sol.y_events = sol.t_events, sol.y_events
     ys = np.asarray(sol.y, float).reshape(len(y0), -1).T
     return sol, np.array([full(y) for y in ys]).reshape(len(ys), 2 * n)
 
