@@ -1,7 +1,7 @@
 """Derivation time: appell (Appell + Maggi) against SymPy's KanesMethod, same run.
 
-    python benchmarks/derive_vs_kane.py [--repeat 3] [--trailers 3] [--trailer-limit 300]
-        [--sympy-trigsimp]
+    python benchmarks/derive_vs_kane.py [--repeat 3] [--trailers 10] [--expanded 2]
+        [--trailer-limit 300] [--sympy-trigsimp]
 
 Both sides end with the same fully simplified result: appell's model, and
 Kane's reduced mass matrix and forcing passed through the same canonical
@@ -10,10 +10,12 @@ with ``sympy.trigsimp`` instead, as a SymPy user would (AmigoBot only: slow).
 Each timing starts from empty SymPy and appell caches; the best of ``--repeat`` runs counts.
 
 Then the tractor pulling N = 1 ... ``--trailers`` trailers (``--trailers 0``: none), each
-derived once; the family stops early once one derivation takes longer than
-``--trailer-limit`` seconds.  How long (2-core VM, see BENCHMARKS.md): the two robots
-take about 15 s at ``--repeat 3``; N = 1, 2, 3 take about 3 s, 20 s and 4 min; N = 4 over
-half an hour.  With no flags (up to N = 3) the script takes about 5 minutes.
+derived once with its chain's named intermediates (``appell.symbolic.structure``), and
+for N <= ``--expanded`` also written out in full (the canonical form, the peer); the
+family stops early once one derivation takes longer than ``--trailer-limit`` seconds.
+How long (2-core VM, see BENCHMARKS.md): the two robots take about 15 s at
+``--repeat 3``; N = 1 ... 10 structured about 5 minutes together, N = 1, 2 in full
+about 3 s and 30 s.
 """
 from __future__ import annotations
 
@@ -21,6 +23,7 @@ import argparse
 import platform
 import time
 
+import numpy as np
 import sympy as sp
 from sympy.core.cache import clear_cache
 
@@ -44,16 +47,19 @@ def best_time(fn, repeat: int):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3, help="timed runs per robot; the best counts")
-    ap.add_argument("--trailers", type=int, default=3,
+    ap.add_argument("--trailers", type=int, default=10,
                     help="largest number of trailers N of the tractor family, 0: none "
-                         "(N = 3 takes about 4 min, N = 4 over half an hour)")
+                         "(N = 5 takes about 15 s, N = 10 about 100 s)")
+    ap.add_argument("--expanded", type=int, default=2,
+                    help="also derive N <= this written out in full, without named "
+                         "intermediates (N = 2 takes about 30 s, N = 3 minutes)")
     ap.add_argument("--trailer-limit", type=float, default=300.0,
                     help="stop the trailer family once one derivation takes longer (s)")
     ap.add_argument("--sympy-trigsimp", action="store_true",
                     help="also time Kane simplified by sympy.trigsimp (AmigoBot, about 5 s)")
     args = ap.parse_args()
-    if args.trailers < 0 or args.repeat < 1:
-        ap.error("--trailers must be >= 0 and --repeat >= 1")
+    if args.trailers < 0 or args.repeat < 1 or args.expanded < 0:
+        ap.error("--trailers and --expanded must be >= 0 and --repeat >= 1")
     print(f"# appell {appell.__version__}, SymPy {sp.__version__}, Python "
           f"{platform.python_version()}, {platform.machine()}")
     print("\n| robot | appell derive (s) | Kane + same simplification (s) | Kane / appell |")
@@ -74,16 +80,30 @@ def main() -> None:
               f"{t / t_appell:.2f} (same result: {same}) |")
     if args.trailers == 0:
         return
-    print("\n| tractor + N trailers | coordinates | appell derive (s) |")
-    print("|---|---|---|")
+    print("\n| tractor + N trailers | coordinates | appell derive, structured (s) | "
+          "named intermediates | operations in M, C | written out in full (s) |")
+    print("|---|---|---|---|---|---|")
+    times = []
     for n in range(1, args.trailers + 1):
         system = tractor_with_trailers(n)
-        t, _ = best_time(lambda: appell.derive(system), 1)
-        print(f"| N = {n} | {len(system.coords)} | {t:.1f} |", flush=True)
+        t, model = best_time(lambda: appell.derive(system), 1)
+        times.append((n, t))
+        ops = sum(sp.count_ops(e) for e in model.M), sum(sp.count_ops(e) for e in model.C)
+        full = "-"
+        if n <= args.expanded:
+            t_full, plain = best_time(lambda: appell.derive(system, structured=False), 1)
+            assert plain.intermediates == plain.intermediates.__class__()
+            full = f"{t_full:.1f}"
+        print(f"| N = {n} | {len(system.coords)} | {t:.1f} | "
+              f"{len(model.intermediates.definitions)} | {ops[0]}, {ops[1]} | {full} |",
+              flush=True)
         if t > args.trailer_limit:
             print(f"(stopped: N = {n} took longer than {args.trailer_limit:.0f} s)")
             break
-
+    if len(times) >= 4:
+        (n0, t0), (n1, t1) = times[len(times) // 2 - 1], times[-1]
+        print(f"\ngrowth: time ~ N^{np.log(t1 / t0) / np.log(n1 / n0):.1f} "
+              f"from N = {n0} to N = {n1}")
 
 if __name__ == "__main__":
     main()

@@ -8,7 +8,7 @@ from appell.verify.report import skew_symmetry_holds
 
 
 def test_one_trailer_keeps_two_degrees_of_freedom_and_agrees_with_lagrange():
-    system = tractor_with_trailers(1)
+    system = tractor_with_trailers(1, headings="relative")
     model = appell.derive(system)
     assert len(system.coords) == 8 and model.D.shape == (8, 2)
     theta = model.symbols["theta1"]
@@ -18,7 +18,7 @@ def test_one_trailer_keeps_two_degrees_of_freedom_and_agrees_with_lagrange():
 
 
 def test_trailer_follows_straight_driving_without_articulating():
-    model = appell.derive(tractor_with_trailers(1))
+    model = appell.derive(tractor_with_trailers(1, headings="relative")).expanded()
     w = sp.Symbol("w")
     qd = (model.D * sp.Matrix([w, w])).subs(model.symbols["theta1"], 0)
     names = [q.name for q in model.q]

@@ -5,6 +5,12 @@ pulling ``n`` trailers in a chain, each hitched at a point behind the body in
 front of it and rolling on an axle of two wheels.  It has two degrees of
 freedom whatever ``n`` is, and grows by three coordinates and three independent
 constraints per trailer: a family for measuring how derivation time grows.
+
+Each trailer's heading is a coordinate: ``psi_i``, its absolute heading (the
+default), or ``theta_i``, its articulation angle relative to the body in front
+(``headings="relative"``).  Absolute headings keep every position a sum of one
+term per body; articulation angles make the last trailer's a sine of a sum of
+N angles, 2^N terms once multiplied out.
 """
 from __future__ import annotations
 
@@ -28,22 +34,31 @@ _TRAILER_DESCRIPTIONS = {
 }
 
 
-def tractor_with_trailers(n: int, tractor: str = "amigobot") -> MechanicalSystem:
+def tractor_with_trailers(n: int, tractor: str = "amigobot",
+                          headings: str = "absolute") -> MechanicalSystem:
     """The tractor robot file's system with ``n`` trailers appended."""
+    if headings not in ("absolute", "relative"):
+        raise ValueError(f"headings must be 'absolute' or 'relative', not {headings!r}")
     base = build_system(load_robot(tractor))
     names = list(base.coords.names)
+    angle = "psi" if headings == "absolute" else "theta"
     for i in range(1, n + 1):
-        names += [f"theta{i}", f"phi{i}a", f"phi{i}b"]
+        names += [f"{angle}{i}", f"phi{i}a", f"phi{i}b"]
     coords = coordinates(names)          # same names, same symbols as the tractor's
     P = {k: sp.Symbol(k, positive=True) for k in _TRAILER_VALUES}
     g = next(p.symbol for p in base.parameters if p.name == "g")
     q = dict(zip(names, coords.q))
     bodies, contacts, loads = list(base.bodies), list(base.contacts), list(base.loads)
     front = (Translation((q["x_A"], q["y_A"], 0)), Rotation("z", q["beta"]))
+    heading = q["beta"]
     extra = []
     for i in range(1, n + 1):
-        # theta_i is the articulation angle: trailer i relative to the body in front.
-        frame = (*front, Translation((-P["Lh"], 0, 0)), Rotation("z", q[f"theta{i}"]))
+        if headings == "relative":   # theta_i: trailer i relative to the body in front
+            frame = (*front, Translation((-P["Lh"], 0, 0)), Rotation("z", q[f"theta{i}"]))
+        else:                        # psi_i: the hitch placed in the world, then turned
+            hitch = position(front, (-P["Lh"], 0, 0))
+            heading = q[f"psi{i}"]
+            frame = (Translation(tuple(hitch)), Rotation("z", heading))
         bodies.append(Body(f"trailer{i}", (*frame, Translation((-P["Lt"] / 2, 0, 0))),
                            P["mt"], sp.diag(0, 0, P["It"])))
         R = orientation(frame)

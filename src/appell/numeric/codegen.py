@@ -149,6 +149,8 @@ class _Expressions:
     udot: tuple[sp.Expr, ...]        # the array elements udot[j]
     qddot: tuple[sp.Expr, ...]       # n: D udot + D-dot u
     friction: tuple[sp.Expr, ...]    # s (nc), G (m*nc), A (nc*m), b (nc), h0 (m), w0 (1)
+    # z[i] = expression in q, p and earlier z: a chain's named intermediates, in order
+    intermediates: tuple[sp.Expr, ...] = ()
 
 
 def friction_size(lay: Layout) -> int:
@@ -180,6 +182,9 @@ def _expressions_cached(model) -> _Expressions:
     u_map = {s: ub[i] for i, s in enumerate(model.u)}
     t_map = {s: tb[i] for i, s in enumerate(model.inputs)}
     p_map = {par.symbol: pb[i] for i, par in enumerate(params)}
+    definitions = model.intermediates.definitions
+    zb = sp.IndexedBase("z", shape=(max(len(definitions), 1),))
+    z_map = {z: zb[i] for i, (z, _) in enumerate(definitions)}
 
     def convert(matrix: sp.Matrix, what: str, *allowed: dict) -> list[sp.Expr]:
         mapping = {}
@@ -193,6 +198,8 @@ def _expressions_cached(model) -> _Expressions:
                               "parameters its numeric function takes")
         return [e.xreplace(mapping) for e in sp.Matrix(matrix)]
 
+    q_map = {**q_map, **z_map}          # the intermediates are functions of q
+    z_defs = convert(sp.Matrix([e for _, e in definitions]), "an intermediate", q_map, p_map)
     u_vec = sp.Matrix(model.u)
     qdot = convert(model.D * u_vec, "D", q_map, u_map, p_map)
     qddot = convert(model.D * sp.Matrix(model.u_dot) + _D_dot(model) * u_vec, "D-dot",
@@ -227,17 +234,13 @@ def _expressions_cached(model) -> _Expressions:
         friction_slips=tuple(sp.sstr(e) for e in dry.slip))
     return _Expressions(lay, tuple(qdot), tuple(M), tuple(h), tuple(Q),
                         tuple(Bm) if affine else (), tuple(Q0m) if affine else (),
-                        tuple(udb[j] for j in range(m)), tuple(qddot), tuple(friction))
+                        tuple(udb[j] for j in range(m)), tuple(qddot), tuple(friction),
+                        tuple(z_defs))
 
 
 def _D_dot(model) -> sp.Matrix:
-    """d D / dt along q-dot = D u: sum over j of (dD/dq_j) (D u)_j."""
-    qdot = model.D * sp.Matrix(model.u)
-    out = sp.zeros(*model.D.shape)
-    for j, qj in enumerate(model.q):
-        if model.D.has(qj):
-            out += model.D.diff(qj) * qdot[j]
-    return out
+    """d D / dt along q-dot = D u: sum over j of (dD/dq_j) (D u)_j (and the intermediates')."""
+    return model.rate(model.D)
 
 
 class _SmoothSign(sp.Function):
@@ -286,20 +289,40 @@ def _c_printer():
     return _CPrinter({"strict": True})
 
 
-def _block(printer, assignments, statement, temp) -> list[str]:
+def _block(printer, assignments, statement, temp, intermediates=(), declare=None
+           ) -> list[str]:
     """cse over the expressions of ``assignments`` [(target, expr)], then print.
 
     ``temp`` formats a temporary's definition and ``statement`` an assignment,
-    each from (name, printed expression).
+    each from (name, printed expression).  The ``intermediates`` z[i] that the
+    expressions need (directly or through other intermediates) are computed
+    first, in order, into the array that ``declare(size)`` declares.
     """
     if not assignments:
         return []
     exprs = [sp.sympify(e, strict=True) for _, e in assignments]
+    lines = []
+    needed = _needed_intermediates(exprs, intermediates)
+    if needed:
+        lines.append(declare(len(intermediates)))
+        lines += [statement(f"z[{i}]", printer.doprint(intermediates[i])) for i in needed]
     temps, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("t"))
-    lines = [temp(printer.doprint(s), printer.doprint(e)) for s, e in temps]
+    lines += [temp(printer.doprint(s), printer.doprint(e)) for s, e in temps]
     lines += [statement(target, printer.doprint(e))
               for (target, _), e in zip(assignments, reduced)]
     return lines
+
+
+def _needed_intermediates(exprs, intermediates) -> list[int]:
+    """Indices of the z[i] that ``exprs`` use, with those their definitions use."""
+    if not intermediates:
+        return []
+    used = lambda e: {int(x.indices[0]) for x in e.atoms(sp.Indexed) if x.base.label.name == "z"}
+    need = set().union(*(used(e) for e in exprs))
+    for i in reversed(range(len(intermediates))):
+        if i in need:
+            need |= used(intermediates[i])
+    return sorted(need)
 
 
 def _assign(target: str, values) -> list[tuple[str, sp.Expr]]:
@@ -466,7 +489,8 @@ def numpy_source(model) -> str:
 
     def function(signature, assignments, tail=(), doc=None, head=()):
         body = [f"    \"\"\"{doc}\"\"\""] if doc else []
-        body += list(head) + _block(pr, assignments, stmt, temp) + list(tail)
+        body += list(head) + _block(pr, assignments, stmt, temp, ex.intermediates,
+                                    lambda size: f"    z = [0.0] * {size}") + list(tail)
         return [f"def {signature}:", *(body or ["    pass"]), "", ""]
 
     # The model's text reaches the source only through comment_text (no quote, backslash
@@ -1055,7 +1079,8 @@ def c_source(model) -> str:
     temp = lambda name, e: f"    const double {name} = {e};"
 
     def function(signature, assignments, head=(), tail=()):
-        body = list(head) + _block(pr, assignments, stmt, temp) + list(tail)
+        body = list(head) + _block(pr, assignments, stmt, temp, ex.intermediates,
+                                   lambda size: f"    double z[{size}];") + list(tail)
         text = "\n".join(body)
         args = re.findall(r"\*\s*(\w+)\s*[,)]", signature)
         unused = [f"    (void){a};" for a in args if not re.search(rf"\b{a}\[", text)]

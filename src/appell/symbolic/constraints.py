@@ -12,6 +12,7 @@ import sympy as sp
 from ..errors import ModelError
 from .kinematics import Coordinates, material_velocity, time_derivative
 from .simplify import canonical, is_zero, tidy
+from .structure import NONE, Intermediates, expand, solve_dependent
 from .system import MechanicalSystem
 
 
@@ -68,12 +69,20 @@ def independent_rows(J: sp.Matrix, system: MechanicalSystem, sample=None) -> lis
 
 
 def speed_transform(J: sp.Matrix, system: MechanicalSystem) -> sp.Matrix:
-    """D(q) with q-dot = D q-dot_M and J D = 0 (eqs. 7, 13).
+    """D(q) with q-dot = D q-dot_M and J D = 0 (eqs. 7, 13), written out in full.
 
     The independent speeds are ``system.independent``; the dependent ones are
     solved from a maximal independent set of constraint rows.  Checks that the
     rank of J leaves exactly that many degrees of freedom.
     """
+    D, inter = structured_speed_transform(J, system, structured=False)
+    return D
+
+
+def structured_speed_transform(J: sp.Matrix, system: MechanicalSystem,
+                               structured: bool = True) -> tuple[sp.Matrix, Intermediates]:
+    """D as :func:`speed_transform`, solved block by block (``appell.symbolic.structure``);
+    with ``structured`` the blocks in the middle of chains are named intermediates."""
     coords, n = system.coords, len(system.coords)
     ind = [coords.index(name) for name in system.independent]
     dep = [k for k in range(n) if k not in ind]
@@ -94,11 +103,15 @@ def speed_transform(J: sp.Matrix, system: MechanicalSystem) -> sp.Matrix:
         if np.linalg.matrix_rank(samples[1][np.ix_(rows, dep)], tol=1e-9) < len(dep):
             raise ModelError(f"{system.name}: the speeds {', '.join(system.independent)} "
                              "cannot be chosen independent: the others do not follow from them")
-        solved = tidy(Jd.LUsolve(-Ji))
+        solved, inter = solve_dependent(Jd, -Ji)
+        if not structured and inter:
+            solved, inter = expand(solved, inter), NONE
         for i, k in enumerate(dep):
             D[k, :] = solved[i, :]
+    else:
+        inter = NONE
     for col, k in enumerate(ind):
         D[k, col] = 1
-    if not is_zero(J * D):
+    if not inter and not is_zero(J * D):
         raise ModelError(f"{system.name}: J D does not vanish; the constraints are inconsistent")
-    return D
+    return D, inter

@@ -48,7 +48,6 @@ def coulomb_terms(model) -> CoulombTerms:
         if A[j, :].has(*model.u) or sp.expand(s - (A[j, :] * u)[0]) != 0:
             raise ModelError(f"{model.name}: the dry friction's sign({s}) is not of a speed "
                              "linear in the independent speeds")
-    qdot = model.D * u
-    b = sp.Matrix([sum((sp.diff(s, qj) * qdot[i] for i, qj in enumerate(model.q)),
-                       sp.Integer(0)) for s in slip]) if slip else sp.zeros(0, 1)
+    b = sp.Matrix([model.rate(s) for s in slip]) if slip \
+        else sp.zeros(0, 1)
     return CoulombTerms(slip, A, b, G, F0)

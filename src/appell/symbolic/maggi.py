@@ -28,6 +28,7 @@ import sympy as sp
 from ..errors import ModelError
 from .kinematics import Coordinates, body_angular_velocity, position
 from .simplify import canonical, tidy
+from .structure import NONE, rate
 from .system import MechanicalSystem
 
 
@@ -42,12 +43,9 @@ def on_constraints(expr, coords: Coordinates, D: sp.Matrix, u):
     return expr.xreplace(speeds_in_independent(coords, D, u))
 
 
-def rate_on_constraints(A, coords: Coordinates, D: sp.Matrix, u):
-    """d/dt of a function of q alone, along a motion q-dot = D q-dot_M."""
-    qd = D * sp.Matrix(u)
-    present = A.free_symbols
-    return sum((A.diff(q) * qd[k] for k, q in enumerate(coords.q) if q in present),
-               sp.zeros(*A.shape))
+def rate_on_constraints(A, coords: Coordinates, D: sp.Matrix, u, inter=NONE):
+    """d/dt of a function of q (and intermediates) alone, along a motion q-dot = D q-dot_M."""
+    return rate(A, coords, D, u, inter)
 
 
 # ----------------------------------------------------------------------------
@@ -58,9 +56,9 @@ def reduced_mass_matrix(D: sp.Matrix, M_q: sp.Matrix) -> sp.Matrix:
     return tidy(D.T * M_q * D)
 
 
-def reduced_bias(D, M_q, h_q, coords: Coordinates, u) -> sp.Matrix:
+def reduced_bias(D, M_q, h_q, coords: Coordinates, u, inter=NONE) -> sp.Matrix:
     """h_M = D^T (M_q D-dot q-dot_M + h_q), everything on the constraints (eq. 16)."""
-    Ddot_u = rate_on_constraints(D, coords, D, u) * sp.Matrix(u)
+    Ddot_u = rate_on_constraints(D, coords, D, u, inter) * sp.Matrix(u)
     return canonical(D.T * (M_q * Ddot_u + on_constraints(h_q, coords, D, u)))
 
 
@@ -88,14 +86,15 @@ class ProjectedBody:
     W_dot: sp.Matrix
 
 
-def project_bodies(system: MechanicalSystem, D: sp.Matrix, u) -> list[ProjectedBody]:
+def project_bodies(system: MechanicalSystem, D: sp.Matrix, u, inter=NONE
+                   ) -> list[ProjectedBody]:
     c = system.coords
     out = []
     for b in system.bodies:
         V = canonical(position(b.chain).jacobian(c.q) * D)
         W = canonical(body_angular_velocity(b.chain, c).jacobian(c.qd) * D)
-        V_dot = canonical(rate_on_constraints(V, c, D, u))
-        W_dot = canonical(rate_on_constraints(W, c, D, u))
+        V_dot = canonical(rate_on_constraints(V, c, D, u, inter))
+        W_dot = canonical(rate_on_constraints(W, c, D, u, inter))
         out.append(ProjectedBody(b.mass, b.inertia, V, W, V_dot, W_dot))
     return out
 

@@ -20,11 +20,12 @@ import sympy as sp
 
 from ..errors import ModelError
 from .appell import appell_equations
-from .constraints import constraint_bias, constraint_jacobian, speed_transform
+from .constraints import constraint_bias, constraint_jacobian, structured_speed_transform
 from .forces import friction_generalized_forces, generalized_forces, reduced_generalized_forces
 from .gibbs import gibbs_function
 from .maggi import coriolis_by_body, mass_matrix_by_body, on_constraints, project_bodies
 from .simplify import tidy
+from .structure import NONE, Intermediates, expand, rate, values, with_rates
 from .system import APPLIED, INPUT, MechanicalSystem, Parameter
 
 
@@ -52,6 +53,26 @@ class DynamicModel:
     F: sp.Matrix
     Q: sp.Matrix
     timings: dict = field(default_factory=dict)
+    # Named subexpressions of a chain's D (appell.symbolic.structure); empty for most robots.
+    intermediates: Intermediates = NONE
+
+    def rate(self, expr):
+        """d/dt of a function of q (and the intermediates) along the motion q-dot = D u."""
+        return rate(sp.sympify(expr), self.system.coords, self.D, self.u, self.intermediates)
+
+    def intermediate_values(self, point: dict, digits: int = 30) -> dict:
+        """The intermediates at a point that gives every coordinate and parameter."""
+        return values(self.intermediates, point, digits)
+
+    def expanded(self) -> "DynamicModel":
+        """The same model with its intermediates written out (the canonical form)."""
+        if not self.intermediates:
+            return self
+        x = lambda A: expand(A, self.intermediates)
+        return DynamicModel(self.name, self.system, self.q, self.qd, self.u, self.u_dot,
+                            self.inputs, self.friction, self.parameters, self.J, self.gamma,
+                            x(self.D), x(self.M), x(self.C), x(self.F), x(self.Q),
+                            dict(self.timings))
 
     # The Appell stage in all coordinates (eqs. 8-14), on demand.
     @cached_property
@@ -106,8 +127,14 @@ class DynamicModel:
         return out
 
 
-def derive(robot) -> DynamicModel:
+def derive(robot, structured: bool = True) -> DynamicModel:
     """Derive the dynamic model of a robot (a RobotSpec, a file/name, or a MechanicalSystem).
+
+    A chain of bodies whose speeds follow one from the next (a tractor's
+    trailers) keeps the middle of the chain as named intermediates
+    (``model.intermediates``, see ``appell.symbolic.structure``), which keeps the
+    derivation polynomial in the chain's length; ``structured=False`` writes
+    everything out (the canonical form; exponential in the chain's length).
 
     >>> import appell
     >>> model = appell.derive(appell.load_robot("amigobot"))
@@ -131,11 +158,12 @@ def derive(robot) -> DynamicModel:
     coords = system.coords
     J = constraint_jacobian(system)
     gamma = constraint_bias(J, coords)
-    D = speed_transform(J, system)
+    D, inter = structured_speed_transform(J, system, structured)
+    inter = with_rates(inter, coords, D)
     lap("constraints")
     u = tuple(coords.qd[coords.index(n)] for n in system.independent)
     u_dot = tuple(coords.qdd[coords.index(n)] for n in system.independent)
-    bodies = project_bodies(system, D, u)
+    bodies = project_bodies(system, D, u, inter)
     M = mass_matrix_by_body(bodies)
     C = coriolis_by_body(bodies, u)
     lap("maggi")
@@ -143,15 +171,15 @@ def derive(robot) -> DynamicModel:
                                                coords, D, u))
     F, Q = tidy(-reduced(APPLIED)), reduced(INPUT)
     lap("forces")
-    _check_numerically(system, J, D, M)
+    _check_numerically(system, J, D, M, inter)
     return DynamicModel(
         name=system.name, system=system, q=coords.q, qd=coords.qd, u=u, u_dot=u_dot,
         inputs=system.inputs, friction=tuple(T for c in system.contacts for T in c.forces),
         parameters={p.name: p for p in system.parameters}, J=J, gamma=gamma, D=D,
-        M=M, C=C, F=F, Q=Q, timings=timings)
+        M=M, C=C, F=F, Q=Q, timings=timings, intermediates=inter)
 
 
-def _check_numerically(system: MechanicalSystem, J, D, M, seed: int = 7) -> None:
+def _check_numerically(system: MechanicalSystem, J, D, M, inter=NONE, seed: int = 7) -> None:
     """Cheap guards at a random configuration; the symbolic proofs are in appell.verify.
 
     J D = 0 is also D^T Pi_T = 0, since each friction force's generalized force
@@ -160,6 +188,7 @@ def _check_numerically(system: MechanicalSystem, J, D, M, seed: int = 7) -> None
     rng = np.random.default_rng(seed)
     point = {q: float(rng.uniform(-np.pi, np.pi)) for q in system.coords.q}
     point.update(system.values)
+    point.update(values(inter, point, 20))
     JD = np.array(sp.N((J * D).xreplace(point)).tolist(), dtype=float)
     if JD.size and np.max(np.abs(JD)) > 1e-9:
         raise ModelError(f"{system.name}: J D does not vanish; the friction forces would "

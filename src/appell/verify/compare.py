@@ -11,6 +11,7 @@ import mpmath
 import sympy as sp
 
 from ..symbolic.simplify import is_zero
+from ..symbolic.structure import NONE, values as intermediate_values
 
 
 def symbolically_equal(a, b) -> bool:
@@ -33,19 +34,29 @@ def random_point(symbols, values=None, seed=0) -> dict:
     return point
 
 
-def max_difference(a, b, *, values=None, points=20, digits=50, seed=0) -> float:
-    """Largest |a - b| over random points, evaluated with ``digits`` significant digits."""
+def max_difference(a, b, *, values=None, points=20, digits=50, seed=0,
+                   intermediates=NONE) -> float:
+    """Largest |a - b| over random points, evaluated with ``digits`` significant digits.
+
+    Named ``intermediates`` (``appell.symbolic.structure``) are not drawn at random:
+    at each point they take the values of their definitions.
+    """
     diff = (sp.Matrix(a) - sp.Matrix(b)) if isinstance(a, sp.MatrixBase) else sp.Matrix([a - b])
-    symbols = diff.free_symbols
+    named = intermediates.symbols
+    symbols = diff.free_symbols.union(*(e.free_symbols for _, e in intermediates.definitions))
+    symbols -= named
     worst = mpmath.mpf(0)
     for k in range(points):
         subs = random_point(symbols, values, seed + k)
+        subs.update(intermediate_values(intermediates, subs, digits + 10))
         for e in diff:
             v = sp.N(e.xreplace(subs), digits)
             worst = max(worst, abs(mpmath.mpmathify(complex(v))) if v.is_number else mpmath.inf)
     return float(worst)
 
 
-def numerically_equal(a, b, *, values=None, points=20, digits=50, tol=1e-30, seed=0) -> bool:
+def numerically_equal(a, b, *, values=None, points=20, digits=50, tol=1e-30, seed=0,
+                      intermediates=NONE) -> bool:
     """True when a - b vanishes (below ``tol``) at ``points`` random points."""
-    return max_difference(a, b, values=values, points=points, digits=digits, seed=seed) < tol
+    return max_difference(a, b, values=values, points=points, digits=digits, seed=seed,
+                          intermediates=intermediates) < tol

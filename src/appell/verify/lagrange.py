@@ -60,7 +60,7 @@ def lagrange_reduced(model: DynamicModel) -> tuple[sp.Matrix, sp.Matrix]:
     eq = lagrange_equations(model.system)
     c = model.system.coords
     return reduced_mass_matrix(model.D, eq.M_L), reduced_bias(model.D, eq.M_L, eq.b_L, c,
-                                                              model.u)
+                                                              model.u, model.intermediates)
 
 
 def augmented_accelerations(model: DynamicModel, eq: LagrangeEquations, point: dict,
@@ -97,6 +97,7 @@ def forward_dynamics_agree(model: DynamicModel, points: int = 20, digits: int = 
     worst = 0.0
     for k in range(points):
         point = random_point(symbols, model.system.values, seed + k)
+        point.update(model.intermediate_values(point, digits + 10))
         qd = (model.D * sp.Matrix(model.u)).xreplace(point)
         point.update({s: qd[i] for i, s in enumerate(c.qd)})
         lagrange = augmented_accelerations(model, eq, point, digits)

@@ -5,8 +5,9 @@ import time
 from dataclasses import dataclass, field
 
 
+import sympy as sp
+
 from ..robots.spec import RobotSpec
-from ..symbolic.maggi import mass_matrix_rate
 from ..symbolic.model import DynamicModel, derive
 from ..symbolic.simplify import is_zero
 from .compare import numerically_equal, symbolically_equal
@@ -41,17 +42,29 @@ class Report:
 
 def skew_symmetry_holds(model: DynamicModel) -> bool:
     """M-dot - 2C is skew-symmetric (symbolically)."""
-    c = model.system.coords
-    N = mass_matrix_rate(model.M, c, model.D, model.u) - 2 * model.C
-    return is_zero(N + N.T)
+    N = model.rate(model.M) - 2 * model.C
+    return _vanishes(model, N + N.T)
+
+
+def _vanishes(model: DynamicModel, A) -> bool:
+    """A zero test: exact for a canonical model, at 20 random points x 50 digits for a
+    structured one (``appell.symbolic.structure``)."""
+    if not model.intermediates:
+        return is_zero(A)
+    A = sp.Matrix(A)
+    return numerically_equal(A, sp.zeros(*A.shape), values=model.system.values,
+                             intermediates=model.intermediates)
 
 
 def verify_model(model: DynamicModel, spec: RobotSpec | None = None, *,
                  numeric: bool = False) -> Report:
     report = Report(model.name)
-    equal = ((lambda a, b: numerically_equal(a, b, values=model.system.values)) if numeric
-             else symbolically_equal)
+    numeric = numeric or bool(model.intermediates)
+    equal = ((lambda a, b: numerically_equal(a, b, values=model.system.values,
+                                             intermediates=model.intermediates))
+             if numeric else symbolically_equal)
     how = "20 points x 50 digits" if numeric else "simplified to zero"
+    is_zero = lambda A: _vanishes(model, A)
 
     def run(name, fn, detail=""):
         t = time.perf_counter()
