@@ -1,6 +1,7 @@
 """Derivation time: appell (Appell + Maggi) against SymPy's KanesMethod, same run.
 
     python benchmarks/derive_vs_kane.py [--repeat 3] [--trailers 10] [--expanded 2]
+        [--kane-trailers 2]
         [--trailer-limit 300] [--sympy-trigsimp]
 
 Both sides end with the same fully simplified result: appell's model, and
@@ -11,7 +12,9 @@ Each timing starts from empty SymPy and appell caches; the best of ``--repeat`` 
 
 Then the tractor pulling N = 1 ... ``--trailers`` trailers (``--trailers 0``: none), each
 derived once with its chain's named intermediates (``appell.symbolic.structure``), and
-for N <= ``--expanded`` also written out in full (the canonical form, the peer); the
+for N <= ``--expanded`` also written out in full (the canonical form), and for N <=
+``--kane-trailers`` by KanesMethod on the same MechanicalSystem with the same simplifier
+(the peer; checked equal to appell's model written out); the
 family stops early once one derivation takes longer than ``--trailer-limit`` seconds.
 How long (2-core VM, see BENCHMARKS.md): the two robots take about 15 s at
 ``--repeat 3``; N = 1 ... 10 structured about 5 minutes together, N = 1, 2 in full
@@ -30,7 +33,9 @@ from sympy.core.cache import clear_cache
 import appell
 from appell.examples import tractor_with_trailers
 from appell.symbolic.simplify import clear_caches
+from appell.symbolic.simplify import is_zero
 from appell.verify.kane import kane_equations_agree, kane_model
+from appell.verify.kane_system import kane_system_model
 
 
 def best_time(fn, repeat: int):
@@ -50,6 +55,9 @@ def main() -> None:
     ap.add_argument("--trailers", type=int, default=10,
                     help="largest number of trailers N of the tractor family, 0: none "
                          "(N = 5 takes about 15 s, N = 10 about 100 s)")
+    ap.add_argument("--kane-trailers", type=int, default=2,
+                    help="also derive N <= this by KanesMethod on the same system, with the "
+                         "same simplifier (appell.verify.kane_system; N = 2 about a minute)")
     ap.add_argument("--expanded", type=int, default=2,
                     help="also derive N <= this written out in full, without named "
                          "intermediates (N = 2 takes about 30 s, N = 3 minutes)")
@@ -81,22 +89,28 @@ def main() -> None:
     if args.trailers == 0:
         return
     print("\n| tractor + N trailers | coordinates | appell derive, structured (s) | "
-          "named intermediates | operations in M, C | written out in full (s) |")
-    print("|---|---|---|---|---|---|")
+          "named intermediates | operations in M, C | written out in full (s) | "
+          "Kane + same simplification (s) | Kane / appell |")
+    print("|---|---|---|---|---|---|---|---|")
     times = []
     for n in range(1, args.trailers + 1):
         system = tractor_with_trailers(n)
         t, model = best_time(lambda: appell.derive(system), 1)
         times.append((n, t))
         ops = sum(sp.count_ops(e) for e in model.M), sum(sp.count_ops(e) for e in model.C)
-        full = "-"
+        full = kane_time = ratio = "-"
         if n <= args.expanded:
             t_full, plain = best_time(lambda: appell.derive(system, structured=False), 1)
-            assert plain.intermediates == plain.intermediates.__class__()
+            assert not plain.intermediates
             full = f"{t_full:.1f}"
+        if n <= args.kane_trailers:
+            t_kane, kane = best_time(lambda: kane_system_model(system), 1)
+            expanded = model.expanded()
+            assert is_zero(kane.mass_matrix - expanded.M), n
+            kane_time, ratio = f"{t_kane:.1f}", f"{t_kane / t:.1f}"
         print(f"| N = {n} | {len(system.coords)} | {t:.1f} | "
-              f"{len(model.intermediates.definitions)} | {ops[0]}, {ops[1]} | {full} |",
-              flush=True)
+              f"{len(model.intermediates.definitions)} | {ops[0]}, {ops[1]} | {full} | "
+              f"{kane_time} | {ratio} |", flush=True)
         if t > args.trailer_limit:
             print(f"(stopped: N = {n} took longer than {args.trailer_limit:.0f} s)")
             break

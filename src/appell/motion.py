@@ -27,7 +27,7 @@ def _targets(args):
 
 
 def _input_names(spec) -> list[str]:
-    return [w.torque for w in spec.wheels if w.driven]
+    return list(spec.input_names)
 
 
 def _sample_bytes(spec) -> int:

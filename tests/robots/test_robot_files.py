@@ -189,7 +189,7 @@ def test_empty_source_is_refused(tmp_path):
     ('center_of_mass = ["-l2", 0]', 'center_of_mass = ["-l2", false]',
      "chassis.center_of_mass[1]", "got a boolean"),
     # choices and lists
-    ('type = "fixed"', 'type = "omni"', "wheel[0].type", "'fixed', 'castor' or 'swedish'"),
+    ('type = "fixed"', 'type = "omni"', "wheel[0].type", "'fixed', 'castor', 'steered' or 'swedish'"),
     ('pose = ["x_A", "y_A", "beta"]', 'pose = ["x_A", "y_A"]', "robot.pose", "three names"),
     ('pose = ["x_A", "y_A", "beta"]', 'pose = "x_A"', "robot.pose", "three names"),
     ('independent_speeds = ["alpha1", "alpha2"]', 'independent_speeds = "alpha1"',

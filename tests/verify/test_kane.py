@@ -17,8 +17,14 @@ def _is_slow(name: str) -> bool:
     return any(w.kind == "castor" for w in appell.load_robot(name).wheels)
 
 
+def _steered(name: str) -> bool:
+    """KanesMethod's raw output for steered wheels is too large to simplify: those robots
+    are compared with Kane's eliminations done in numbers (tests/robots/test_steered.py)."""
+    return any(w.kind == "steered" for w in appell.load_robot(name).wheels)
+
+
 ROBOTS = [pytest.param(n, marks=[pytest.mark.slow] if _is_slow(n) else [], id=n)
-          for n in appell.builtin_robots()]
+          for n in appell.builtin_robots() if not _steered(n)]
 
 _CACHE: dict[str, tuple] = {}
 
@@ -120,3 +126,18 @@ def test_kane_kinematics_are_independent_of_appell():
             imported.update(a.name for a in node.names)
     forbidden = ("kinematics", "build", "constraints", "gibbs", "maggi", "appell.symbolic")
     assert not [m for m in imported if any(f in m for f in forbidden)], imported
+
+
+def test_kane_on_a_mechanical_system_agrees_with_appell():
+    """KanesMethod on the same MechanicalSystem (appell.verify.kane_system): the castor robot
+    and a tractor with one trailer, simplified to zero against appell's model."""
+    from appell.examples import tractor_with_trailers
+    from appell.symbolic.simplify import is_zero
+    from appell.verify.kane_system import kane_system_model
+    for system in (appell.build_system(appell.load_robot("amigobot_castor")),
+                   tractor_with_trailers(1)):
+        model = appell.derive(system).expanded()
+        kane = kane_system_model(system)
+        assert kane.u == tuple(model.u)
+        assert is_zero(kane.mass_matrix - model.M)
+        assert is_zero(kane.forcing - (model.Q - model.C * sp.Matrix(model.u) - model.F))

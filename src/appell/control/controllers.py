@@ -30,7 +30,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import AppellError
-from ..inverse.dynamics import speed_matrix
+from ..inverse.dynamics import speed_matrix, steering_coordinates
 
 CONTROLLERS = ("computed-torque", "adaptive", "pd", "kinematic")
 
@@ -59,6 +59,11 @@ class Kanayama:
         self.pose = [names.index(n) for n in compiled.pose_names]
         if len(self.pose) != 3:
             raise AppellError(f"{compiled.name}: tracking a path needs a planar pose")
+        if steering_coordinates(compiled, self.pose):
+            raise AppellError(f"{compiled.name}: tracking a path with steered wheels is not "
+                              "written yet (this kinematic layer commands wheel speeds; a "
+                              "steering angle needs a loop of its own); `appell inverse` "
+                              "gives the open-loop torques")
 
     def speeds(self, q, ref, i) -> np.ndarray:
         x, y, beta = q[self.pose]

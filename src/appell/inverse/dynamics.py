@@ -11,6 +11,10 @@ Two ways to prescribe it:
   of D; a path the constraints forbid is an error), their rates
   D_p q-ddot_M = p-ddot - (D-dot q-dot_M)_p, and the remaining coordinates
   (wheel angles, castor swivels) are integrated from q-dot = D q-dot_M.
+  A steering angle (a coordinate whose rate is an independent speed that moves the
+  pose not at all, but on which D_p depends) is chosen sample by sample so that the
+  path is feasible, continuing from the previous sample; its rates come from a
+  quintic spline through those samples.
 
 Then tau from M q-ddot_M + C q-dot_M + F = Q(tau) (eq. 17).  Results are
 :class:`~appell.simulate.SimulationResult` rows (t, q, u, tau) with ``udot``.
@@ -20,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import make_interp_spline
+from scipy.optimize import least_squares
 
 from ..errors import AppellError
 from ..paths import MIN_SPEED, check_resolution, flat_outputs
@@ -41,6 +46,47 @@ def _pose_index(compiled) -> tuple[list[int], list[int]]:
     names = compiled.coordinate_names
     idx = [names.index(n) for n in pose]
     return idx, [i for i in range(len(names)) if i not in idx]
+
+
+def steering_coordinates(compiled, pose_idx) -> list[tuple[int, int]]:
+    """(coordinate, speed) index pairs of the steering angles: coordinates whose rate is an
+    independent speed with no part in the pose rate, and on which the pose rows of D depend."""
+    names = compiled.coordinate_names
+    q = np.random.default_rng(0).uniform(-1.0, 1.0, compiled.n)
+    D = speed_matrix(compiled, q)
+    out = []
+    for j, speed in enumerate(compiled.speed_names):
+        k = names.index(speed[:-len("_dot")]) if speed.endswith("_dot") and \
+            speed[:-len("_dot")] in names else None
+        if k is None or k in pose_idx or np.any(D[pose_idx, j] != 0):
+            continue
+        moved = q.copy()
+        moved[k] += 0.5
+        if not np.allclose(speed_matrix(compiled, moved)[pose_idx], D[pose_idx]):
+            out.append((k, j))
+    return out
+
+
+def _steering_samples(compiled, flat, pose_idx, steering, q_start) -> np.ndarray:
+    """Steering angles that make each sample's pose rate feasible, by continuation."""
+    cols = [j for j in range(compiled.m) if j not in {s for _, s in steering}]
+    idx = [k for k, _ in steering]
+    q = q_start.copy()
+    guess = q_start[idx]
+    out = np.empty((len(flat.t), len(idx)))
+
+    def miss(angles, pose, rate):
+        q[pose_idx], q[idx] = pose, angles
+        Dp = speed_matrix(compiled, q)[np.ix_(pose_idx, cols)]
+        u, *_ = np.linalg.lstsq(Dp, rate, rcond=None)
+        return Dp @ u - rate
+
+    for i, (pose, rate) in enumerate(zip(flat.pose, flat.pose_rate)):
+        if np.linalg.norm(rate) > MIN_SPEED:       # at rest every steering is feasible
+            guess = least_squares(miss, guess, args=(pose, rate), xtol=1e-15, ftol=1e-15,
+                                  gtol=1e-15).x
+        out[i] = guess
+    return out
 
 
 def _speeds_for(compiled, q, pose_idx, pose_rate, t) -> np.ndarray:
@@ -98,18 +144,38 @@ def inverse_path(compiled, path, duration: float | None = None, dt: float = 0.01
     if unknown:
         raise AppellError(f"initial: {', '.join(unknown)} is not among the coordinates that "
                           f"the path leaves free ({', '.join(names[i] for i in rest_idx)})")
-    r0 = np.array([float(initial.get(names[i], 0.0)) for i in rest_idx])
+    steering = steering_coordinates(compiled, pose_idx)
+    steer_idx = [k for k, _ in steering]
+    q_start = np.zeros(len(names))
+    for i in rest_idx:
+        q_start[i] = float(initial.get(names[i], 0.0))
+    steer = None
+    if steering:
+        samples = _steering_samples(compiled, flat, pose_idx, steering, q_start)
+        steer = make_interp_spline(t, samples, k=5) if len(t) > 5 else None
+        if steer is None:
+            raise AppellError(f"{compiled.name}: a steered robot's path needs at least 6 "
+                              "samples (a longer duration or a smaller dt)")
+        rest_idx = [i for i in rest_idx if i not in steer_idx]
+    r0 = q_start[rest_idx]
 
-    def assemble(pose, rest):
+    def assemble(pose, rest, ti):
         q = np.empty(len(names))
         q[pose_idx], q[rest_idx] = pose, rest
+        if steer is not None:
+            q[steer_idx] = steer(ti)
         return q
+
+    def speeds(q, rate, ti):
+        u = _speeds_for(compiled, q, pose_idx, rate, ti)
+        if steer is not None:
+            u[[j for _, j in steering]] = steer.derivative(1)(ti)
+        return u
 
     def rest_rate(ti, rest):
         here = flat_outputs(path, [ti])            # the limits where the path rests
-        q = assemble(here.pose[0], rest)
-        u = _speeds_for(compiled, q, pose_idx, here.pose_rate[0], ti)
-        return compiled.qdot(q, u)[rest_idx]
+        q = assemble(here.pose[0], rest, ti)
+        return compiled.qdot(q, speeds(q, here.pose_rate[0], ti))[rest_idx]
 
     if rest_idx:
         sol = solve_ivp(rest_rate, (t[0], t[-1]), r0, method="DOP853", t_eval=t,
@@ -120,14 +186,15 @@ def inverse_path(compiled, path, duration: float | None = None, dt: float = 0.01
         rest = sol.y.T
     else:
         rest = np.zeros((len(t), 0))
-    q = np.array([assemble(p, r) for p, r in zip(flat.pose, rest)])
-    u = np.array([_speeds_for(compiled, qi, pose_idx, pr, ti)
-                  for qi, pr, ti in zip(q, flat.pose_rate, t)])
+    q = np.array([assemble(p, r, ti) for p, r, ti in zip(flat.pose, rest, t)])
+    u = np.array([speeds(qi, pr, ti) for qi, pr, ti in zip(q, flat.pose_rate, t)])
     udot = np.empty_like(u)
     for i, (qi, ui) in enumerate(zip(q, u)):
         Dp = speed_matrix(compiled, qi)[pose_idx]
         bias = compiled.qddot(qi, ui, np.zeros(compiled.m))[pose_idx]     # D-dot u
         udot[i], *_ = np.linalg.lstsq(Dp, flat.pose_acceleration[i] - bias, rcond=None)
+    if steer is not None:
+        udot[:, [j for _, j in steering]] = steer.derivative(2)(t)
     return _result(compiled, t, q, u, udot)
 
 

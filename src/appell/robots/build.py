@@ -83,6 +83,10 @@ def wheel_parts(spec: RobotSpec, wheel: Wheel, coords: Coordinates, base):
     if wheel.driven:
         loads.append(Torque(f"drive_{wheel.name}", f"wheel_{wheel.name}", axle,
                             sp.Symbol(wheel.torque, real=True), INPUT, reaction="chassis"))
+    if wheel.steering_torque:       # about the vertical: the wheel turns with the steering
+        loads.append(Torque(f"steer_{wheel.name}", f"wheel_{wheel.name}", Z,
+                            sp.Symbol(wheel.steering_torque, real=True), INPUT,
+                            reaction="chassis"))
     support = Support(contact.name, contact.point, N, contact.name, wheel.friction_coefficient)
     return bodies, contact, loads, support
 
@@ -126,7 +130,7 @@ def build_system(spec: RobotSpec) -> MechanicalSystem:
     for body in (b for b in bodies if b.mass != 0):
         loads.append(Force(f"gravity_{body.name}", body.name, position(body.chain),
                            body.mass * weight, APPLIED))
-    inputs = tuple(sp.Symbol(w.torque, real=True) for w in spec.wheels if w.driven)
+    inputs = tuple(sp.Symbol(name, real=True) for name in spec.input_names)
     parameters = (*spec.parameters.values(), *normal_load_parameters(spec))
     return MechanicalSystem(spec.name, coords, tuple(bodies), tuple(contacts), tuple(loads),
                             spec.independent_speeds, inputs, parameters, tuple(supports),

@@ -7,10 +7,14 @@ with its rolling direction at angle a gives the row
 
     [-sin a, cos a, p_x cos a + p_y sin a]        (v_x - w p_y, v_y + w p_x) . (-sin a, cos a)
 
-A castor (off-centred orientable) or a Swedish wheel constrains only its own angles (the
-swivel or the spin absorbs the motion), so it adds no row.  The degree of mobility is
-delta_m = 3 - rank C1 of the fixed wheels' rows; the degree of steerability delta_s is
-the number of centred steerable wheels, which the robot file does not have yet, so 0.
+A centred steerable wheel gives the same row with its steering angle for a (the rows
+C1s).  A castor (off-centred orientable) or a Swedish wheel constrains only its own
+angles (the swivel or the spin absorbs the motion), so it adds no row.  The degree of
+mobility is delta_m = 3 - rank [C1f; C1s], the degree of steerability delta_s = rank C1s,
+both at steering angles that let the chassis move (the wheels' axles meet in one
+instantaneous centre of rotation): with r = rank C1f, the first 2 - r steered wheels
+place that centre and the others follow, so delta_s = min(steered wheels, 2 - r) and
+delta_m = 3 - r - delta_s.
 The five types with wheels on the ground: (3,0) omnidirectional, (2,0) differential
 drive, (2,1), (1,1) car-like, (1,2).  A model whose independent speeds are more or fewer
 than delta_m + delta_s than its chassis can move has them wrong (``appell verify``).
@@ -49,7 +53,7 @@ class Mobility:
 
 
 def fixed_wheel_rows(spec: RobotSpec) -> np.ndarray:
-    """C1: one row per fixed wheel (its no-lateral-slip constraint on (v_x, v_y, w))."""
+    """C1f: one row per fixed wheel (its no-lateral-slip constraint on (v_x, v_y, w))."""
     values = spec.values()
     rows = []
     for w in spec.wheels:
@@ -61,8 +65,12 @@ def fixed_wheel_rows(spec: RobotSpec) -> np.ndarray:
     return np.array(rows, dtype=float).reshape(-1, 3)
 
 
+def _rank(A) -> int:
+    return int(np.linalg.matrix_rank(A, tol=1e-9 * max(1.0, np.abs(A).max(initial=0.0))))
+
+
 def mobility(spec: RobotSpec) -> Mobility:
     """The robot's Campion type from its wheels (numerically, at the parameter values)."""
-    C1 = fixed_wheel_rows(spec)
-    rank = int(np.linalg.matrix_rank(C1, tol=1e-9 * max(1.0, np.abs(C1).max(initial=0.0))))
-    return Mobility(3 - rank, 0)
+    fixed = _rank(fixed_wheel_rows(spec))
+    steerable = min(sum(w.kind == "steered" for w in spec.wheels), max(2 - fixed, 0))
+    return Mobility(3 - fixed - steerable, steerable)

@@ -92,9 +92,11 @@ class Motor:
 
 @dataclass(frozen=True)
 class Wheel:
-    """A wheel: ``kind`` is 'fixed', 'castor' (off-centred orientable) or 'swedish'
-    (a fixed hub with free rollers on its rim, their axes at ``roller_angle`` to the
-    wheel's axle: 90 degrees an omni wheel, 45 a mecanum wheel).
+    """A wheel: ``kind`` is 'fixed', 'castor' (off-centred orientable), 'steered' (centred
+    orientable: its steering angle ``swivel`` about a vertical axis through its contact,
+    turned by the input ``steering_torque`` or free) or 'swedish' (a fixed hub with free
+    rollers on its rim, their axes at ``roller_angle`` to the wheel's axle: 90 degrees an
+    omni wheel, 45 a mecanum wheel).
 
     ``position`` is the contact point of a fixed or Swedish wheel, or the swivel axis of
     a castor, in the chassis frame (x forward, y left, origin at the reference point).
@@ -119,6 +121,7 @@ class Wheel:
     friction_coefficient: sp.Expr | None = None   # tyre-ground mu, for the slip check
     motor: Motor | None = None                    # a driven wheel's DC motor and gearbox
     roller_angle: sp.Expr | None = None           # a Swedish wheel's rollers, rad
+    steering_torque: str | None = None            # a steered wheel's steering input
 
 
 @dataclass(frozen=True)
@@ -155,6 +158,12 @@ class RobotSpec:
     emulator: Any = None                          # aria.EmulatorSpec: what ARIA clients see
     slope: sp.Expr | None = None                  # [ground] slope: inclination, rad (x uphill)
     payloads: tuple[Payload, ...] = ()            # [[payload]]: loads fixed to the chassis
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """The inputs: each driven wheel's torque, then each steering torque, in file order."""
+        return (tuple(w.torque for w in self.wheels if w.driven)
+                + tuple(w.steering_torque for w in self.wheels if w.steering_torque))
 
     @property
     def coordinate_names(self) -> tuple[str, ...]:
@@ -422,7 +431,7 @@ def parse_robot(raw: dict, file: str = "<robot>") -> RobotSpec:
         rd.fail("wheel", "must be a non-empty array of tables ([[wheel]])")
     _bounded(rd, wheels_raw, "wheel", MAX_WHEELS, "wheels")
     wheels = tuple(_wheel(rd, w, f"wheel[{i}]") for i, w in enumerate(wheels_raw))
-    castor_wheels = sum(w.kind == "castor" for w in wheels)
+    castor_wheels = sum(w.kind in ("castor", "steered") for w in wheels)
     if castor_wheels > MAX_CASTOR_WHEELS:
         rd.fail("wheel", f"has {castor_wheels} castor wheels (at most {MAX_CASTOR_WHEELS}: "
                 "each adds a swivel and a spin coordinate, and the derivation's time grows "
@@ -442,7 +451,8 @@ def parse_robot(raw: dict, file: str = "<robot>") -> RobotSpec:
     _check_names(rd, parameters, pose, wheels, castors)
 
     coords = list(pose) + [n for w in wheels for n in ([w.swivel] if w.swivel else []) + [w.angle]]
-    default_speeds = [w.angle for w in wheels if w.driven]
+    default_speeds = [w.angle for w in wheels if w.driven] + [w.swivel for w in wheels
+                                                               if w.kind == "steered"]
     speeds_raw = robot.get("independent_speeds", default_speeds)
     if not isinstance(speeds_raw, list) or not speeds_raw:
         rd.fail("robot.independent_speeds", "must be a non-empty list of coordinate names")
@@ -584,7 +594,9 @@ _MOTOR_OPTIONAL = {"inductance", "back_emf_constant", "rotor_diametral_inertia",
 _FIXED_KEYS = {"position"}, {"orientation"}
 _CASTOR_KEYS = {"pivot", "trail", "swivel"}, {"fork_mass", "fork_yaw_inertia"}
 _SWEDISH_KEYS = {"position", "roller_angle"}, {"orientation"}
-_WHEEL_KINDS = {"fixed": _FIXED_KEYS, "castor": _CASTOR_KEYS, "swedish": _SWEDISH_KEYS}
+_STEERED_KEYS = {"position", "steering"}, {"steering_torque", "fork_mass", "fork_yaw_inertia"}
+_WHEEL_KINDS = {"fixed": _FIXED_KEYS, "castor": _CASTOR_KEYS, "swedish": _SWEDISH_KEYS,
+                "steered": _STEERED_KEYS}
 
 
 def _wheel(rd: _Reader, raw: Any, key: str) -> Wheel:
@@ -592,7 +604,8 @@ def _wheel(rd: _Reader, raw: Any, key: str) -> Wheel:
         rd.fail(key, f"must be a table, got {_kind(raw)}")
     kind = rd.string(raw.get("type", "fixed"), f"{key}.type")
     if kind not in _WHEEL_KINDS:
-        rd.fail(f"{key}.type", f"must be 'fixed', 'castor' or 'swedish', got {kind[:40]!r}")
+        rd.fail(f"{key}.type", "must be 'fixed', 'castor', 'steered' or 'swedish', got "
+                f"{kind[:40]!r}")
     req, opt = _WHEEL_KINDS[kind]
     t = rd.table(raw, key, (_WHEEL_COMMON - {"type"}) | req, _WHEEL_OPTIONAL | opt | {"type"})
     e = lambda k, default=None: rd.expr(t[k] if default is None else t.get(k, default),
@@ -639,14 +652,20 @@ def _wheel(rd: _Reader, raw: Any, key: str) -> Wheel:
                     f"[0.001, pi/2] rad in size (pi/2: omni, pi/4: mecanum), got {value:g}")
         return Wheel(position=rd.vector2(t["position"], f"{key}.position"),
                      orientation=e("orientation", 0), roller_angle=gamma, **common)
-    trail = e("trail")
-    rd.positive(trail, f"{key}.trail", "castor trail")
     fork_mass, fork_inertia = e("fork_mass", 0), e("fork_yaw_inertia", 0)
     rd.nonnegative(fork_mass, f"{key}.fork_mass", "fork mass")
     rd.nonnegative(fork_inertia, f"{key}.fork_yaw_inertia", "fork yaw inertia")
-    return Wheel(position=rd.vector2(t["pivot"], f"{key}.pivot"), orientation=sp.Integer(0),
-                 trail=trail, swivel=rd.identifier(t["swivel"], f"{key}.swivel"),
-                 fork_mass=fork_mass, fork_yaw_inertia=fork_inertia, **common)
+    fork = dict(orientation=sp.Integer(0), fork_mass=fork_mass, fork_yaw_inertia=fork_inertia)
+    if kind == "steered":           # a castor without trail: the steering angle is free
+        steer = (rd.identifier(t["steering_torque"], f"{key}.steering_torque")
+                 if "steering_torque" in t else None)
+        return Wheel(position=rd.vector2(t["position"], f"{key}.position"),
+                     swivel=rd.identifier(t["steering"], f"{key}.steering"),
+                     steering_torque=steer, **fork, **common)
+    trail = e("trail")
+    rd.positive(trail, f"{key}.trail", "castor trail")
+    return Wheel(position=rd.vector2(t["pivot"], f"{key}.pivot"), trail=trail,
+                 swivel=rd.identifier(t["swivel"], f"{key}.swivel"), **fork, **common)
 
 
 def _motor(rd: _Reader, raw: Any, key: str) -> Motor:
@@ -789,6 +808,8 @@ def _check_names(rd, parameters, pose, wheels, castors):
         entries += [(w.angle, f"wheel[{i}].angle"), (w.normal_load, f"wheel[{i}].normal_load")]
         entries += [(w.swivel, f"wheel[{i}].swivel")] if w.swivel else []
         entries += [(w.torque, f"wheel[{i}].torque")] if w.torque else []
+        entries += ([(w.steering_torque, f"wheel[{i}].steering_torque")]
+                    if w.steering_torque else [])
     entries += [(c.normal_load, f"passive_castor[{i}].normal_load") for i, c in enumerate(castors)]
     for name, key in entries:
         if name in seen:

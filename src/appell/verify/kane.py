@@ -28,6 +28,7 @@ from __future__ import annotations
 import random
 from dataclasses import dataclass
 
+import mpmath
 import numpy as np
 import sympy as sp
 from sympy.physics.mechanics import (KanesMethod, Point, ReferenceFrame, RigidBody,
@@ -35,7 +36,7 @@ from sympy.physics.mechanics import (KanesMethod, Point, ReferenceFrame, RigidBo
 
 from ..robots.spec import RobotSpec, Wheel
 from ..symbolic.simplify import canonical, tidy as _tidy  # simplification only
-from .compare import numerically_equal, symbolically_equal
+from .compare import numerically_equal, random_point, symbolically_equal
 
 _t = dynamicsymbols._t
 
@@ -138,18 +139,22 @@ class _Model:
             T = sp.Symbol(w.torque, real=True)
             self.loads.append((W, T * F.y))
             self.loads.append((B, -T * F.y))
+        if w.steering_torque:                  # a steered wheel's steering, about the vertical
+            T = sp.Symbol(w.steering_torque, real=True)
+            self.loads.append((W, T * F.z))
+            self.loads.append((B, -T * F.z))
 
 
 def _value(expr, spec: RobotSpec) -> float:
     return float(sp.sympify(expr, strict=True).subs(spec.values()))
 
 
-def _independent_rows(rows: sp.Matrix, dep_cols: list[int], spec: RobotSpec, coords,
-                      seed: int = 1) -> list[int]:
+def _independent_rows(rows: sp.Matrix, dep_cols: list[int], values: dict, coords,
+                      name: str, seed: int = 1) -> list[int]:
     """A maximal independent set of constraint rows, chosen at a random configuration."""
     rng = random.Random(seed)
     point = {c: rng.uniform(-3, 3) for c in coords}
-    point.update(spec.values())
+    point.update(values)
     A = np.array(rows.xreplace(point).evalf(), dtype=float)
     chosen: list[int] = []
     for i in range(A.shape[0]):
@@ -158,19 +163,30 @@ def _independent_rows(rows: sp.Matrix, dep_cols: list[int], spec: RobotSpec, coo
     if len(chosen) != len(dep_cols) or (
             dep_cols and np.linalg.matrix_rank(A[np.ix_(chosen, dep_cols)], tol=1e-9)
             < len(dep_cols)):
-        raise ValueError(f"{spec.name}: {len(chosen)} independent velocity constraint(s) "
+        raise ValueError(f"{name}: {len(chosen)} independent velocity constraint(s) "
                          f"do not determine the {len(dep_cols)} dependent speed(s)")
     return chosen
 
 
-def kane_model(spec: RobotSpec, simplify=None) -> KaneResult:
-    """Equations of motion of a robot by Kane's method: M u-dot_ind = forcing.
+@dataclass(frozen=True, eq=False)
+class _Stacked:
+    """KanesMethod's equations in appell's plain symbols, dependent speeds still in:
+    [K_i K_d; C_i C_d] [u-dot_i; u-dot_d] = [f; f_c], and B the velocity constraints'
+    Jacobian (B_i u_i + B_d u_d = 0)."""
+    name: str
+    p: int                              # number of independent speeds
+    u: tuple[sp.Symbol, ...]            # independent speeds
+    u_dep: tuple[sp.Symbol, ...]
+    mass_matrix: sp.Matrix
+    forcing: sp.Matrix
+    B: sp.Matrix
 
-    ``simplify`` (elementwise on matrices) replaces appell's canonical
-    simplification, e.g. ``sympy.trigsimp`` to time what a SymPy user would do.
-    """
-    canonical_ = simplify or canonical
-    final = simplify or _tidy
+    @property
+    def size(self) -> int:
+        return sp.count_ops(self.mass_matrix) + sp.count_ops(self.forcing)
+
+
+def _kane_stacked(spec: RobotSpec) -> _Stacked:
     m = _Model(spec)
     names = m.names
     ind = list(spec.independent_speeds)
@@ -180,8 +196,8 @@ def kane_model(spec: RobotSpec, simplify=None) -> KaneResult:
     u_all = u_ind + u_dep
 
     B_all = sp.Matrix(m.constraints).jacobian(u_all)
-    rows = _independent_rows(B_all, list(range(len(ind), len(names))), spec,
-                             list(m.q.values()))
+    rows = _independent_rows(B_all, list(range(len(ind), len(names))), spec.values(),
+                             list(m.q.values()), spec.name)
     vel_constraints = [m.constraints[i] for i in rows]
 
     kd = [m.q[n].diff(_t) - m.u[n] for n in names]
@@ -198,46 +214,147 @@ def kane_model(spec: RobotSpec, simplify=None) -> KaneResult:
     def plain(e):
         return e.xreplace(plain_ud).xreplace(plain_qd).xreplace(plain_u).xreplace(plain_q)
 
-    MM = canonical_(km.mass_matrix.applyfunc(plain))
-    FF = canonical_(km.forcing.applyfunc(plain))
-    # Stacked: [K_i K_d; C_i C_d] [u-dot_i; u-dot_d] = [f; f_c] (dynamic rows, then
-    # differentiated constraints).  Eliminate u-dot_d = C_d^-1 (f_c - C_i u-dot_i).
-    p = len(ind)
+    B = sp.Matrix(vel_constraints).jacobian(u_all).applyfunc(plain)
+    return _Stacked(spec.name, len(ind), tuple(plain_u[s] for s in u_ind),
+                    tuple(plain_u[s] for s in u_dep), km.mass_matrix.applyfunc(plain),
+                    km.forcing.applyfunc(plain), B)
+
+
+def kane_model(spec: RobotSpec, simplify=None, stacked: _Stacked | None = None) -> KaneResult:
+    """Equations of motion of a robot by Kane's method: M u-dot_ind = forcing.
+
+    ``simplify`` (elementwise on matrices) replaces appell's canonical
+    simplification, e.g. ``sympy.trigsimp`` to time what a SymPy user would do.
+    """
+    return eliminate(stacked or _kane_stacked(spec), simplify)
+
+
+def eliminate(k: _Stacked, simplify=None) -> KaneResult:
+    """Kane's reduced equations from the stacked ones, simplified by ``simplify``
+    (default appell's canonical form, then its readable form)."""
+    canonical_ = simplify or canonical
+    final = simplify or _tidy
+    MM, FF = canonical_(k.mass_matrix), canonical_(k.forcing)
+    # Eliminate u-dot_d = C_d^-1 (f_c - C_i u-dot_i), then the dependent speeds.
+    p, u = k.p, list(k.u)
     K_i, K_d, f = MM[:p, :p], MM[:p, p:], FF[:p, :]
-    u = [plain_u[s] for s in u_ind]
-    if dep:
+    if k.u_dep:
         C_i, C_d, f_c = MM[p:, :p], MM[p:, p:], FF[p:, :]
-        X = canonical_(C_d.LUsolve(C_i.row_join(f_c)))
+        # a pivot is zero when its canonical form is (SymPy's own test misses some)
+        zero = lambda e: canonical(e) == 0
+        X = canonical_(C_d.LUsolve(C_i.row_join(f_c), iszerofunc=zero))
         M_red = K_i - K_d * X[:, :p]
         forcing = f - K_d * X[:, p:]
-        # Dependent speeds from the velocity constraints: B_i u_i + B_d u_d = 0.
-        B = canonical_(sp.Matrix(vel_constraints).jacobian(u_all).applyfunc(plain))
-        solved = canonical_(B[:, p:].LUsolve(-B[:, :p] * sp.Matrix(u)))
-        u_dep_map = {plain_u[s]: solved[i] for i, s in enumerate(u_dep)}
-        forcing = forcing.xreplace(u_dep_map)
+        B = canonical_(k.B)
+        solved = canonical_(B[:, p:].LUsolve(-B[:, :p] * sp.Matrix(u), iszerofunc=zero))
+        forcing = forcing.xreplace({s: solved[i] for i, s in enumerate(k.u_dep)})
     else:
         M_red, forcing = K_i, f
-    u_dot = tuple(sp.Symbol(n + "_ddot", real=True) for n in ind)
-    return KaneResult(spec.name, tuple(u), u_dot, final(M_red), final(forcing))
+    u_dot = tuple(sp.Symbol(s.name[:-len("_dot")] + "_ddot", real=True) for s in k.u)
+    return KaneResult(k.name, tuple(u), u_dot, final(M_red), final(forcing))
+
+
+def _reduced_at(k: _Stacked, point: dict, digits: int):
+    """Kane's reduced M and forcing at a point, the elimination done in numbers."""
+    B_f, MM_f, FF_f, args, dep = _numeric_functions(k)
+    with mpmath.workdps(digits):
+        at = [mpmath.mpf(sp.Float(point[a], digits)) if a in point else None for a in args]
+        value = lambda f: mpmath.matrix(f(*at))
+        p = k.p
+        B = value(B_f)
+        ud = mpmath.lu_solve(B[:, p:], -(B[:, :p] * mpmath.matrix([point[s] for s in k.u])))
+        for i, j in enumerate(dep):           # the dependent speeds, from the constraints
+            at[j] = ud[i]
+        MM, FF = value(MM_f), value(FF_f)
+        n = MM.rows
+        M_red, forcing = MM[0:p, 0:p], FF[0:p, 0]
+        if n > p:
+            C_d_inv = mpmath.inverse(MM[p:n, p:n])
+            M_red = M_red - MM[0:p, p:n] * (C_d_inv * MM[p:n, 0:p])
+            forcing = forcing - MM[0:p, p:n] * (C_d_inv * FF[p:n, 0])
+        return M_red, forcing
+
+
+_NUMERIC: dict = {}
+
+
+def _numeric_functions(k: _Stacked):
+    """Kane's matrices as mpmath functions of one argument list (made once per result)."""
+    if id(k) not in _NUMERIC or _NUMERIC[id(k)][0] is not k:
+        args = sorted(k.mass_matrix.free_symbols | k.forcing.free_symbols | k.B.free_symbols,
+                      key=str)
+        dep = [args.index(s) for s in k.u_dep if s in args]
+        f = lambda A: sp.lambdify(args, A, "mpmath")
+        _NUMERIC.clear()
+        _NUMERIC[id(k)] = (k, (f(k.B), f(k.mass_matrix), f(k.forcing), args, dep))
+    return _NUMERIC[id(k)][1]
+
+
+def kane_numeric_difference(model, spec: RobotSpec, *, stacked: _Stacked | None = None,
+                            points: int = 20, digits: int = 50, seed: int = 0) -> float:
+    """Largest difference of M and Q - C u - F from Kane's at random states, Kane's
+    elimination of the dependent speeds and accelerations done numerically (for robots
+    whose KanesMethod output is too large to simplify)."""
+    k = stacked or _kane_stacked(spec)
+    forcing = model.Q - model.C * sp.Matrix(model.u) - model.F
+    symbols = (set(model.q) | set(model.u) | set(model.inputs)
+               | {p.symbol for p in model.parameters.values()})
+    worst = 0.0
+    for j in range(points):
+        point = random_point(symbols, model.system.values, seed + j)
+        point.update(model.intermediate_values(point, digits + 10))
+        M_k, f_k = _reduced_at(k, point, digits)
+        with mpmath.workdps(digits):
+            M_a = mpmath.matrix(sp.N(model.M.xreplace(point), digits).tolist())
+            f_a = mpmath.matrix(sp.N(forcing.xreplace(point), digits).tolist())
+            worst = max(worst, float(mpmath.mnorm(M_a - M_k, 1)),
+                        float(mpmath.mnorm(f_a - f_k, 1)))
+    return worst
+
+
+# KanesMethod's raw output above this many operations is compared in numbers, not
+# simplified (a steered wheel's: its canonical form takes minutes of gcds).
+SYMBOLIC_KANE_LIMIT = 10_000
+
+
+def kane_comparison(model, spec: RobotSpec, method: str = "symbolic", *,
+                    kane: KaneResult | None = None, points: int = 20,
+                    digits: int = 50) -> tuple[bool, str]:
+    """Whether an Appell-Maggi model equals Kane's (M and Q - C u - F), and how it was told.
+
+    ``method`` is "symbolic" (differences simplify to zero) or "numeric"
+    (differences vanish at ``points`` random points, ``digits`` digits).  Where
+    KanesMethod's raw output is larger than ``SYMBOLIC_KANE_LIMIT`` operations,
+    "symbolic" compares in numbers too, with Kane's eliminations done numerically.
+    """
+    if method not in ("symbolic", "numeric"):
+        raise ValueError(f"method must be 'symbolic' or 'numeric', got {method!r}")
+    numeric_how = f"{points} points x {digits} digits"
+    if kane is None:
+        stacked = _kane_stacked(spec)
+        if method == "numeric" or stacked.size > SYMBOLIC_KANE_LIMIT:
+            how = numeric_how + ("" if method == "numeric" else
+                                 f" (Kane's output has {stacked.size} operations: "
+                                 "eliminated in numbers)")
+            if tuple(model.u) != stacked.u:
+                return False, how
+            return kane_numeric_difference(model, spec, stacked=stacked, points=points,
+                                           digits=digits) < 10.0 ** (10 - digits), how
+        kane = kane_model(spec, stacked=stacked)
+    how = numeric_how if method == "numeric" else "simplified to zero"
+    if tuple(model.u) != kane.u:
+        return False, how
+    forcing = model.Q - model.C * sp.Matrix(model.u) - model.F
+    pairs = [(model.M, kane.mass_matrix), (forcing, kane.forcing)]
+    if method == "symbolic":
+        return all(symbolically_equal(a, b) for a, b in pairs), how
+    values = model.system.values
+    return all(numerically_equal(a, b, values=values, points=points, digits=digits,
+                                 intermediates=model.intermediates) for a, b in pairs), how
 
 
 def kane_equations_agree(model, spec: RobotSpec, method: str = "symbolic", *,
                          kane: KaneResult | None = None, points: int = 20,
                          digits: int = 50) -> bool:
-    """True when an Appell-Maggi model equals Kane's: M and Q - C u - F.
-
-    ``method`` is "symbolic" (differences simplify to zero) or "numeric"
-    (differences vanish at ``points`` random points, ``digits`` digits).
-    """
-    kane = kane or kane_model(spec)
-    if tuple(model.u) != kane.u:
-        return False
-    forcing = model.Q - model.C * sp.Matrix(model.u) - model.F
-    pairs = [(model.M, kane.mass_matrix), (forcing, kane.forcing)]
-    if method == "symbolic":
-        return all(symbolically_equal(a, b) for a, b in pairs)
-    if method == "numeric":
-        values = model.system.values
-        return all(numerically_equal(a, b, values=values, points=points, digits=digits)
-                   for a, b in pairs)
-    raise ValueError(f"method must be 'symbolic' or 'numeric', got {method!r}")
+    """True when an Appell-Maggi model equals Kane's (:func:`kane_comparison`)."""
+    return kane_comparison(model, spec, method, kane=kane, points=points, digits=digits)[0]

@@ -87,10 +87,11 @@ def verify_model(model: DynamicModel, spec: RobotSpec | None = None, *,
         # motion, so the independent speeds are exactly its degrees of freedom
         run("independent speeds = degree of mobility + steerability",
             lambda: len(model.u) == kind.manoeuvrability, kind.describe())
-        from .kane import kane_equations_agree
-        run("SymPy KanesMethod: M and forcing",
-            lambda: kane_equations_agree(model, spec, method="numeric" if numeric else "symbolic"),
-            how)
+        from .kane import kane_comparison
+        t = time.perf_counter()
+        ok, kane_how = kane_comparison(model, spec, method="numeric" if numeric else "symbolic")
+        report.checks.append(Check("SymPy KanesMethod: M and forcing", ok,
+                                   time.perf_counter() - t, kane_how))
     return report
 
 
