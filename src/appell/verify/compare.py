@@ -34,6 +34,17 @@ def random_point(symbols, values=None, seed=0) -> dict:
     return point
 
 
+def model_points(model, points: int, digits: int = 50, seed: int = 0):
+    """Random points (dicts) of a model's coordinates, independent speeds, inputs and
+    parameters (:func:`random_point`), with its intermediates evaluated there."""
+    symbols = (set(model.q) | set(model.u) | set(model.inputs)
+               | {p.symbol for p in model.parameters.values()})
+    for k in range(points):
+        point = random_point(symbols, model.system.values, seed + k)
+        point.update(model.intermediate_values(point, digits + 10))
+        yield point
+
+
 def max_difference(a, b, *, values=None, points=20, digits=50, seed=0,
                    intermediates=NONE) -> float:
     """Largest |a - b| over random points, evaluated with ``digits`` significant digits.

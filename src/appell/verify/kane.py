@@ -36,7 +36,7 @@ from sympy.physics.mechanics import (KanesMethod, Point, ReferenceFrame, RigidBo
 
 from ..robots.spec import RobotSpec, Wheel
 from ..symbolic.simplify import canonical, tidy as _tidy  # simplification only
-from .compare import numerically_equal, random_point, symbolically_equal
+from .compare import model_points, numerically_equal, symbolically_equal
 
 _t = dynamicsymbols._t
 
@@ -297,12 +297,8 @@ def kane_numeric_difference(model, spec: RobotSpec, *, stacked: _Stacked | None 
     whose KanesMethod output is too large to simplify)."""
     k = stacked or _kane_stacked(spec)
     forcing = model.Q - model.C * sp.Matrix(model.u) - model.F
-    symbols = (set(model.q) | set(model.u) | set(model.inputs)
-               | {p.symbol for p in model.parameters.values()})
     worst = 0.0
-    for j in range(points):
-        point = random_point(symbols, model.system.values, seed + j)
-        point.update(model.intermediate_values(point, digits + 10))
+    for point in model_points(model, points, digits, seed):
         M_k, f_k = _reduced_at(k, point, digits)
         with mpmath.workdps(digits):
             M_a = mpmath.matrix(sp.N(model.M.xreplace(point), digits).tolist())

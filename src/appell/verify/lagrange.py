@@ -23,7 +23,7 @@ from ..symbolic.maggi import reduced_bias, reduced_mass_matrix
 from ..symbolic.model import DynamicModel
 from ..symbolic.simplify import canonical
 from ..symbolic.system import APPLIED, INPUT, MechanicalSystem
-from .compare import random_point
+from .compare import model_points
 
 
 def kinetic_energy(system: MechanicalSystem) -> sp.Expr:
@@ -92,12 +92,8 @@ def forward_dynamics_agree(model: DynamicModel, points: int = 20, digits: int = 
     M^{-1}(Q - C u - F), over random consistent states (q-dot = D u)."""
     eq = lagrange_equations(model.system)
     c = model.system.coords
-    symbols = (set(c.q) | set(model.u) | set(model.inputs)
-               | {p.symbol for p in model.parameters.values()})
     worst = 0.0
-    for k in range(points):
-        point = random_point(symbols, model.system.values, seed + k)
-        point.update(model.intermediate_values(point, digits + 10))
+    for point in model_points(model, points, digits, seed):
         qd = (model.D * sp.Matrix(model.u)).xreplace(point)
         point.update({s: qd[i] for i, s in enumerate(c.qd)})
         lagrange = augmented_accelerations(model, eq, point, digits)
