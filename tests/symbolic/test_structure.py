@@ -118,3 +118,17 @@ def test_structured_zero_tests_see_the_intermediates(two_trailers):
     values = two_trailers.system.values
     assert max_difference(z, value, values=values, points=3, intermediates=inter) < 1e-40
     assert max_difference(z, 2 * value, values=values, points=3, intermediates=inter) > 1e-6
+
+
+def test_the_printers_define_every_intermediate(two_trailers):
+    """A structured model's text, LaTeX and JSON carry the intermediates' definitions."""
+    import json
+    from appell.printing import to_json, to_latex, to_text
+    definitions = two_trailers.intermediates.definitions
+    text = to_text(two_trailers)
+    for k, (z, _) in enumerate(definitions, start=1):
+        assert f"Z[{k},1] = {z.name}\n" in text
+    rows = json.loads(to_json(two_trailers))["Z"]
+    assert [row[0] for row in rows] == [z.name for z, _ in definitions]
+    assert [row[1] for row in rows] == [sp.sstr(e) for _, e in definitions]
+    assert "named intermediates" in to_latex(two_trailers)

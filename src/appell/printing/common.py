@@ -20,6 +20,10 @@ MEANINGS = {
           r"speed transformation $\dot q = D \dot q_M$ (eq.~13)"),
     "J": ("constraint Jacobian, J q-dot = 0 (eqs. 2-3)",
           r"constraint Jacobian, $J \dot q = 0$ (eqs.~2--3)"),
+    "Z": ("named intermediates of a structured model, in order: row k is a symbol and its "
+          "definition in the coordinates, parameters and earlier rows",
+          r"named intermediates of a structured model, in order: row $k$ is a symbol and "
+          r"its definition in the coordinates, parameters and earlier rows"),
 }
 
 
@@ -27,6 +31,8 @@ def sections(model: DynamicModel) -> list[tuple[str, str, sp.Matrix]]:
     """(key, meaning, matrix) of the final model and the matrices leading to it."""
     matrices = {"M": model.M, "C": model.C, "F": model.F, "Q": model.Q, "D": model.D,
                 "J": model.J}
+    if model.intermediates:
+        matrices["Z"] = sp.Matrix([[z, e] for z, e in model.intermediates.definitions])
     return [(key, MEANINGS[key][0], A) for key, A in matrices.items()]
 
 
