@@ -163,7 +163,8 @@ def test_latex_captions_are_typeset(derived, mini, robot):
     for line in captions:
         assert r"\^{}" not in line and r"\_" not in line, line
     assert r"$M = D^T M_q D$" in tex and r"$Q = D^T \Pi$" in tex
-    assert set(MEANINGS) == {key for key, _, _ in sections(derived("amigobot"))}
+    # every key has its meaning; Z (named intermediates) only for a structured model
+    assert set(MEANINGS) - {"Z"} == {key for key, _, _ in sections(derived("amigobot"))}
 
 
 def test_long_entries_are_breakable(derived):
