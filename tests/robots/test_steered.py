@@ -13,7 +13,7 @@ from appell.numeric import compile_model
 from appell.robots.mobility import mobility
 from appell.simulate import simulate
 from appell.verify.kane import kane_comparison
-from appell.verify.report import verify_robot
+from appell.verify.report import verify_model, verify_robot
 
 
 @pytest.mark.parametrize("name, wheel", [("tricycle", "phiF"), ("car", "phiF")])
@@ -109,3 +109,43 @@ def test_tracking_a_steered_robot_says_it_is_not_written():
     from appell.control.tracking import tracking_experiment
     with pytest.raises(appell.AppellError, match="steered wheels is not written yet"):
         tracking_experiment("tricycle", "circle", "computed-torque", duration=2.0)
+
+
+def _driven_castor_robot(tmp_path):
+    """amigobot_castor with its two drive wheels made driven castors: each spin driven and
+    each swivel turned by a steering torque (a powered-castor base, type (3,0))."""
+    from importlib.resources import files
+    text = (files("appell.robots") / "data" / "amigobot_castor.toml").read_text()
+    for k in ("1", "2"):
+        side = "-l1" if k == "1" else "l1"
+        text = text.replace(
+            f'name = "{k}"\ntype = "fixed"\nposition = [0, "{side}"]\n',
+            f'name = "{k}"\ntype = "castor"\npivot = ["d", "{side}"]\ntrail = "d"\n'
+            f'swivel = "psi{k}"\nsteering_torque = "S{k}"\nfork_mass = "mf"\n'
+            f'fork_yaw_inertia = "Izf"\n', 1)
+    text = text.replace('independent_speeds = ["alpha1", "alpha2"]',
+                        'independent_speeds = ["x_A", "y_A", "beta"]', 1)
+    path = tmp_path / "driven_castors.toml"
+    path.write_text(text)
+    return appell.load_robot(path)
+
+
+def test_driven_castors_make_a_holonomic_base(tmp_path):
+    spec = _driven_castor_robot(tmp_path)
+    assert mobility(spec).type == (3, 0)
+    assert spec.input_names == ("M1", "M2", "S1", "S2")
+    model = appell.derive(spec)
+    report = verify_model(model, spec)
+    assert report.ok, report.text()
+    c = compile_model(model).with_parameters(f1=0.0, f2=0.0, fc=0.0)
+    # coasting sideways while turning: no work, so the kinetic energy stays
+    q0 = np.zeros(c.n)
+    q0[list(c.coordinate_names).index("psi1")] = 1.2
+    run = simulate(c, q0, np.array([0.1, 0.2, 0.5]), np.zeros(c.k), 5.0, friction="sign",
+                   rtol=1e-13, atol=1e-14)
+    T = np.array([0.5 * u @ c.mass_matrix(q) @ u for q, u in zip(run.q, run.u)])
+    np.testing.assert_allclose(T, T[0], rtol=1e-11)
+    # four inputs for three speeds: the least-norm torques give the accelerations back
+    q, u, udot = run.q[10], run.u[10], np.array([0.3, -0.2, 0.5])
+    np.testing.assert_allclose(c.forward_dynamics(q, u, c.inverse_dynamics(q, u, udot))[1],
+                               udot, atol=1e-9)

@@ -592,7 +592,7 @@ _MOTOR_REQUIRED = {"resistance", "torque_constant", "rotor_inertia", "gear_ratio
 _MOTOR_OPTIONAL = {"inductance", "back_emf_constant", "rotor_diametral_inertia",
                    "gear_efficiency", "max_voltage", "max_current"}
 _FIXED_KEYS = {"position"}, {"orientation"}
-_CASTOR_KEYS = {"pivot", "trail", "swivel"}, {"fork_mass", "fork_yaw_inertia"}
+_CASTOR_KEYS = {"pivot", "trail", "swivel"}, {"fork_mass", "fork_yaw_inertia", "steering_torque"}
 _SWEDISH_KEYS = {"position", "roller_angle"}, {"orientation"}
 _STEERED_KEYS = {"position", "steering"}, {"steering_torque", "fork_mass", "fork_yaw_inertia"}
 _WHEEL_KINDS = {"fixed": _FIXED_KEYS, "castor": _CASTOR_KEYS, "swedish": _SWEDISH_KEYS,
@@ -655,13 +655,14 @@ def _wheel(rd: _Reader, raw: Any, key: str) -> Wheel:
     fork_mass, fork_inertia = e("fork_mass", 0), e("fork_yaw_inertia", 0)
     rd.nonnegative(fork_mass, f"{key}.fork_mass", "fork mass")
     rd.nonnegative(fork_inertia, f"{key}.fork_yaw_inertia", "fork yaw inertia")
-    fork = dict(orientation=sp.Integer(0), fork_mass=fork_mass, fork_yaw_inertia=fork_inertia)
+    steer = (rd.identifier(t["steering_torque"], f"{key}.steering_torque")
+             if "steering_torque" in t else None)
+    fork = dict(orientation=sp.Integer(0), fork_mass=fork_mass, fork_yaw_inertia=fork_inertia,
+                steering_torque=steer)
     if kind == "steered":           # a castor without trail: the steering angle is free
-        steer = (rd.identifier(t["steering_torque"], f"{key}.steering_torque")
-                 if "steering_torque" in t else None)
         return Wheel(position=rd.vector2(t["position"], f"{key}.position"),
-                     swivel=rd.identifier(t["steering"], f"{key}.steering"),
-                     steering_torque=steer, **fork, **common)
+                     swivel=rd.identifier(t["steering"], f"{key}.steering"), **fork, **common)
+    # a castor with a steering torque (and a driven spin) is a driven castor
     trail = e("trail")
     rd.positive(trail, f"{key}.trail", "castor trail")
     return Wheel(position=rd.vector2(t["pivot"], f"{key}.pivot"), trail=trail,
