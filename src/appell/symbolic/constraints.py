@@ -12,7 +12,7 @@ import sympy as sp
 from ..errors import ModelError
 from .kinematics import Coordinates, material_velocity, time_derivative
 from .simplify import canonical, is_zero, tidy
-from .structure import NONE, Intermediates, expand, solve_dependent
+from .structure import NONE, Intermediates, solve_dependent
 from .system import MechanicalSystem
 
 
@@ -103,9 +103,7 @@ def structured_speed_transform(J: sp.Matrix, system: MechanicalSystem,
         if np.linalg.matrix_rank(samples[1][np.ix_(rows, dep)], tol=1e-9) < len(dep):
             raise ModelError(f"{system.name}: the speeds {', '.join(system.independent)} "
                              "cannot be chosen independent: the others do not follow from them")
-        solved, inter = solve_dependent(Jd, -Ji)
-        if not structured and inter:
-            solved, inter = expand(solved, inter), NONE
+        solved, inter = solve_dependent(Jd, -Ji, named=structured)
         for i, k in enumerate(dep):
             D[k, :] = solved[i, :]
     else:

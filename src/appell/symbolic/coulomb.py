@@ -48,6 +48,5 @@ def coulomb_terms(model) -> CoulombTerms:
         if A[j, :].has(*model.u) or sp.expand(s - (A[j, :] * u)[0]) != 0:
             raise ModelError(f"{model.name}: the dry friction's sign({s}) is not of a speed "
                              "linear in the independent speeds")
-    b = sp.Matrix([model.rate(s) for s in slip]) if slip \
-        else sp.zeros(0, 1)
+    b = sp.Matrix([model.rate(s) for s in slip]) if slip else sp.zeros(0, 1)
     return CoulombTerms(slip, A, b, G, F0)

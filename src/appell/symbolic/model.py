@@ -12,7 +12,7 @@ are attributes of the model too, computed when first asked for.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -69,10 +69,8 @@ class DynamicModel:
         if not self.intermediates:
             return self
         x = lambda A: expand(A, self.intermediates)
-        return DynamicModel(self.name, self.system, self.q, self.qd, self.u, self.u_dot,
-                            self.inputs, self.friction, self.parameters, self.J, self.gamma,
-                            x(self.D), x(self.M), x(self.C), x(self.F), x(self.Q),
-                            dict(self.timings))
+        return replace(self, D=x(self.D), M=x(self.M), C=x(self.C), F=x(self.F), Q=x(self.Q),
+                       timings=dict(self.timings), intermediates=NONE)
 
     # The Appell stage in all coordinates (eqs. 8-14), on demand.
     @cached_property

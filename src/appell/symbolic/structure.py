@@ -86,9 +86,10 @@ def matched_blocks(Jd: sp.Matrix) -> list[tuple[list[int], list[int]]]:
     return [([row_of[c] for c in members[b]], members[b]) for b in order.static_order()]
 
 
-def solve_dependent(Jd: sp.Matrix, rhs: sp.Matrix, names: str = "z"
+def solve_dependent(Jd: sp.Matrix, rhs: sp.Matrix, names: str = "z", named: bool = True
                     ) -> tuple[sp.Matrix, Intermediates]:
-    """X with Jd X = rhs, block by block; the blocks in the middle of chains named.
+    """X with Jd X = rhs, block by block; with ``named``, the blocks in the middle of
+    chains named.
 
     A block is named when it depends on an earlier block and a later block
     depends on it: the links of a chain between its first and its last.  A
@@ -108,7 +109,7 @@ def solve_dependent(Jd: sp.Matrix, rhs: sp.Matrix, names: str = "z"
         if others:
             right = right - Jd.extract(rows, others) * X.extract(others, list(range(rhs.cols)))
         solved = tidy(Jd.extract(rows, cols).LUsolve(right))
-        name = bool(depends[b]) and b in feeds
+        name = named and bool(depends[b]) and b in feeds
         for i, c in enumerate(cols):
             for j in range(rhs.cols):
                 e = solved[i, j]
