@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import random
 from dataclasses import dataclass
+from functools import lru_cache
 
 import mpmath
 import numpy as np
@@ -188,34 +189,48 @@ class _Stacked:
 
 def _kane_stacked(spec: RobotSpec) -> _Stacked:
     m = _Model(spec)
-    names = m.names
-    ind = list(spec.independent_speeds)
+    return stack_equations(spec.name, m.N, m.q, m.u, m.constraints, m.bodies, m.loads,
+                           spec.independent_speeds, spec.values())
+
+
+def canonical_zero(e) -> bool:
+    """A pivot test for symbolic LU: zero when its canonical form is (SymPy's own test
+    misses sin^2 + cos^2 - 1, takes it as a pivot and returns nan)."""
+    return canonical(e) == 0
+
+
+def stack_equations(name: str, N, q: dict, u: dict, constraints, bodies, loads,
+                    independent, values: dict, constraint_solver="LU") -> _Stacked:
+    """KanesMethod on bodies and loads with velocity constraints, in appell's plain
+    symbols.  ``q``, ``u``: coordinate name -> its dynamic symbol and its speed's, in the
+    coordinates' order; the constraints may use q-dot or u."""
+    names = list(q)
+    ind = list(independent)
     dep = [n for n in names if n not in ind]
-    u_ind = [m.u[n] for n in ind]
-    u_dep = [m.u[n] for n in dep]
+    u_ind, u_dep = [u[n] for n in ind], [u[n] for n in dep]
     u_all = u_ind + u_dep
+    qd_to_u = {q[n].diff(_t): u[n] for n in names}
+    constraints = [sp.sympify(e).xreplace(qd_to_u) for e in constraints]
+    rows = _independent_rows(sp.Matrix(constraints).jacobian(u_all),
+                             list(range(len(ind), len(names))), values, list(q.values()), name)
+    vel_constraints = [constraints[i] for i in rows]
 
-    B_all = sp.Matrix(m.constraints).jacobian(u_all)
-    rows = _independent_rows(B_all, list(range(len(ind), len(names))), spec.values(),
-                             list(m.q.values()), spec.name)
-    vel_constraints = [m.constraints[i] for i in rows]
-
-    kd = [m.q[n].diff(_t) - m.u[n] for n in names]
-    km = KanesMethod(m.N, q_ind=[m.q[n] for n in names], u_ind=u_ind, kd_eqs=kd,
-                     u_dependent=u_dep, velocity_constraints=vel_constraints)
-    km.kanes_equations(m.bodies, m.loads)
+    km = KanesMethod(N, q_ind=[q[n] for n in names], u_ind=u_ind,
+                     kd_eqs=[q[n].diff(_t) - u[n] for n in names], u_dependent=u_dep,
+                     velocity_constraints=vel_constraints, constraint_solver=constraint_solver)
+    km.kanes_equations(bodies, loads)
 
     # Everything to appell's plain symbols (dependent speeds still present).
-    plain_q = {m.q[n]: sp.Symbol(n, real=True) for n in names}
-    plain_u = {m.u[n]: sp.Symbol(n + "_dot", real=True) for n in names}
-    plain_ud = {m.u[n].diff(_t): sp.Symbol(n + "_ddot", real=True) for n in names}
-    plain_qd = {m.q[n].diff(_t): sp.Symbol(n + "_dot", real=True) for n in names}
+    plain_q = {q[n]: sp.Symbol(n, real=True) for n in names}
+    plain_u = {u[n]: sp.Symbol(n + "_dot", real=True) for n in names}
+    plain_ud = {u[n].diff(_t): sp.Symbol(n + "_ddot", real=True) for n in names}
+    plain_qd = {q[n].diff(_t): sp.Symbol(n + "_dot", real=True) for n in names}
 
     def plain(e):
         return e.xreplace(plain_ud).xreplace(plain_qd).xreplace(plain_u).xreplace(plain_q)
 
     B = sp.Matrix(vel_constraints).jacobian(u_all).applyfunc(plain)
-    return _Stacked(spec.name, len(ind), tuple(plain_u[s] for s in u_ind),
+    return _Stacked(name, len(ind), tuple(plain_u[s] for s in u_ind),
                     tuple(plain_u[s] for s in u_dep), km.mass_matrix.applyfunc(plain),
                     km.forcing.applyfunc(plain), B)
 
@@ -240,13 +255,12 @@ def eliminate(k: _Stacked, simplify=None) -> KaneResult:
     K_i, K_d, f = MM[:p, :p], MM[:p, p:], FF[:p, :]
     if k.u_dep:
         C_i, C_d, f_c = MM[p:, :p], MM[p:, p:], FF[p:, :]
-        # a pivot is zero when its canonical form is (SymPy's own test misses some)
-        zero = lambda e: canonical(e) == 0
-        X = canonical_(C_d.LUsolve(C_i.row_join(f_c), iszerofunc=zero))
+        X = canonical_(C_d.LUsolve(C_i.row_join(f_c), iszerofunc=canonical_zero))
         M_red = K_i - K_d * X[:, :p]
         forcing = f - K_d * X[:, p:]
         B = canonical_(k.B)
-        solved = canonical_(B[:, p:].LUsolve(-B[:, :p] * sp.Matrix(u), iszerofunc=zero))
+        solved = canonical_(B[:, p:].LUsolve(-B[:, :p] * sp.Matrix(u),
+                                             iszerofunc=canonical_zero))
         forcing = forcing.xreplace({s: solved[i] for i, s in enumerate(k.u_dep)})
     else:
         M_red, forcing = K_i, f
@@ -275,19 +289,14 @@ def _reduced_at(k: _Stacked, point: dict, digits: int):
         return M_red, forcing
 
 
-_NUMERIC: dict = {}
-
-
+@lru_cache(maxsize=1)      # _Stacked hashes by identity: the result of one comparison
 def _numeric_functions(k: _Stacked):
-    """Kane's matrices as mpmath functions of one argument list (made once per result)."""
-    if id(k) not in _NUMERIC or _NUMERIC[id(k)][0] is not k:
-        args = sorted(k.mass_matrix.free_symbols | k.forcing.free_symbols | k.B.free_symbols,
-                      key=str)
-        dep = [args.index(s) for s in k.u_dep if s in args]
-        f = lambda A: sp.lambdify(args, A, "mpmath")
-        _NUMERIC.clear()
-        _NUMERIC[id(k)] = (k, (f(k.B), f(k.mass_matrix), f(k.forcing), args, dep))
-    return _NUMERIC[id(k)][1]
+    """Kane's matrices as mpmath functions of one argument list."""
+    args = sorted(k.mass_matrix.free_symbols | k.forcing.free_symbols | k.B.free_symbols,
+                  key=str)
+    dep = [args.index(s) for s in k.u_dep if s in args]
+    f = lambda A: sp.lambdify(args, A, "mpmath")
+    return f(k.B), f(k.mass_matrix), f(k.forcing), args, dep
 
 
 def kane_numeric_difference(model, spec: RobotSpec, *, stacked: _Stacked | None = None,

@@ -13,13 +13,12 @@ measures the same derivation by another method (``benchmarks/derive_vs_kane.py``
 from __future__ import annotations
 
 import sympy as sp
-from sympy.physics.mechanics import (KanesMethod, Point, ReferenceFrame, RigidBody,
-                                     dynamicsymbols, inertia)
+from sympy.physics.mechanics import Point, ReferenceFrame, RigidBody, dynamicsymbols, inertia
 
 from ..symbolic.kinematics import Rotation
-from ..symbolic.simplify import canonical
 from ..symbolic.system import MechanicalSystem
-from .kane import KaneResult, _independent_rows, _Stacked, _t, eliminate
+from .kane import KaneResult, canonical_zero, eliminate, stack_equations
+
 
 class _SystemModel:
     def __init__(self, system: MechanicalSystem):
@@ -85,36 +84,15 @@ class _SystemModel:
 
 
 def _solve(A, b):
-    """KanesMethod's constraint solve, a pivot zero when its canonical form is (SymPy's
-    own zero test misses sin^2 + cos^2 - 1 and takes it: a nan in the result)."""
-    return A.LUsolve(b, iszerofunc=lambda e: canonical(e) == 0)
+    """KanesMethod's constraint solve with appell's zero test for pivots (the world-frame
+    expressions here hide identically zero ones)."""
+    return A.LUsolve(b, iszerofunc=canonical_zero)
 
 
 def kane_system_model(system: MechanicalSystem, simplify=None) -> KaneResult:
     """M u-dot_ind = forcing of a MechanicalSystem by KanesMethod, simplified as
     :func:`appell.verify.kane.kane_model` does."""
     m = _SystemModel(system)
-    names = m.names
-    ind = list(system.independent)
-    dep = [n for n in names if n not in ind]
-    u_ind, u_dep = [m.u[n] for n in ind], [m.u[n] for n in dep]
-    qd_to_u = {m.q[n].diff(_t): m.u[n] for n in names}
-    constraints = [sp.sympify(e).xreplace(qd_to_u) for e in m.constraints]
-    B_all = sp.Matrix(constraints).jacobian(u_ind + u_dep)
-    rows = _independent_rows(B_all, list(range(len(ind), len(names))), system.values,
-                             list(m.q.values()), system.name)
-    km = KanesMethod(m.N, q_ind=[m.q[n] for n in names], u_ind=u_ind,
-                     kd_eqs=[m.q[n].diff(_t) - m.u[n] for n in names], u_dependent=u_dep,
-                     velocity_constraints=[constraints[i] for i in rows],
-                     constraint_solver=_solve)
-    km.kanes_equations(m.bodies, m.loads)
-    plain_q = {m.q[n]: s for n, s in zip(names, system.coords.q)}
-    plain_u = {m.u[n]: s for n, s in zip(names, system.coords.qd)}
-    plain_ud = {m.u[n].diff(_t): s for n, s in zip(names, system.coords.qdd)}
-    plain_qd = {m.q[n].diff(_t): s for n, s in zip(names, system.coords.qd)}
-    plain = lambda e: e.xreplace(plain_ud).xreplace(plain_qd).xreplace(plain_u).xreplace(plain_q)
-    B = sp.Matrix([constraints[i] for i in rows]).jacobian(u_ind + u_dep).applyfunc(plain)
-    stacked = _Stacked(system.name, len(ind), tuple(plain_u[s] for s in u_ind),
-                       tuple(plain_u[s] for s in u_dep), km.mass_matrix.applyfunc(plain),
-                       km.forcing.applyfunc(plain), B)
-    return eliminate(stacked, simplify)
+    return eliminate(stack_equations(system.name, m.N, m.q, m.u, m.constraints, m.bodies,
+                                     m.loads, system.independent, system.values,
+                                     constraint_solver=_solve), simplify)
