@@ -145,17 +145,17 @@ def inverse_path(compiled, path, duration: float | None = None, dt: float = 0.01
         raise AppellError(f"initial: {', '.join(unknown)} is not among the coordinates that "
                           f"the path leaves free ({', '.join(names[i] for i in rest_idx)})")
     steering = steering_coordinates(compiled, pose_idx)
-    steer_idx = [k for k, _ in steering]
+    steer_idx, steer_speeds = [k for k, _ in steering], [j for _, j in steering]
     q_start = np.zeros(len(names))
     for i in rest_idx:
         q_start[i] = float(initial.get(names[i], 0.0))
     steer = None
     if steering:
-        samples = _steering_samples(compiled, flat, pose_idx, steering, q_start)
-        steer = make_interp_spline(t, samples, k=5) if len(t) > 5 else None
-        if steer is None:
+        if len(t) < 6:
             raise AppellError(f"{compiled.name}: a steered robot's path needs at least 6 "
                               "samples (a longer duration or a smaller dt)")
+        samples = _steering_samples(compiled, flat, pose_idx, steering, q_start)
+        steer = make_interp_spline(t, samples, k=5)
         rest_idx = [i for i in rest_idx if i not in steer_idx]
     r0 = q_start[rest_idx]
 
@@ -169,7 +169,7 @@ def inverse_path(compiled, path, duration: float | None = None, dt: float = 0.01
     def speeds(q, rate, ti):
         u = _speeds_for(compiled, q, pose_idx, rate, ti)
         if steer is not None:
-            u[[j for _, j in steering]] = steer.derivative(1)(ti)
+            u[steer_speeds] = steer.derivative(1)(ti)
         return u
 
     def rest_rate(ti, rest):
@@ -194,7 +194,7 @@ def inverse_path(compiled, path, duration: float | None = None, dt: float = 0.01
         bias = compiled.qddot(qi, ui, np.zeros(compiled.m))[pose_idx]     # D-dot u
         udot[i], *_ = np.linalg.lstsq(Dp, flat.pose_acceleration[i] - bias, rcond=None)
     if steer is not None:
-        udot[:, [j for _, j in steering]] = steer.derivative(2)(t)
+        udot[:, steer_speeds] = steer.derivative(2)(t)
     return _result(compiled, t, q, u, udot)
 
 

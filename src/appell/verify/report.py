@@ -41,7 +41,7 @@ class Report:
 
 
 def skew_symmetry_holds(model: DynamicModel) -> bool:
-    """M-dot - 2C is skew-symmetric (symbolically)."""
+    """M-dot - 2C is skew-symmetric (symbolically; at random points for a structured model)."""
     N = model.rate(model.M) - 2 * model.C
     return _vanishes(model, N + N.T)
 
@@ -64,16 +64,18 @@ def verify_model(model: DynamicModel, spec: RobotSpec | None = None, *,
                                              intermediates=model.intermediates))
              if numeric else symbolically_equal)
     how = "20 points x 50 digits" if numeric else "simplified to zero"
-    is_zero = lambda A: _vanishes(model, A)
+    vanishes = lambda A: _vanishes(model, A)
 
     def run(name, fn, detail=""):
+        """fn gives the verdict, or (verdict, how it was reached) to replace ``detail``."""
         t = time.perf_counter()
-        ok = bool(fn())
-        report.checks.append(Check(name, ok, time.perf_counter() - t, detail))
+        result = fn()
+        ok, detail = result if isinstance(result, tuple) else (result, detail)
+        report.checks.append(Check(name, bool(ok), time.perf_counter() - t, detail))
 
-    run("J D = 0", lambda: is_zero(model.J * model.D))
-    run("D^T Pi_friction = 0 (friction eliminated)", lambda: is_zero(model.D.T * model.Pi_friction))
-    run("M symmetric", lambda: is_zero(model.M - model.M.T))
+    run("J D = 0", lambda: vanishes(model.J * model.D))
+    run("D^T Pi_friction = 0 (friction eliminated)", lambda: vanishes(model.D.T * model.Pi_friction))
+    run("M symmetric", lambda: vanishes(model.M - model.M.T))
     run("M-dot - 2C skew-symmetric", lambda: skew_symmetry_holds(model))
     M_L, h_L = lagrange_reduced(model)
     run("Lagrange (kinetic energy): M", lambda: equal(M_L, model.M), how)
@@ -83,15 +85,13 @@ def verify_model(model: DynamicModel, spec: RobotSpec | None = None, *,
     if spec is not None:
         from ..robots.mobility import mobility
         kind = mobility(spec)
-        # every wheel angle of a fixed, castor or Swedish wheel follows from the chassis's
-        # motion, so the independent speeds are exactly its degrees of freedom
+        # every wheel angle follows from the chassis's motion and the steering rates, so
+        # the independent speeds are exactly its degrees of freedom and steerability
         run("independent speeds = degree of mobility + steerability",
             lambda: len(model.u) == kind.manoeuvrability, kind.describe())
         from .kane import kane_comparison
-        t = time.perf_counter()
-        ok, kane_how = kane_comparison(model, spec, method="numeric" if numeric else "symbolic")
-        report.checks.append(Check("SymPy KanesMethod: M and forcing", ok,
-                                   time.perf_counter() - t, kane_how))
+        run("SymPy KanesMethod: M and forcing",
+            lambda: kane_comparison(model, spec, method="numeric" if numeric else "symbolic"))
     return report
 
 
