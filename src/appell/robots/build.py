@@ -7,16 +7,18 @@ ground, x forward, y to the left, z up; its pose is (x_A, y_A, beta).
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import sympy as sp
 
 from ..errors import RobotFileError
 from ..symbolic.kinematics import (Coordinates, Rotation, Translation, coordinates,
                                    orientation, position)
-from ..symbolic.system import (APPLIED, INPUT, Body, Force, MechanicalSystem, Parameter,
-                               RollingContact, Support, Torque, gravity_vector)
+from ..symbolic.system import (APPLIED, INPUT, Body, Force, Hitch, MechanicalSystem,
+                               Parameter, RollingContact, Support, Torque, gravity_vector)
 from ..errors import ModelError
-from .spec import RobotSpec, Wheel
+from .spec import RobotSpec, Trailer, Wheel
 from .statics import evaluate, support_loads
 
 X, Y, Z = (sp.Matrix(v) for v in ([1, 0, 0], [0, 1, 0], [0, 0, 1]))
@@ -125,6 +127,21 @@ def build_system(spec: RobotSpec) -> MechanicalSystem:
     for castor in spec.passive_castors:
         supports.append(Support(f"castor_{castor.name}", position(base, (*castor.position, 0)),
                                 sp.Symbol(castor.normal_load, positive=True)))
+    hitches, front = [], base
+    for group, trailer in enumerate(spec.trailers, start=1):
+        frame = trailer_frame(trailer, front, coords)
+        hitches.append(Hitch(f"hitch_{trailer.name}", position(frame), group - 1, group))
+        cx, cy = trailer.center_of_mass
+        bodies.append(Body(f"trailer_{trailer.name}",
+                           (*frame, Translation((cx, cy, trailer.center_of_mass_height))),
+                           trailer.mass, sp.diag(0, 0, trailer.yaw_inertia), group))
+        for wheel in trailer.wheels:
+            b, c, l, s = wheel_parts(spec, wheel, coords, frame)
+            bodies += [replace(body, group=group) for body in b]
+            contacts.append(c)
+            loads += l
+            supports.append(replace(s, group=group))
+        front = frame
     g = spec.gravity
     weight = gravity_vector(g, spec.slope)
     for body in (b for b in bodies if b.mass != 0):
@@ -134,7 +151,17 @@ def build_system(spec: RobotSpec) -> MechanicalSystem:
     parameters = (*spec.parameters.values(), *normal_load_parameters(spec))
     return MechanicalSystem(spec.name, coords, tuple(bodies), tuple(contacts), tuple(loads),
                             spec.independent_speeds, inputs, parameters, tuple(supports),
-                            tuple(spec.pose), g, spec.slope)
+                            tuple(spec.pose), g, spec.slope, tuple(hitches))
+
+
+def trailer_frame(trailer: Trailer, front, coords: Coordinates):
+    """The trailer's frame: on the ground below its hitch, turned by its absolute heading
+    (placed in the world, so no chain of angles builds up), or by its articulation angle
+    relative to the body in front (``relative``)."""
+    hitch, heading = trailer.hitch, _sym(coords, trailer.heading)
+    if trailer.relative:
+        return (*front, Translation((*hitch, 0)), Rotation("z", heading))
+    return (Translation(tuple(position(front, (*hitch, 0)))), Rotation("z", heading))
 
 
 def payload_values(spec: RobotSpec, mass: float, center_of_mass=(0.0, 0.0, 0.0),
@@ -142,7 +169,6 @@ def payload_values(spec: RobotSpec, mass: float, center_of_mass=(0.0, 0.0, 0.0),
     """Parameter values that put a payload in a robot's slot (:func:`~appell.robots.spec.
     with_payload`): its figures and the normal loads the statics give with it, for
     ``CompiledModel.with_parameters``: a payload at run time, nothing derived again."""
-    from dataclasses import replace
     from .spec import broken_triangle, payload_slot_values
     values = payload_slot_values(mass, center_of_mass, inertia)
     if set(values) - set(spec.parameters):
@@ -165,34 +191,57 @@ def payload_values(spec: RobotSpec, mass: float, center_of_mass=(0.0, 0.0, 0.0),
 
 
 def normal_load_parameters(spec: RobotSpec) -> list[Parameter]:
-    """Normal loads N_i from statics: the robot at rest, castors trailing straight back."""
+    """Normal loads N_i from statics: the robot at rest, castors trailing straight back.
+
+    Trailers first, from the last: each stands on its wheels and its hitch (a ball: no
+    moment), and what its hitch carries weighs on the body in front at the ball."""
     values = spec.values()
+    # On a slope the weight's normal component cos(a) m g is what the supports carry; how
+    # its share between them shifts with the heading is the contact report's (load
+    # transfer), not the rolling resistance's.
+    tilt = np.cos(evaluate(spec.slope, values)) if spec.slope is not None else 1.0
+    g = values[spec.gravity] * tilt
+    out, carried = [], []                 # carried: (force, (x, y)) from the trailer behind
+    for i in reversed(range(len(spec.trailers))):
+        t = spec.trailers[i]
+        parts = [(t.mass, t.center_of_mass)] + [(w.mass, w.position) for w in t.wheels]
+        supports = [((0, 0), None, "")] + [(w.position, w.normal_load, f"wheel {w.name}")
+                                           for w in t.wheels]
+        N = _stand(spec, f"trailer[{i}]", f"trailer {t.name}", parts, carried, supports, g,
+                   values, out)
+        carried = [(N[0], t.hitch)]        # the hitch's load, down on the body in front
     parts = [(spec.chassis.mass, spec.chassis.center_of_mass)]
     parts += [(load.mass, load.center_of_mass[:2]) for load in spec.payloads]
-    supports, names = [], []
+    supports = []
     for w in spec.wheels:
         px, py = w.position
         contact = (px - w.trail, py) if w.kind == "castor" else (px, py)
         parts.append((w.mass, contact))          # the wheel's centre is above its contact
         if w.kind == "castor":
             parts.append((w.fork_mass, (px - w.trail / 2, py)))
-        supports.append(contact)
-        names.append((w.normal_load, f"wheel {w.name}"))
-    for c in spec.passive_castors:
-        supports.append(c.position)
-        names.append((c.normal_load, f"passive castor {c.name}"))
+        supports.append((contact, w.normal_load, f"wheel {w.name}"))
+    supports += [(c.position, c.normal_load, f"passive castor {c.name}")
+                 for c in spec.passive_castors]
+    _stand(spec, "", "the robot", parts, carried, supports, g, values, out)
+    order = [w.normal_load for w in spec.all_wheels] + [c.normal_load
+                                                         for c in spec.passive_castors]
+    return sorted(out, key=lambda p: order.index(p.name))
+
+
+def _stand(spec, key, what, parts, carried, supports, g, values, out) -> np.ndarray:
+    """One rigid group's statics: its ``parts`` (mass, (x, y)) and the ``carried`` forces
+    on its ``supports`` ((x, y), load name, what); a support named None is a hitch, whose
+    load may pull.  Appends the named loads' Parameters to ``out``; returns all loads."""
     masses = [evaluate(m, values) for m, _ in parts]
-    total = sum(masses)
-    # On a slope the weight's normal component cos(a) m g is what the supports carry; how
-    # its share between them shifts with the heading is the contact report's (load
-    # transfer), not the rolling resistance's.
-    tilt = np.cos(evaluate(spec.slope, values)) if spec.slope is not None else 1.0
-    com = [sum(m * evaluate(p[k], values) for m, (_, p) in zip(masses, parts)) / total
+    forces = [m * g for m in masses] + [f for f, _ in carried]
+    points = [p for _, p in parts] + [p for _, p in carried]
+    weight = sum(forces)
+    com = [sum(f * evaluate(p[k], values) for f, p in zip(forces, points)) / weight
            for k in range(2)]
-    weight = total * values[spec.gravity] * tilt
-    pts = [(evaluate(x, values), evaluate(y, values)) for x, y in supports]
+    pts = [(evaluate(x, values), evaluate(y, values)) for (x, y), _, _ in supports]
+    hitches = sum(name is None for _, name, _ in supports)
     try:
-        N, indeterminate = support_loads(weight, com, pts)
+        N, indeterminate = support_loads(weight, com, pts, couplings=hitches)
     except ModelError as exc:
         # Supports too few or on one line: the wheels and castors are at fault;
         # otherwise they stand and the centre of mass lies outside their polygon.
@@ -200,16 +249,19 @@ def normal_load_parameters(spec: RobotSpec) -> list[Parameter]:
             np.array([[1.0, x, y] for x, y in pts])) == 3
         where = ", ".join(f"({x:.4g}, {y:.4g})" for x, y in pts)
         if stands:
-            raise RobotFileError(spec.file, "chassis.center_of_mass",
-                                 f"{exc}; robot centre of mass ({com[0]:.4g}, {com[1]:.4g}) m, "
-                                 f"supports at {where} m") from None
-        raise RobotFileError(spec.file, "wheel",
-                             f"{exc}; {len(pts)} support(s) (wheels and passive castors) "
-                             f"at {where} m") from None
+            raise RobotFileError(spec.file, f"{key}.center_of_mass" if key else
+                                 "chassis.center_of_mass",
+                                 f"{exc}; {what}'s centre of mass ({com[0]:.4g}, "
+                                 f"{com[1]:.4g}) m, supports at {where} m") from None
+        kinds = "its hitch and wheels" if key else "wheels and passive castors"
+        raise RobotFileError(spec.file, f"{key}.wheel" if key else "wheel",
+                             f"{exc}; {len(pts)} support(s) ({kinds}) at {where} m") from None
     how = ("statically indeterminate: minimum-norm split" if indeterminate
-           else "statics of the three supports") + (", cos(slope) of the weight"
-                                                    if spec.slope is not None else "")
-    return [Parameter(name, sp.Symbol(name, positive=True), float(n), "N",
-                      f"normal load on {what}",
+           else f"statics of the three supports{' (hitch and wheels)' if key else ''}")
+    how += ", cos(slope) of the weight" if spec.slope is not None else ""
+    out += [Parameter(name, sp.Symbol(name, positive=True), float(n), "N",
+                      f"normal load on {label}" + (f" of {what}" if key else ""),
                       f"{how}, weight {weight:.4g} N at centre of mass "
-                      f"({com[0]:.4g}, {com[1]:.4g}) m") for (name, what), n in zip(names, N)]
+                      f"({com[0]:.4g}, {com[1]:.4g}) m")
+            for ((_, name, label), n) in zip(supports, N) if name is not None]
+    return N

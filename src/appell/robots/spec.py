@@ -56,6 +56,8 @@ MAX_CASTOR_WHEELS = 6       # each adds two coordinates; six take about 20 s to 
 MAX_PASSIVE_CASTORS = 32
 MAX_PARAMETERS = 256
 MAX_PAYLOADS = 16
+MAX_TRAILERS = 10           # each adds a heading and its wheels; ten take minutes to derive
+MAX_TRAILER_WHEELS = 4
 # Parameter names that would shadow a function or constant in expressions.
 _RESERVED_NAMES = RESERVED_NAMES
 # Suffixes of the speed and acceleration symbols made for every coordinate.
@@ -125,6 +127,28 @@ class Wheel:
 
 
 @dataclass(frozen=True)
+class Trailer:
+    """A passive trailer on a ball hitch behind the body in front of it (the chassis for
+    the first, else the trailer before it in the file).
+
+    Its frame has its origin on the ground below the hitch, x along the trailer towards
+    the hitch; ``hitch`` is where the ball sits in the frame of the body in front,
+    ``center_of_mass`` the trailer's in its own frame, and ``heading`` names its absolute
+    heading (the coordinate).  Its wheels are fixed and passive, positions in its frame.
+    ``relative`` (Python API only) makes the coordinate the articulation angle instead.
+    """
+    name: str
+    heading: str
+    hitch: tuple[sp.Expr, sp.Expr]
+    mass: sp.Expr
+    yaw_inertia: sp.Expr
+    center_of_mass: tuple[sp.Expr, sp.Expr]
+    center_of_mass_height: sp.Expr
+    wheels: tuple[Wheel, ...]
+    relative: bool = False
+
+
+@dataclass(frozen=True)
 class SupportPoint:
     """A passive castor: carries load, its dynamics neglected."""
     name: str
@@ -158,6 +182,12 @@ class RobotSpec:
     emulator: Any = None                          # aria.EmulatorSpec: what ARIA clients see
     slope: sp.Expr | None = None                  # [ground] slope: inclination, rad (x uphill)
     payloads: tuple[Payload, ...] = ()            # [[payload]]: loads fixed to the chassis
+    trailers: tuple[Trailer, ...] = ()            # [[trailer]]: a chain behind the chassis
+
+    @property
+    def all_wheels(self) -> tuple[Wheel, ...]:
+        """The chassis's wheels, then each trailer's."""
+        return (*self.wheels, *(w for t in self.trailers for w in t.wheels))
 
     @property
     def input_names(self) -> tuple[str, ...]:
@@ -167,12 +197,15 @@ class RobotSpec:
 
     @property
     def coordinate_names(self) -> tuple[str, ...]:
-        """Generalized coordinates q: pose, then each wheel's swivel and spin angles."""
+        """Generalized coordinates q: pose, then each wheel's swivel and spin angles, then
+        each trailer's heading and its wheels' angles."""
         names = list(self.pose)
         for w in self.wheels:
             if w.swivel:
                 names.append(w.swivel)
             names.append(w.angle)
+        for t in self.trailers:
+            names += [t.heading, *(w.angle for w in t.wheels)]
         return tuple(names)
 
     def values(self) -> dict[sp.Symbol, float]:
@@ -417,7 +450,7 @@ def parse_robot(raw: dict, file: str = "<robot>") -> RobotSpec:
     """Validate a parsed TOML document and build a :class:`RobotSpec`."""
     rd = _Reader(file)
     rd.table(raw, "", {"robot", "parameters", "chassis", "wheel"},
-             {"passive_castor", "limits", "emulator", "ground", "payload"})
+             {"passive_castor", "limits", "emulator", "ground", "payload", "trailer"})
     robot = rd.table(raw["robot"], "robot", {"name"},
                      {"description", "pose", "independent_speeds"})
     name = rd.identifier(robot["name"], "robot.name")
@@ -448,9 +481,19 @@ def parse_robot(raw: dict, file: str = "<robot>") -> RobotSpec:
         rd.fail("robot.pose", "must list three names [x, y, heading]")
     pose = tuple(rd.identifier(p, f"robot.pose[{i}]") for i, p in enumerate(pose_raw))
 
-    _check_names(rd, parameters, pose, wheels, castors)
+    trailers_raw = raw.get("trailer", [])
+    if not isinstance(trailers_raw, list):
+        rd.fail("trailer", "must be an array of tables ([[trailer]])")
+    _bounded(rd, trailers_raw, "trailer", MAX_TRAILERS, "trailers")
+    trailers = tuple(_trailer(rd, t, f"trailer[{i}]") for i, t in enumerate(trailers_raw))
+    for i, t in enumerate(trailers):
+        if t.name in (u.name for u in trailers[:i]):
+            rd.fail(f"trailer[{i}].name", f"trailer name {t.name!r} is already used")
 
-    coords = list(pose) + [n for w in wheels for n in ([w.swivel] if w.swivel else []) + [w.angle]]
+    _check_names(rd, parameters, pose, wheels, castors, trailers)
+
+    coords = list(RobotSpec(name, description, file, parameters, chassis, wheels, castors,
+                            pose, (), trailers=trailers).coordinate_names)
     default_speeds = [w.angle for w in wheels if w.driven] + [w.swivel for w in wheels
                                                                if w.kind == "steered"]
     speeds_raw = robot.get("independent_speeds", default_speeds)
@@ -482,7 +525,7 @@ def parse_robot(raw: dict, file: str = "<robot>") -> RobotSpec:
     if len(set(names)) != len(names):
         rd.fail("payload", "two payloads have the same name")
     spec = RobotSpec(name, description, file, parameters, chassis, wheels, castors, pose,
-                     speeds, gravity, limits, emulator, slope, payloads)
+                     speeds, gravity, limits, emulator, slope, payloads, trailers)
     # The robot must stand: the normal loads follow from its statics (RobotFileError if not).
     from .build import normal_load_parameters  # build imports this module
     normal_load_parameters(spec)
@@ -669,6 +712,31 @@ def _wheel(rd: _Reader, raw: Any, key: str) -> Wheel:
                  swivel=rd.identifier(t["swivel"], f"{key}.swivel"), **fork, **common)
 
 
+def _trailer(rd: _Reader, raw: Any, key: str) -> Trailer:
+    """[[trailer]]: a passive trailer on a ball hitch, its wheels in [[trailer.wheel]]."""
+    t = rd.table(raw, key, {"name", "heading", "hitch", "mass", "yaw_inertia",
+                            "center_of_mass", "wheel"}, {"center_of_mass_height"})
+    mass, inertia = rd.expr(t["mass"], f"{key}.mass"), rd.expr(t["yaw_inertia"],
+                                                               f"{key}.yaw_inertia")
+    rd.positive(mass, f"{key}.mass", "trailer mass")
+    rd.positive(inertia, f"{key}.yaw_inertia", "trailer yaw inertia")
+    height = rd.expr(t.get("center_of_mass_height", 0), f"{key}.center_of_mass_height")
+    rd.nonnegative(height, f"{key}.center_of_mass_height", "centre-of-mass height")
+    wheels_raw = t["wheel"]
+    if not isinstance(wheels_raw, list) or not wheels_raw:
+        rd.fail(f"{key}.wheel", "must be a non-empty array of tables ([[trailer.wheel]])")
+    _bounded(rd, wheels_raw, f"{key}.wheel", MAX_TRAILER_WHEELS, "wheels")
+    wheels = tuple(_wheel(rd, w, f"{key}.wheel[{j}]") for j, w in enumerate(wheels_raw))
+    for j, w in enumerate(wheels):
+        if w.kind != "fixed" or w.driven:
+            rd.fail(f"{key}.wheel[{j}]", "a trailer's wheels are fixed and passive "
+                    "(type 'fixed', not driven)")
+    return Trailer(rd.label(t["name"], f"{key}.name"),
+                   rd.identifier(t["heading"], f"{key}.heading"),
+                   rd.vector2(t["hitch"], f"{key}.hitch"), mass, inertia,
+                   rd.vector2(t["center_of_mass"], f"{key}.center_of_mass"), height, wheels)
+
+
 def _motor(rd: _Reader, raw: Any, key: str) -> Motor:
     """[wheel.motor]: the figures of a DC motor and its gearbox (docs/robot-file.md)."""
     t = rd.table(raw, key, _MOTOR_REQUIRED, _MOTOR_OPTIONAL)
@@ -782,35 +850,37 @@ def _support(rd: _Reader, raw: Any, key: str) -> SupportPoint:
                         rd.identifier(t["normal_load"], f"{key}.normal_load"))
 
 
-def _check_names(rd, parameters, pose, wheels, castors):
+def _check_names(rd, parameters, pose, wheels, castors, trailers=()):
     """Coordinates, torques, loads and friction forces are new symbols: no clash at all.
 
     Every coordinate also makes ``<name>_dot`` and ``<name>_ddot``; every wheel makes
     its friction forces ``T<name>`` and ``T0<name>``; gravity is ``g`` unless it is a
     parameter.
     """
-    for i, w in enumerate(wheels):
-        first = next(j for j, v in enumerate(wheels) if v.name == w.name)
-        if first != i:
-            rd.fail(f"wheel[{i}].name", f"wheel name {w.name!r} is already used by "
-                    f"wheel[{first}].name")
+    keyed = [(w, f"wheel[{i}]") for i, w in enumerate(wheels)]
+    keyed += [(w, f"trailer[{i}].wheel[{j}]") for i, t in enumerate(trailers)
+              for j, w in enumerate(t.wheels)]
+    for w, key in keyed:
+        first = next(k for v, k in keyed if v.name == w.name)
+        if first != key:
+            rd.fail(f"{key}.name", f"wheel name {w.name!r} is already used by {first}.name")
     seen: dict[str, str] = {}
-    for i, w in enumerate(wheels):
+    for w, key in keyed:
         for force, what in ((f"T{w.name}", "rolling"), (f"T0{w.name}", "lateral")):
             if force in seen:
-                rd.fail(f"wheel[{i}].name", f"wheel name {w.name!r} makes the friction force "
+                rd.fail(f"{key}.name", f"wheel name {w.name!r} makes the friction force "
                         f"{force!r}, already {seen[force]}")
-            seen[force] = f"the {what} friction force of wheel[{i}] ({force})"
+            seen[force] = f"the {what} friction force of {key} ({force})"
     if "g" not in parameters:
         seen["g"] = "the gravitational acceleration (add parameters.g to set it)"
     entries = [(p, f"parameters.{p}") for p in parameters]
     entries += [(p, f"robot.pose[{i}]") for i, p in enumerate(pose)]
-    for i, w in enumerate(wheels):
-        entries += [(w.angle, f"wheel[{i}].angle"), (w.normal_load, f"wheel[{i}].normal_load")]
-        entries += [(w.swivel, f"wheel[{i}].swivel")] if w.swivel else []
-        entries += [(w.torque, f"wheel[{i}].torque")] if w.torque else []
-        entries += ([(w.steering_torque, f"wheel[{i}].steering_torque")]
-                    if w.steering_torque else [])
+    for w, key in keyed:
+        entries += [(w.angle, f"{key}.angle"), (w.normal_load, f"{key}.normal_load")]
+        entries += [(w.swivel, f"{key}.swivel")] if w.swivel else []
+        entries += [(w.torque, f"{key}.torque")] if w.torque else []
+        entries += [(w.steering_torque, f"{key}.steering_torque")] if w.steering_torque else []
+    entries += [(t.heading, f"trailer[{i}].heading") for i, t in enumerate(trailers)]
     entries += [(c.normal_load, f"passive_castor[{i}].normal_load") for i, c in enumerate(castors)]
     for name, key in entries:
         if name in seen:

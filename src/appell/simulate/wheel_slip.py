@@ -55,7 +55,7 @@ import numpy as np
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-from ..contact.loads import load_transfer_terms
+from ..contact.loads import Layout, contact_points, load_transfer_terms, solve_balance
 from ..errors import AppellError
 
 ROLLING, SLIDING = 0, 1
@@ -87,6 +87,7 @@ class FullModel:
     wheels: tuple[str, ...]          # the rolling contacts, in the order of A's column pairs
     supports: tuple[str, ...]
     wheel_support: np.ndarray        # (W,) index of each wheel's support
+    layout: Layout                   # the supports' groups and the hitches
     coordinates: tuple[str, ...]
     inputs: tuple[str, ...]
     parameter_names: tuple[str, ...]
@@ -113,12 +114,14 @@ class FullModel:
         flat = np.array(self._parts(*q, *qd, *tau, *self.values, self.sign_smoothing),
                         dtype=float)
         out, at = [], 0
-        for shape in ((n, n), (n,), (n, 2 * W), (2 * W,), (3,), (3, n), (S, 2)):
+        G, K = 3 * (1 + len(self.layout.hitches)), S + len(self.layout.hitches)
+        for shape in ((n, n), (n,), (n, 2 * W), (2 * W,), (G,), (G, n), (K, 2)):
             size = math.prod(shape)
             out.append(flat[at:at + size].reshape(shape))
             at += size
         M, rhs, A, gamma, T0, T1, P = out
-        N0, N1 = _normal_loads(P, T0, T1)
+        N = solve_balance(self.layout, P, np.column_stack([T0, T1]))
+        N0, N1 = N[:, 0], N[:, 1:]
         return M, rhs, A, gamma, N0, N1
 
 
@@ -141,7 +144,7 @@ def full_model(model, values: dict[str, float], sign_smoothing: float = 1e-4) ->
     # position's size costs digits (a Jacobian's finite difference may try 1e15 m)
     here = {s: 0 for s in c.q if s.name in system.pose[:2]}
     terms = load_transfer_terms(system).xreplace(here)
-    points = sp.Matrix([[s.point[0], s.point[1]] for s in system.supports]).xreplace(here)
+    points = contact_points(system).xreplace(here)
     blocks = [model.M_q, model.Pi.xreplace({T: 0 for T in model.friction}) - model.h_q, A,
               gamma, terms.xreplace({a: 0 for a in c.qdd}), terms.jacobian(c.qdd), points]
     exprs = [sp.sympify(e).replace(sp.sign, lambda x: _SmoothSign(x, _SPEED))
@@ -155,7 +158,7 @@ def full_model(model, values: dict[str, float], sign_smoothing: float = 1e-4) ->
     vector = np.array([float(values[n]) for n in names])
     return FullModel(
         n=len(c.q), wheels=contacts, supports=tuple(s.name for s in system.supports),
-        wheel_support=np.array([support_of[w] for w in contacts]),
+        wheel_support=np.array([support_of[w] for w in contacts]), layout=Layout.of(system),
         coordinates=tuple(s.name for s in c.q), inputs=tuple(s.name for s in model.inputs),
         parameter_names=names, values=vector, sign_smoothing=float(sign_smoothing),
         mu=_friction_coefficients(mu_fn, vector), _parts=fn, _mu=mu_fn, _A=A_fn)
@@ -163,19 +166,6 @@ def full_model(model, values: dict[str, float], sign_smoothing: float = 1e-4) ->
 
 def _friction_coefficients(fn, values) -> np.ndarray:
     return np.array(fn(*values), dtype=float).reshape(-1)
-
-
-def _normal_loads(P, T0, T1):
-    """N = N0 + N1 q-ddot from Newton-Euler's three equations (appell.contact.loads),
-    about the supports' centroid (minimum norm with more than three supports)."""
-    centre = P.mean(axis=0)
-    X = P - centre
-    G = np.vstack([np.ones(len(P)), X[:, 1], X[:, 0]])
-    w0, w1 = T0[0], T1[0]
-    b = np.column_stack([[w0, T0[1] - w0 * centre[1], T0[2] - w0 * centre[0]],
-                         np.vstack([w1, T1[1] - w1 * centre[1], T1[2] - w1 * centre[0]])])
-    N = np.linalg.solve(G, b) if len(P) == 3 else np.linalg.pinv(G) @ b
-    return N[:, 0], N[:, 1:]
 
 
 @dataclass

@@ -34,6 +34,7 @@ class Body:
     chain: Chain
     mass: sp.Expr
     inertia: sp.Matrix          # central inertia tensor in the body frame
+    group: int = 0              # the rigid group it rides in: 0 the chassis, i trailer i
 
 
 @dataclass(frozen=True)
@@ -85,6 +86,18 @@ class Support:
     normal_load: sp.Symbol
     contact: str | None = None
     friction_coefficient: sp.Expr | None = None
+    group: int = 0              # the group it carries (a Body's group)
+
+
+@dataclass(frozen=True)
+class Hitch:
+    """A ball hitch: group ``behind`` (a trailer) rests on group ``front`` at ``point``
+    (world position, on the ground plane below the ball).  It passes forces, no moments,
+    so each group balances its own weight between its supports and its hitches."""
+    name: str
+    point: sp.Matrix
+    front: int
+    behind: int
 
 
 def gravity_vector(g, slope=None) -> sp.Matrix:
@@ -108,6 +121,7 @@ class MechanicalSystem:
     pose: tuple[str, ...] = ()               # planar pose coordinates (x, y, heading)
     gravity: sp.Expr | None = None
     slope: sp.Expr | None = None             # ground inclination, rad: uphill along world x
+    hitches: tuple[Hitch, ...] = ()          # trailers' couplings (for normal loads)
 
     @property
     def gravity_vector(self) -> sp.Matrix:

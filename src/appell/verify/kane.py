@@ -12,6 +12,8 @@ are those of ``appell.robots.build``:
   yawed by ``orientation``, the wheel spinning about the mounting y (axle);
 * a castor: pivot at (px, py, r), fork yawed by the swivel angle, wheel centre
   at (-trail, 0, 0) in the fork frame, spinning about the fork y;
+* a trailer: frame at its hitch, a point of the body in front, yawed by its
+  heading about the vertical; its wheels placed in it like the chassis's;
 * the contact point is directly below the wheel centre; the wheel's material
   velocity there vanishes along the mounting x (rolling) and y (lateral), or, for a
   Swedish wheel whose rollers are at angle g to the axle, along sin(g) x + cos(g) y
@@ -69,7 +71,8 @@ class _Model:
         self.O.set_vel(self.N, 0)
         self._chassis()
         for wheel in spec.wheels:
-            self._wheel(wheel)
+            self._wheel(wheel, self.A, self.B)
+        self._trailers()
         g, slope = spec.gravity, spec.slope
         down = -self.N.z if slope is None else -sp.sin(slope) * self.N.x - sp.cos(slope) * self.N.z
         for body in self.bodies:
@@ -96,8 +99,28 @@ class _Model:
             self.bodies.append(RigidBody(f"payload_{load.name}", P, B, load.mass,
                                          (inertia(B, *load.inertia), P)))
 
-    def _wheel(self, w: Wheel):
-        N, B, A = self.N, self.B, self.A
+    def _trailers(self):
+        """Each trailer: a frame at its hitch (a point of the body in front), yawed by its
+        heading about N.z (or about the front body's z if the angle is relative)."""
+        N, point, front = self.N, self.A, self.B
+        for t in self.spec.trailers:
+            F = ReferenceFrame(f"T_{t.name}")
+            F.orient_axis(front if t.relative else N, N.z, self.q[t.heading])
+            hx, hy = t.hitch
+            H = point.locatenew(f"H_{t.name}", hx * front.x + hy * front.y)
+            H.v2pt_theory(point, N, front)
+            cx, cy = t.center_of_mass
+            G = H.locatenew(f"G_{t.name}", cx * F.x + cy * F.y + t.center_of_mass_height * F.z)
+            G.v2pt_theory(H, N, F)
+            self.bodies.append(RigidBody(f"trailer_{t.name}", G, F, t.mass,
+                                         (inertia(F, 0, 0, t.yaw_inertia), G)))
+            for wheel in t.wheels:
+                self._wheel(wheel, H, F)
+            point, front = H, F
+
+    def _wheel(self, w: Wheel, A: Point, B: ReferenceFrame):
+        """A wheel on the body whose frame is B, placed from its point A."""
+        N = self.N
         px, py = w.position
         r = w.radius
         mount_point = A.locatenew(f"P_{w.name}", px * B.x + py * B.y + r * B.z)
