@@ -38,7 +38,8 @@ def derived(name: str):
 
 
 def _method(name: str) -> str:
-    return "numeric" if _is_slow(name) else "symbolic"
+    """Numeric for castor robots (slow) and for structured models (trailers)."""
+    return "numeric" if _is_slow(name) or appell.load_robot(name).trailers else "symbolic"
 
 
 def test_amigobot_is_checked_symbolically():
@@ -67,7 +68,7 @@ def test_mass_matrix_equals_kane(name):
         assert symbolically_equal(model.M, kane.mass_matrix)
     else:
         assert numerically_equal(model.M, kane.mass_matrix, values=model.system.values,
-                                 points=20, digits=50)
+                                 points=20, digits=50, intermediates=model.intermediates)
 
 
 @pytest.mark.parametrize("name", ROBOTS)

@@ -3,7 +3,7 @@ import pytest
 import sympy as sp
 
 import appell
-from appell.verify.compare import numerically_equal, symbolically_equal
+from appell.verify.compare import model_equal, numerically_equal, symbolically_equal
 from appell.verify.lagrange import forward_dynamics_agree, kinetic_energy, lagrange_reduced
 
 
@@ -11,8 +11,9 @@ from appell.verify.lagrange import forward_dynamics_agree, kinetic_energy, lagra
 def test_lagrange_projection_matches(derived, robot):
     model = derived(robot)
     M_L, h_L = lagrange_reduced(model)
-    assert symbolically_equal(M_L, model.M)
-    assert symbolically_equal(h_L, model.h_M)
+    # exact for a canonical model; a structured one (trailers) at 50-digit points
+    assert model_equal(model, M_L, model.M)
+    assert model_equal(model, h_L, model.h_M)
 
 
 @pytest.mark.parametrize("robot", appell.builtin_robots())

@@ -71,3 +71,13 @@ def numerically_equal(a, b, *, values=None, points=20, digits=50, tol=1e-30, see
     """True when a - b vanishes (below ``tol``) at ``points`` random points."""
     return max_difference(a, b, values=values, points=points, digits=digits, seed=seed,
                           intermediates=intermediates) < tol
+
+
+def model_equal(model, a, b, numeric: bool = False) -> bool:
+    """a = b for two results on a model: their difference simplified to zero, or, for a
+    structured model (``appell.symbolic.structure``) or with ``numeric``, vanishing at 20
+    random points x 50 digits with the model's intermediates from their definitions."""
+    if not (numeric or model.intermediates):
+        return symbolically_equal(a, b)
+    return numerically_equal(a, b, values=model.system.values,
+                             intermediates=model.intermediates)

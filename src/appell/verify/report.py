@@ -4,13 +4,11 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
-
 import sympy as sp
 
 from ..robots.spec import RobotSpec
 from ..symbolic.model import DynamicModel, derive
-from ..symbolic.simplify import is_zero
-from .compare import numerically_equal, symbolically_equal
+from .compare import model_equal
 from .lagrange import forward_dynamics_agree, lagrange_reduced
 
 
@@ -46,23 +44,18 @@ def skew_symmetry_holds(model: DynamicModel) -> bool:
     return _vanishes(model, N + N.T)
 
 
-def _vanishes(model: DynamicModel, A) -> bool:
+def _vanishes(model: DynamicModel, A, numeric: bool = False) -> bool:
     """A zero test: exact for a canonical model, at 20 random points x 50 digits for a
     structured one (``appell.symbolic.structure``)."""
-    if not model.intermediates:
-        return is_zero(A)
     A = sp.Matrix(A)
-    return numerically_equal(A, sp.zeros(*A.shape), values=model.system.values,
-                             intermediates=model.intermediates)
+    return model_equal(model, A, sp.zeros(*A.shape), numeric)
 
 
 def verify_model(model: DynamicModel, spec: RobotSpec | None = None, *,
                  numeric: bool = False) -> Report:
     report = Report(model.name)
     numeric = numeric or bool(model.intermediates)
-    equal = ((lambda a, b: numerically_equal(a, b, values=model.system.values,
-                                             intermediates=model.intermediates))
-             if numeric else symbolically_equal)
+    equal = lambda a, b: model_equal(model, a, b, numeric)
     how = "20 points x 50 digits" if numeric else "simplified to zero"
     vanishes = lambda A: _vanishes(model, A)
 
