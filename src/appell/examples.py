@@ -6,6 +6,9 @@ front of it and rolling on an axle of two wheels.  It has two degrees of
 freedom whatever ``n`` is, and grows by three coordinates and three independent
 constraints per trailer: a family for measuring how derivation time grows.
 
+Its normal loads come from the statics of each trailer on its axle and hitch (a
+ball), as for a robot file's ``[[trailer]]`` tables; this builds the same tables.
+
 Each trailer's heading is a coordinate: ``psi_i``, its absolute heading (the
 default), or ``theta_i``, its articulation angle relative to the body in front
 (``headings="relative"``).  Absolute headings keep every position a sum of one
@@ -14,12 +17,13 @@ N angles, 2^N terms once multiplied out.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import sympy as sp
 
 from .robots import build_system, load_robot
-from .symbolic.kinematics import Rotation, Translation, coordinates, orientation, position
-from .symbolic.system import (APPLIED, Body, Force, MechanicalSystem, Parameter,
-                              RollingContact, Torque)
+from .robots.spec import Trailer, Wheel
+from .symbolic.system import MechanicalSystem, Parameter
 
 _TRAILER_VALUES = {"mt": 1.0, "It": 0.02, "Lh": 0.15, "Lt": 0.3, "bt": 0.1, "rt": 0.04,
                    "mw": 0.05, "Iws": 4e-5, "Iwd": 2.2e-5, "ft": 0.0008}
@@ -36,60 +40,26 @@ _TRAILER_DESCRIPTIONS = {
 
 def tractor_with_trailers(n: int, tractor: str = "amigobot",
                           headings: str = "absolute") -> MechanicalSystem:
-    """The tractor robot file's system with ``n`` trailers appended."""
+    """The tractor robot file's system with ``n`` trailers appended (as ``[[trailer]]``
+    tables would: :func:`appell.robots.build.build_system` builds them)."""
     if headings not in ("absolute", "relative"):
         raise ValueError(f"headings must be 'absolute' or 'relative', not {headings!r}")
-    base = build_system(load_robot(tractor))
-    names = list(base.coords.names)
-    angle = "psi" if headings == "absolute" else "theta"
-    for i in range(1, n + 1):
-        names += [f"{angle}{i}", f"phi{i}a", f"phi{i}b"]
-    coords = coordinates(names)          # same names, same symbols as the tractor's
+    base = load_robot(tractor)
     P = {k: sp.Symbol(k, positive=True) for k in _TRAILER_VALUES}
-    g = next(p.symbol for p in base.parameters if p.name == "g")
-    q = dict(zip(names, coords.q))
-    bodies, contacts, loads = list(base.bodies), list(base.contacts), list(base.loads)
-    front = (Translation((q["x_A"], q["y_A"], 0)), Rotation("z", q["beta"]))
-    heading = q["beta"]
-    extra = []
+    parameters = dict(base.parameters)
+    parameters.update({k: Parameter(k, P[k], v, *_TRAILER_DESCRIPTIONS[k], "example value")
+                       for k, v in _TRAILER_VALUES.items()})
+    angle = "psi" if headings == "absolute" else "theta"
+    trailers = []
     for i in range(1, n + 1):
-        if headings == "relative":   # theta_i: trailer i relative to the body in front
-            frame = (*front, Translation((-P["Lh"], 0, 0)), Rotation("z", q[f"theta{i}"]))
-        else:                        # psi_i: the hitch placed in the world, then turned
-            hitch = position(front, (-P["Lh"], 0, 0))
-            heading = q[f"psi{i}"]
-            frame = (Translation(tuple(hitch)), Rotation("z", heading))
-        bodies.append(Body(f"trailer{i}", (*frame, Translation((-P["Lt"] / 2, 0, 0))),
-                           P["mt"], sp.diag(0, 0, P["It"])))
-        R = orientation(frame)
-        for side, y in (("a", -P["bt"]), ("b", P["bt"])):
-            hub = (*frame, Translation((-P["Lt"], y, P["rt"])))
-            wheel = f"trailer{i}{side}"
-            spin = q[f"phi{i}{side}"]
-            bodies.append(Body(wheel, (*hub, Rotation("y", spin)), P["mw"],
-                               sp.diag(P["Iwd"], P["Iws"], P["Iwd"])))
-            contacts.append(RollingContact(
-                wheel, wheel, position(hub, (0, 0, -P["rt"])), (R * sp.Matrix([1, 0, 0]),
-                                                                R * sp.Matrix([0, 1, 0])),
-                (sp.Symbol(f"T{i}{side}", real=True), sp.Symbol(f"T0{i}{side}", real=True))))
-            N = sp.Symbol(f"Nt{i}{side}", positive=True)
-            loads.append(Torque(f"rolling_resistance_{wheel}", wheel, R * sp.Matrix([0, 1, 0]),
-                                -N * P["ft"] * sp.sign(coords.qd[names.index(spin.name)]),
-                                APPLIED))
-            # The trailer's centre of mass is midway between hitch and axle: the axle
-            # carries half its weight, a quarter per wheel (the tractor's share is ignored).
-            extra.append(Parameter(N.name, N, (_TRAILER_VALUES["mt"] / 4
-                                               + _TRAILER_VALUES["mw"]) * 9.80665, "N",
-                                   f"normal load on wheel {side} of trailer {i}",
-                                   "statics: trailer centre of mass midway between hitch and "
-                                   "axle, so the axle carries half its weight"))
-        front = frame
-    for b in bodies[len(base.bodies):]:
-        loads.append(Force(f"gravity_{b.name}", b.name, position(b.chain),
-                           sp.Matrix([0, 0, -b.mass * g]), APPLIED))
-    params = (*base.parameters, *extra,
-              *(Parameter(k, P[k], v, *_TRAILER_DESCRIPTIONS[k], "example value")
-                for k, v in _TRAILER_VALUES.items()))
-    return MechanicalSystem(f"{base.name}_with_{n}_trailers", coords, tuple(bodies),
-                            tuple(contacts), tuple(loads), base.independent, base.inputs,
-                            params)
+        wheels = tuple(Wheel(f"{i}{side}", "fixed", (-P["Lt"], y), sp.Integer(0), P["rt"],
+                             P["mw"], P["Iws"], P["Iwd"], False, f"phi{i}{side}", None,
+                             f"Nt{i}{side}", P["ft"])
+                       for side, y in (("a", -P["bt"]), ("b", P["bt"])))
+        # the hitch is Lh behind the tractor's reference point or the trailer's hitch
+        trailers.append(Trailer(f"t{i}", f"{angle}{i}", (-P["Lh"], sp.Integer(0)), P["mt"],
+                                P["It"], (-P["Lt"] / 2, sp.Integer(0)), sp.Integer(0),
+                                wheels, relative=headings == "relative"))
+    spec = replace(base, name=f"{base.name}_with_{n}_trailers", parameters=parameters,
+                   trailers=tuple(trailers))
+    return build_system(spec)
