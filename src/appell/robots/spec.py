@@ -726,11 +726,11 @@ def _trailer(rd: _Reader, raw: Any, key: str) -> Trailer:
     if not isinstance(wheels_raw, list) or not wheels_raw:
         rd.fail(f"{key}.wheel", "must be a non-empty array of tables ([[trailer.wheel]])")
     _bounded(rd, wheels_raw, f"{key}.wheel", MAX_TRAILER_WHEELS, "wheels")
-    wheels = tuple(_wheel(rd, w, f"{key}.wheel[{j}]") for j, w in enumerate(wheels_raw))
-    for j, w in enumerate(wheels):
-        if w.kind != "fixed" or w.driven:
+    for j, w in enumerate(wheels_raw):       # before their keys: no castor's keys asked for
+        if isinstance(w, dict) and (w.get("type", "fixed") != "fixed" or w.get("driven")):
             rd.fail(f"{key}.wheel[{j}]", "a trailer's wheels are fixed and passive "
                     "(type 'fixed', not driven)")
+    wheels = tuple(_wheel(rd, w, f"{key}.wheel[{j}]") for j, w in enumerate(wheels_raw))
     return Trailer(rd.label(t["name"], f"{key}.name"),
                    rd.identifier(t["heading"], f"{key}.heading"),
                    rd.vector2(t["hitch"], f"{key}.hitch"), mass, inertia,
