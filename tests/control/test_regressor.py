@@ -185,3 +185,20 @@ def test_theta_values_needs_every_parameter(derived):
     reg = _reg(derived("amigobot"))
     with pytest.raises(KeyError, match="N1"):
         reg.theta_values({"r": 0.05})
+
+
+def test_a_structured_model_keeps_its_intermediates_in_Y(derived):
+    """The trailer's model keeps named intermediates (the cart's heading rate and its
+    rates): functions of q and the known geometry, so Y may hold them; Y theta is the
+    written-out model at random states, and a heavier cart changes theta, not Y."""
+    model = derived("tractor_trailer")
+    reg = _reg(model)
+    assert reg.Y.free_symbols & model.intermediates.symbols
+    unknown = {p.symbol for n, p in model.parameters.items() if n not in reg.known}
+    assert not any(e.free_symbols & unknown for _, e in model.intermediates.definitions)
+    Y = regressor_function(reg, model)
+    for scale in (1.0, 1.3):
+        values = _values(model, mt=scale)
+        lhs, theta = _lhs(model.expanded(), reg, values), reg.theta_values(values)
+        for state in _states(model, 10):
+            np.testing.assert_allclose(Y(*state) @ theta, lhs(*state), rtol=1e-9, atol=1e-12)

@@ -105,10 +105,22 @@ def test_inverse_dynamics_chooses_the_steering_a_path_needs(derived):
                                    run.udot[i], atol=1e-8)
 
 
-def test_tracking_a_steered_robot_says_it_is_not_written():
+@pytest.mark.parametrize("name, controller", [("car", "computed-torque"),
+                                              ("tricycle", "adaptive")])
+def test_tracking_steers_onto_the_path(name, controller):
+    """From 5 cm and 0.1 rad off, the controller steers onto the figure-eight: the pose
+    error falls below a millimetre and the steering angle settles on the reference's
+    (the angle at which the path's turn rate is feasible); with 20 % wrong inertial
+    parameters for the adaptive law."""
     from appell.control.tracking import tracking_experiment
-    with pytest.raises(appell.AppellError, match="steered wheels is not written yet"):
-        tracking_experiment("tricycle", "circle", "computed-torque", duration=2.0)
+    mismatch = 0.2 if controller == "adaptive" else 0.0
+    exp = tracking_experiment(name, "figure8", controller, duration=12.0, mismatch=mismatch)
+    assert exp.metrics["rms_position_error_m"] < 1e-3
+    motion, ref = exp.result.motion, exp.reference
+    i = motion.q_names.index("delta")
+    late = ref.t > 8.0
+    np.testing.assert_allclose(motion.q[late, i], ref.q[late, i], atol=0.02)    # ~1 degree
+    assert np.ptp(ref.q[:, i]) > 0.2                       # it really steered both ways
 
 
 def _driven_castor_robot(tmp_path):

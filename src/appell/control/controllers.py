@@ -1,11 +1,13 @@
-"""Discrete-time tracking controllers for differential-drive robots, built on the model.
+"""Discrete-time tracking controllers for wheeled robots, built on the model.
 
 Every controller runs at the control instants t_i = i T with zero-order hold and
 sees the measured (q, u).  The path is tracked in two layers:
 
 * a kinematic law in the robot's frame (Kanayama, Kimura, Miyazaki and Noguchi
   1990) turns the pose error into commanded wheel speeds u_c, the reference
-  speeds corrected, and their integral alpha_c;
+  speeds corrected, and their integral alpha_c; with steered wheels the commanded
+  turn rate sets the steering angles (those at which it is feasible), which alpha_c
+  aims at directly, and the drive speeds follow;
 * a wheel-level law turns (alpha_c, u_c) and the reference acceleration into
   torques:
 
@@ -30,7 +32,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import AppellError
-from ..inverse.dynamics import speed_matrix, steering_coordinates
+from ..inverse.dynamics import speed_matrix, steering_coordinates, steering_for
 
 CONTROLLERS = ("computed-torque", "adaptive", "pd", "kinematic")
 
@@ -59,13 +61,12 @@ class Kanayama:
         self.pose = [names.index(n) for n in compiled.pose_names]
         if len(self.pose) != 3:
             raise AppellError(f"{compiled.name}: tracking a path needs a planar pose")
-        if steering_coordinates(compiled, self.pose):
-            raise AppellError(f"{compiled.name}: tracking a path with steered wheels is not "
-                              "written yet (this kinematic layer commands wheel speeds; a "
-                              "steering angle needs a loop of its own); `appell inverse` "
-                              "gives the open-loop torques")
+        self.steering = steering_coordinates(compiled, self.pose)
+        self.drive = [j for j in range(compiled.m) if j not in {s for _, s in self.steering}]
 
     def speeds(self, q, ref, i) -> np.ndarray:
+        """Commanded independent speeds u_c; with steered wheels their steering speeds are
+        the reference's, and :attr:`target` holds the steering angles the command needs."""
         x, y, beta = q[self.pose]
         xd, yd, betad = ref.q[i, self.pose]
         c, s = np.cos(beta), np.sin(beta)
@@ -75,9 +76,21 @@ class Kanayama:
         g, vd, wd = self.g, ref.v[i], ref.omega[i]
         v = vd * np.cos(eb) + g.k_x * ex
         w = wd + vd * (g.k_y * ey + g.k_beta * np.sin(eb))
-        Dp = speed_matrix(self.cm, q)[self.pose]
-        # least squares by the normal equations: D_p has full column rank, m is small
-        return np.linalg.solve(Dp.T @ Dp, Dp.T @ np.array([v * c, v * s, w]))
+        rate = np.array([v * c, v * s, w])
+        if not self.steering:
+            Dp = speed_matrix(self.cm, q)[self.pose]
+            # least squares by the normal equations: D_p has full column rank, m is small
+            return np.linalg.solve(Dp.T @ Dp, Dp.T @ rate)
+        # a car turns at the rate its steering allows: steer to the angles at which the
+        # commanded pose rate is feasible (the nearest to the present ones), drive for it
+        idx = [k for k, _ in self.steering]
+        self.target = steering_for(self.cm, q, self.pose, self.steering, rate, q[idx])
+        steered = q.copy()
+        steered[idx] = self.target
+        Dp = speed_matrix(self.cm, steered)[np.ix_(self.pose, self.drive)]
+        u = ref.u[i].astype(float).copy()
+        u[self.drive] = np.linalg.lstsq(Dp, rate, rcond=None)[0]
+        return u
 
 
 class _Tracking:
@@ -101,16 +114,27 @@ class _Tracking:
         u_c = self.kin.speeds(q, self.ref, i)
         if i > 0:
             self.alpha_c = self.alpha_c + self.ref.period * (self.u_c + u_c) / 2
+        for (_, j), angle in zip(self.kin.steering, getattr(self.kin, "target", ())):
+            self.alpha_c[j] = angle          # a steering angle is aimed at, not integrated
         self.u_c = u_c
         ahead = self.ref.udot[min(i + 1, len(self.ref.t) - 1)]
         # the torque is held over [t_i, t_i + T]: aim at the middle of that interval
         return u_c, self.alpha_c - q[self.wheels], (self.ref.udot[i] + ahead) / 2
 
+    def inputs_for(self, q, generalized) -> np.ndarray:
+        """The inputs that apply a generalized force: itself where each input drives its own
+        speed, the least-norm B^+ Q where inputs outnumber speeds (a car's rear wheels and
+        steering, a mecanum base's four wheels)."""
+        if self.model.k == self.model.m:
+            return generalized
+        B, _ = self.model.input_map(q)
+        return np.linalg.pinv(B) @ generalized
+
     def __call__(self, i, q, u):
         """Kinematic only: speeds to torques through the reference's feed-forward."""
         u_c, _, _ = self.command(i, q, u)
         M = self.model.mass_matrix(q)
-        return self.ref.tau[i] + M @ (self.g.k_d * (u_c - u))
+        return self.ref.tau[i] + self.inputs_for(q, M @ (self.g.k_d * (u_c - u)))
 
 
 class ComputedTorque(_Tracking):
@@ -132,7 +156,7 @@ class PD(_Tracking):
 
     def __call__(self, i, q, u):
         u_c, e_alpha, _ = self.command(i, q, u)
-        return self.inertia * (self.g.k_p * e_alpha + self.g.k_d * (u_c - u))
+        return self.inputs_for(q, self.inertia * (self.g.k_p * e_alpha + self.g.k_d * (u_c - u)))
 
 
 class AdaptiveSlotineLi(_Tracking):
@@ -158,10 +182,10 @@ class AdaptiveSlotineLi(_Tracking):
         udot_rr = udot_r + lam * (u_c - u)
         s = u - u_r
         Y = self.Y(q, u, u_r, udot_rr)
-        tau = Y @ self.theta - self.inertia * self.g.k_d * s
+        generalized = Y @ self.theta - self.inertia * self.g.k_d * s
         self.theta = self.theta - self.ref.period * self.gamma * (Y.T @ s)
         self.history.append(self.theta.copy())
-        return tau
+        return self.inputs_for(q, generalized)
 
 
 @lru_cache(maxsize=16)

@@ -33,6 +33,10 @@ each stripped of its number and of known factors Y would have to divide by
 (l1 - l3, or a length Y divides by anyway); the echelon form of A^T gives every
 other c_k as a K-combination B_k of theta, and Y_ij = sum_k s_k B_kj / D_i.
 The columns of Y are then independent functions, so no smaller theta exists.
+
+A structured model (trailers: ``appell.symbolic.structure``) keeps its intermediates
+z, w in Y as signals: they are functions of q and of the geometry alone (the kinematics'
+solution and its rates), so no unknown parameter hides in them.
 """
 from __future__ import annotations
 
@@ -46,6 +50,7 @@ from sympy.polys.matrices import DomainMatrix
 
 from ..symbolic.kinematics import pose
 from ..symbolic.simplify import canonical, tidy
+from ..symbolic.structure import expand
 
 
 @dataclass(frozen=True)
@@ -176,9 +181,10 @@ def regressor_function(reg: Regressor, model, values: Mapping[str, float] | None
     """
     vals = {n: p.value for n, p in model.parameters.items()} | dict(values or {})
     point = {model.parameters[n].symbol: vals[n] for n in reg.known}
-    out = reg.Y.xreplace(point).tolist()
-    if known_part:
-        out = [out, list(reg.y0.xreplace(point))]
+    # a structured model's intermediates are signals of Y (functions of q and the known
+    # geometry): written out here, so that the numeric function needs only q and u
+    Y, y0 = (expand(e, model.intermediates).xreplace(point) for e in (reg.Y, reg.y0))
+    out = [Y.tolist(), list(y0)] if known_part else Y.tolist()
     args = [*model.q, *model.u, *reg.speeds_r, *reg.accels_r]
     raw = sp.lambdify(args, out, modules=[{"sign": _sign}, "math"], cse=True)
     if known_part:

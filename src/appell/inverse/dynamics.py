@@ -67,25 +67,32 @@ def steering_coordinates(compiled, pose_idx) -> list[tuple[int, int]]:
     return out
 
 
-def _steering_samples(compiled, flat, pose_idx, steering, q_start) -> np.ndarray:
-    """Steering angles that make each sample's pose rate feasible, by continuation."""
+def steering_for(compiled, q, pose_idx, steering, rate, guess) -> np.ndarray:
+    """The steering angles, nearest ``guess`` (by least squares from it), at which some
+    drive speeds give the pose rate ``rate`` at pose q[pose_idx]; at rest, ``guess``."""
+    if np.linalg.norm(rate) <= MIN_SPEED:         # at rest every steering is feasible
+        return np.asarray(guess, dtype=float)
     cols = [j for j in range(compiled.m) if j not in {s for _, s in steering}]
     idx = [k for k, _ in steering]
-    q = q_start.copy()
-    guess = q_start[idx]
-    out = np.empty((len(flat.t), len(idx)))
+    q = np.array(q, dtype=float)
 
-    def miss(angles, pose, rate):
-        q[pose_idx], q[idx] = pose, angles
+    def miss(angles):
+        q[idx] = angles
         Dp = speed_matrix(compiled, q)[np.ix_(pose_idx, cols)]
         u, *_ = np.linalg.lstsq(Dp, rate, rcond=None)
         return Dp @ u - rate
 
+    return least_squares(miss, guess, xtol=1e-15, ftol=1e-15, gtol=1e-15).x
+
+
+def _steering_samples(compiled, flat, pose_idx, steering, q_start) -> np.ndarray:
+    """Steering angles that make each sample's pose rate feasible, by continuation."""
+    q = q_start.copy()
+    guess = q_start[[k for k, _ in steering]]
+    out = np.empty((len(flat.t), len(steering)))
     for i, (pose, rate) in enumerate(zip(flat.pose, flat.pose_rate)):
-        if np.linalg.norm(rate) > MIN_SPEED:       # at rest every steering is feasible
-            guess = least_squares(miss, guess, args=(pose, rate), xtol=1e-15, ftol=1e-15,
-                                  gtol=1e-15).x
-        out[i] = guess
+        q[pose_idx] = pose
+        guess = out[i] = steering_for(compiled, q, pose_idx, steering, rate, guess)
     return out
 
 
