@@ -213,6 +213,11 @@ def _path_options(p, *period_flags) -> None:
     p.add_argument("--speed", type=SPEED, help="circle, line: speed in m/s "
                    "(default 0.2 and 0.3)")
     p.add_argument("--heading", type=finite, help="line: heading in rad (default 0)")
+    p.add_argument("--facing", type=finite, metavar="RAD",
+                   help="the robot's heading held at RAD (turning at --facing-rate) "
+                   "instead of along the path: a holonomic base strafes")
+    p.add_argument("--facing-rate", type=finite, metavar="RAD_PER_S",
+                   help="with --facing: the heading turns at this rate (default 0)")
     p.add_argument("--ends", choices=("moving", "rest"),      # paths.ENDS, without SciPy
                    help="waypoints: the spline starts and ends "
                    "moving (default; zero jerk) or at rest (heading along the first and "
@@ -223,7 +228,7 @@ def path_options(args) -> dict[str, float | str]:
     """The path options given on the command line, by the paths' keywords (and the
     waypoints' ``ends``)."""
     given = {k: getattr(args, "path_period" if k == "period" else k, None)
-             for k in (*PATH_OPTIONS, "ends")}
+             for k in (*PATH_OPTIONS, "ends", "facing", "facing_rate")}
     return {k: v for k, v in given.items() if v is not None}
 
 

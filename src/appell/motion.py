@@ -386,12 +386,25 @@ def _simulate_batch(args, targets, model, compiled, torques, q0, u0, steps: int)
 def _trajectory(args, spec):
     """(kind, object, words): a PlanarPath, or (t, angles) wheel trajectories from a CSV."""
     from .cli import path_options
+    options = path_options(args)
+    ends = options.pop("ends", None)
+    turning = {k: options.pop(k) for k in ("facing", "facing_rate") if k in options}
+    kind, trajectory, words = _planar_or_wheels(args.trajectory, options, ends, spec)
+    if turning and kind != "path":
+        raise AppellError(f"--trajectory {args.trajectory}: --facing applies to paths, not "
+                          "to wheel-angle trajectories")
+    if turning:
+        from .paths import facing
+        start, rate = turning.get("facing", 0.0), turning.get("facing_rate", 0.0)
+        trajectory = facing(trajectory, start, rate)
+        words += f", facing {start:g} rad turning at {rate:g} rad/s"
+    return kind, trajectory, words
+
+
+def _planar_or_wheels(name, options, ends, spec):
     from .paths import PATHS, path_from
     from .escaping import plain_text
     from .tables import exists, read_table
-    options = path_options(args)
-    ends = options.pop("ends", None)
-    name = args.trajectory
     if name in PATHS:
         shown = ", ".join(f"{k} {v:g}" for k, v in options.items())
         return "path", path_from(name, ends=ends, **options), \

@@ -145,3 +145,36 @@ def test_computed_torque_tracks_a_figure_eight_on_the_mecanum_base(tmp_path):
     metrics = json.loads(out.stdout)
     assert metrics["rms_position_error_m"] < 1e-3
     assert metrics["energy_J"] > 0 and metrics["slip_events"] == 0
+
+
+def test_a_holonomic_path_has_its_own_heading(derived):
+    """facing(): the mecanum base goes round a circle with its heading held (it strafes);
+    inverse dynamics keeps the heading to 1e-12 and its torques give the accelerations
+    back; a differential drive cannot, and says so."""
+    from appell.inverse.dynamics import inverse_path
+    from appell.paths import circle, facing
+    c = compile_model(derived("mecanum4"))
+    path = facing(circle(radius=0.5, speed=0.2, duration=6.0), start=0.3)
+    run = inverse_path(c, path, dt=0.01)
+    names = list(c.coordinate_names)
+    np.testing.assert_allclose(run.q[:, names.index("beta")], 0.3, atol=1e-12)
+    np.testing.assert_allclose(run.q[:, [names.index("x_A"), names.index("y_A")]],
+                               path.position(run.t), atol=1e-12)
+    for i in (50, 300, 550):
+        np.testing.assert_allclose(c.forward_dynamics(run.q[i], run.u[i], run.tau[i])[1],
+                                   run.udot[i], atol=1e-8)
+    with pytest.raises(appell.AppellError, match="rolling constraints forbid it"):
+        inverse_path(compile_model(derived("amigobot")), path, dt=0.01)
+
+
+def test_tracking_a_turning_holonomic_path(derived):
+    """The kiwi robot follows the figure-eight while its heading turns at its own rate:
+    the world-frame pose loop brings the start offset down below a millimetre."""
+    from appell.control.tracking import tracking_experiment
+    exp = tracking_experiment("kiwi3", "figure8", "computed-torque", duration=12.0,
+                              path_options={"facing": 0.2, "facing_rate": 0.25})
+    assert exp.metrics["rms_position_error_m"] < 1e-3
+    motion = exp.result.motion
+    beta = motion.q[:, motion.q_names.index("beta")]
+    late = exp.reference.t > 6.0
+    np.testing.assert_allclose(beta[late], 0.2 + 0.25 * exp.reference.t[late], atol=2e-3)

@@ -7,7 +7,9 @@ sees the measured (q, u).  The path is tracked in two layers:
   1990) turns the pose error into commanded wheel speeds u_c, the reference
   speeds corrected, and their integral alpha_c; with steered wheels the commanded
   turn rate sets the steering angles (those at which it is feasible), which alpha_c
-  aims at directly, and the drive speeds follow;
+  aims at directly, and the drive speeds follow; a holonomic base (type (3,0))
+  corrects its pose error in the world frame instead (k_pose), heading and position
+  apart;
 * a wheel-level law turns (alpha_c, u_c) and the reference acceleration into
   torques:
 
@@ -43,6 +45,7 @@ class Gains:
     k_x: float = 3.0           # 1/s      Kanayama: along-track
     k_y: float = 25.0          # 1/m^2    Kanayama: cross-track
     k_beta: float = 10.0       # 1/m      Kanayama: heading
+    k_pose: float = 1.0        # 1/s      holonomic base: pose error, world frame
     k_p: float = 25.0          # 1/s^2    wheel angle    (wheel loop: omega_n 5 rad/s, zeta 1)
     k_d: float = 10.0          # 1/s      wheel speed
     adapt: float = 200.0       # Gamma = adapt * diag(theta_0^2), in 1/W s: relative rate
@@ -63,10 +66,14 @@ class Kanayama:
             raise AppellError(f"{compiled.name}: tracking a path needs a planar pose")
         self.steering = steering_coordinates(compiled, self.pose)
         self.drive = [j for j in range(compiled.m) if j not in {s for _, s in self.steering}]
+        q = np.random.default_rng(0).uniform(-1.0, 1.0, compiled.n)
+        self.holonomic = np.linalg.matrix_rank(speed_matrix(compiled, q)[self.pose]) == 3
 
     def speeds(self, q, ref, i) -> np.ndarray:
         """Commanded independent speeds u_c; with steered wheels their steering speeds are
         the reference's, and :attr:`target` holds the steering angles the command needs."""
+        if self.holonomic:
+            return self._holonomic(q, ref, i)
         x, y, beta = q[self.pose]
         xd, yd, betad = ref.q[i, self.pose]
         c, s = np.cos(beta), np.sin(beta)
@@ -91,6 +98,17 @@ class Kanayama:
         u = ref.u[i].astype(float).copy()
         u[self.drive] = np.linalg.lstsq(Dp, rate, rcond=None)[0]
         return u
+
+
+    def _holonomic(self, q, ref, i) -> np.ndarray:
+        """A base that moves in any direction while turning needs no Kanayama law: the
+        pose error, in the world frame, is corrected at the rate k_pose (1/s) on top of
+        the reference's pose rate, whatever the heading does (a path's own heading,
+        Facing).  At 1/s the 6 cm start offset is taken up without slipping."""
+        error = ref.q[i, self.pose] - q[self.pose]
+        error[2] = wrap(error[2])
+        rate = speed_matrix(self.cm, ref.q[i])[self.pose] @ ref.u[i] + self.g.k_pose * error
+        return np.linalg.lstsq(speed_matrix(self.cm, q)[self.pose], rate, rcond=None)[0]
 
 
 class _Tracking:

@@ -4,6 +4,7 @@ from .planar import (
     MIN_SPEED,
     PATHS,
     Circle,
+    Facing,
     FigureEight,
     FlatOutputs,
     Line,
@@ -13,6 +14,7 @@ from .planar import (
     builtin_path,
     check_resolution,
     circle,
+    facing,
     figure_eight,
     flat_outputs,
     line,
@@ -21,7 +23,7 @@ from .planar import (
     waypoints,
 )
 
-__all__ = ["ENDS", "MIN_SPEED", "PATHS", "Circle", "FigureEight", "FlatOutputs", "Line",
-           "PlanarPath", "RestEnd", "SplinePath", "builtin_path", "check_resolution", "circle", "figure_eight",
+__all__ = ["ENDS", "MIN_SPEED", "PATHS", "Circle", "Facing", "FigureEight", "FlatOutputs", "Line",
+           "PlanarPath", "RestEnd", "SplinePath", "builtin_path", "check_resolution", "circle", "facing", "figure_eight",
            "flat_outputs", "line",
            "load_waypoints", "path_from", "waypoints"]

@@ -54,6 +54,40 @@ class PlanarPath(ABC):
         return ()
 
 
+@dataclass(frozen=True)
+class Facing(PlanarPath):
+    """A path whose heading is its own: beta(t) = start + rate t whatever the direction
+    of travel.  Only a holonomic base (Campion type (3,0)) can follow one: it strafes and
+    turns at once; for any other robot the rolling constraints forbid it (inverse
+    dynamics says so)."""
+    path: PlanarPath
+    start: float = 0.0
+    rate: float = 0.0
+
+    @property
+    def duration(self) -> float:
+        return self.path.duration
+
+    def derivatives(self, t) -> np.ndarray:
+        return self.path.derivatives(t)
+
+    def rest_ends(self) -> tuple:
+        return self.path.rest_ends()
+
+    def heading(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(beta, beta', beta'') at times t."""
+        t = _times(t)
+        return self.start + self.rate * t, np.full(len(t), self.rate), np.zeros(len(t))
+
+
+def facing(path: PlanarPath, start: float = 0.0, rate: float = 0.0) -> Facing:
+    """``path`` with the heading held at ``start`` rad and turned at ``rate`` rad/s."""
+    start, rate = float(start), float(rate)
+    if not (np.isfinite(start) and np.isfinite(rate)):
+        raise AppellError(f"a heading and its rate must be finite, got {start:g}, {rate:g}")
+    return Facing(path, start, rate)
+
+
 # ---------------------------------------------------------------- closed forms
 
 def _rotating(t, amplitude, rate, phase):
@@ -416,8 +450,13 @@ def path_from(trajectory, option: str = "--trajectory", ends: str | None = None,
               **options) -> PlanarPath:
     """A PlanarPath as given, a built-in path by name, or the waypoints of a CSV file.
 
-    ``ends`` ("moving" or "rest", :func:`waypoints`) applies to waypoints only.
+    ``ends`` ("moving" or "rest", :func:`waypoints`) applies to waypoints only;
+    ``facing`` and ``facing_rate`` (rad, rad/s) give the path its own heading
+    (:func:`facing`), for a holonomic base.
     """
+    if "facing" in options or "facing_rate" in options:
+        start, rate = options.pop("facing", 0.0), options.pop("facing_rate", 0.0)
+        return facing(path_from(trajectory, option, ends, **options), start, rate)
     if isinstance(trajectory, PlanarPath):
         if ends is not None:
             raise AppellError("ends applies to waypoint files only, not to a path object")
@@ -546,6 +585,8 @@ def flat_outputs(path: PlanarPath, t, min_speed: float = MIN_SPEED) -> FlatOutpu
     rest = np.zeros(len(t), dtype=bool)
     for _, near in ends:
         rest |= near
+    if isinstance(path, Facing):       # its own heading: defined at rest too
+        rest |= v < min_speed
     stops = np.flatnonzero((v < min_speed) & ~rest)
     if stops.size:
         raise AppellError(f"path stops at t = {t[stops[0]]:.6g} s: the heading of a "
@@ -556,6 +597,10 @@ def flat_outputs(path: PlanarPath, t, min_speed: float = MIN_SPEED) -> FlatOutpu
     for end, near in ends:
         beta[near], v[near], v_dot[near], omega[near], omega_dot[near], vel[near], acc[near] \
             = end.flat(t[near])
+    if isinstance(path, Facing):
+        beta, omega, omega_dot = path.heading(t)
+        # the speed's rate at rest is the size of the acceleration (it starts along it)
+        v_dot = np.where(v < min_speed, speed(acc), np.nan_to_num(v_dot))
     return FlatOutputs(t=t, x=pos[:, 0], y=pos[:, 1], beta=np.unwrap(beta), v=v,
                        v_dot=v_dot, omega=omega, omega_dot=omega_dot,
                        xdot=vel[:, 0], ydot=vel[:, 1], xddot=acc[:, 0], yddot=acc[:, 1])
