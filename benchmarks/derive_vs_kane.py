@@ -1,7 +1,7 @@
 """Derivation time: appell (Appell + Maggi) against SymPy's KanesMethod, same run.
 
-    python benchmarks/derive_vs_kane.py [--repeat 3] [--trailers 10] [--expanded 2]
-        [--kane-trailers 2]
+    python benchmarks/derive_vs_kane.py [--repeat 3] [--robots all] [--trailers 10]
+        [--expanded 2] [--kane-trailers 2]
         [--trailer-limit 300] [--sympy-trigsimp]
 
 Both sides end with the same fully simplified result: appell's model, and
@@ -63,6 +63,10 @@ def main() -> None:
                          "intermediates (N = 2 takes about 30 s, N = 3 minutes)")
     ap.add_argument("--trailer-limit", type=float, default=300.0,
                     help="stop the trailer family once one derivation takes longer (s)")
+    ap.add_argument("--robots", default="amigobot,amigobot_castor",
+                    help="built-in robots to derive both ways, comma-separated, or 'all' "
+                         "(steered robots: appell only, their Kane output is compared in "
+                         "numbers by appell verify)")
     ap.add_argument("--sympy-trigsimp", action="store_true",
                     help="also time Kane simplified by sympy.trigsimp (AmigoBot, about 5 s)")
     args = ap.parse_args()
@@ -72,12 +76,18 @@ def main() -> None:
           f"{platform.python_version()}, {platform.machine()}")
     print("\n| robot | appell derive (s) | Kane + same simplification (s) | Kane / appell |")
     print("|---|---|---|---|")
-    for name in ("amigobot", "amigobot_castor"):
+    names = appell.builtin_robots() if args.robots == "all" else args.robots.split(",")
+    for name in names:
         spec = appell.load_robot(name)
         t_appell, model = best_time(lambda: appell.derive(spec), args.repeat)
+        if any(w.kind == "steered" for w in spec.wheels):
+            print(f"| {name} | {t_appell:.2f} | - | - |", flush=True)
+            continue
         t_kane, kane = best_time(lambda: kane_model(spec), args.repeat)
-        assert kane_equations_agree(model, spec, "symbolic", kane=kane), name
-        print(f"| {name} | {t_appell:.2f} | {t_kane:.2f} | {t_kane / t_appell:.2f} |")
+        how = "numeric" if model.intermediates else "symbolic"     # trailers: structured
+        assert kane_equations_agree(model, spec, how, kane=kane), name
+        print(f"| {name} | {t_appell:.2f} | {t_kane:.2f} | {t_kane / t_appell:.2f} |",
+              flush=True)
     if args.sympy_trigsimp:
         spec = appell.load_robot("amigobot")
         simplify = lambda A: A.applyfunc(sp.trigsimp)
