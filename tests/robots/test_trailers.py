@@ -199,3 +199,9 @@ def test_too_many_trailers_are_refused_before_building(tmp_path):
     with pytest.raises(appell.RobotFileError) as err:
         appell.load_robot(path)
     assert err.value.key == "trailer" and "at most 10" in err.value.reason
+
+
+def test_the_emulator_refuses_a_robot_with_trailers():
+    from appell.emulator.world import World
+    with pytest.raises(appell.AppellError, match="does not pull trailers"):
+        World("tractor_trailer")

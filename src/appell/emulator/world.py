@@ -66,6 +66,10 @@ class World:
         from ..numeric import compile_model
         from ..robots.spec import with_payload
         spec = load_robot(spec_name_or_path)
+        if spec.trailers:
+            raise AppellError(f"{spec.name}: the emulator does not pull trailers (its world "
+                              "knows the chassis's outline, sonar and laser only); "
+                              "`appell simulate` and `appell track` do")
         if model is None:               # a payload slot (mass 0): payloads at run time
             spec = with_payload(spec)
         self.spec = spec
