@@ -205,3 +205,25 @@ def test_the_emulator_refuses_a_robot_with_trailers():
     from appell.emulator.world import World
     with pytest.raises(appell.AppellError, match="does not pull trailers"):
         World("tractor_trailer")
+
+
+@pytest.mark.parametrize("edit, key, message", [
+    # both wheels turned: their axles are parallel, not one line, and the cart would lock
+    (lambda t: t.replace('angle = "phi1"', 'angle = "phi1"\norientation = 0.3')
+     .replace('angle = "phi2"', 'angle = "phi2"\norientation = 0.3'),
+     "trailer[0].wheel", "axles do not lie on one line"),
+    (lambda t: t.replace('position = ["-Lt", "-bt"]', 'position = [0, "-bt"]')
+     .replace('position = ["-Lt", "bt"]', 'position = [0, "bt"]'),
+     "trailer[0].wheel", "passes through its hitch"),
+    (lambda t: t.replace('angle = "phi1"', 'angle = "phi1"\ntorque = "M9"'),
+     "trailer[0].wheel[0]", "no torque or motor"),
+    (lambda t: t.replace('center_of_mass = ["-Lg", 0]', 'centre_of_mass = ["-Lg", 0]'),
+     "trailer[0].center_of_mass", "'centre_of_mass': misspelt?"),
+])
+def test_trailers_that_could_not_follow_or_are_misspelt_are_refused(tmp_path, edit, key,
+                                                                     message):
+    path = tmp_path / "bad.toml"
+    path.write_text(edit(BUILTIN.read_text()))
+    with pytest.raises(appell.RobotFileError) as err:
+        appell.load_robot(path)
+    assert err.value.key == key and message in err.value.reason

@@ -261,7 +261,8 @@ def _stand(spec, key, what, parts, carried, supports, g, values, out) -> np.ndar
     how += ", cos(slope) of the weight" if spec.slope is not None else ""
     out += [Parameter(name, sp.Symbol(name, positive=True), float(n), "N",
                       f"normal load on {label}" + (f" of {what}" if key else ""),
-                      f"{how}, weight {weight:.4g} N at centre of mass "
-                      f"({com[0]:.4g}, {com[1]:.4g}) m")
+                      f"{how}, {'load' if carried else 'weight'} {weight:.4g} N"
+                      f"{' (its weight and the hitch load it carries)' if carried else ''} "
+                      f"at centre of mass ({com[0]:.4g}, {com[1]:.4g}) m")
             for ((_, name, label), n) in zip(supports, N) if name is not None]
     return N

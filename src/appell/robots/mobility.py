@@ -52,11 +52,11 @@ class Mobility:
                 f"{kind}")
 
 
-def fixed_wheel_rows(spec: RobotSpec) -> np.ndarray:
-    """C1f: one row per fixed wheel (its no-lateral-slip constraint on (v_x, v_y, w))."""
-    values = spec.values()
+def fixed_wheel_rows(wheels, values) -> np.ndarray:
+    """C1f: one row per fixed wheel of ``wheels`` (its no-lateral-slip constraint on
+    (v_x, v_y, w) of the body they are on), at the parameter ``values``."""
     rows = []
-    for w in spec.wheels:
+    for w in wheels:
         if w.kind != "fixed":
             continue
         a = float(sp.sympify(w.orientation).xreplace(values))
@@ -71,6 +71,6 @@ def _rank(A) -> int:
 
 def mobility(spec: RobotSpec) -> Mobility:
     """The robot's Campion type from its wheels (numerically, at the parameter values)."""
-    fixed = _rank(fixed_wheel_rows(spec))
+    fixed = _rank(fixed_wheel_rows(spec.wheels, spec.values()))
     steerable = min(sum(w.kind == "steered" for w in spec.wheels), max(2 - fixed, 0))
     return Mobility(3 - fixed - steerable, steerable)

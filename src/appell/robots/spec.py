@@ -30,6 +30,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import sympy as sp
 
 from ..errors import RobotFileError
@@ -317,9 +318,12 @@ class _Reader:
     def table(self, raw: Any, key: str, required: set[str], optional: set[str]) -> dict:
         if not isinstance(raw, dict):
             self.fail(key, f"must be a table, got {_kind(raw)}")
+        unknown = sorted(raw.keys() - required - optional)
         for k in sorted(required - raw.keys()):
-            self.fail(_join(key, k), "missing required key")
-        for k in sorted(raw.keys() - required - optional):
+            spelt = (f" (the table has the unknown key {_printable(unknown[0], 40)!r}: "
+                     "misspelt?)") if unknown else ""
+            self.fail(_join(key, k), f"missing required key{spelt}")
+        for k in unknown:
             allowed = ", ".join(sorted(required | optional))
             self.fail(_join(key, k), f"unknown key (allowed: {allowed})")
         return raw
@@ -727,14 +731,34 @@ def _trailer(rd: _Reader, raw: Any, key: str) -> Trailer:
         rd.fail(f"{key}.wheel", "must be a non-empty array of tables ([[trailer.wheel]])")
     _bounded(rd, wheels_raw, f"{key}.wheel", MAX_TRAILER_WHEELS, "wheels")
     for j, w in enumerate(wheels_raw):       # before their keys: no castor's keys asked for
-        if isinstance(w, dict) and (w.get("type", "fixed") != "fixed" or w.get("driven")):
+        if isinstance(w, dict) and (w.get("type", "fixed") != "fixed" or w.get("driven")
+                                    or "torque" in w or "motor" in w):
             rd.fail(f"{key}.wheel[{j}]", "a trailer's wheels are fixed and passive "
-                    "(type 'fixed', not driven)")
+                    "(type 'fixed', not driven, no torque or motor)")
     wheels = tuple(_wheel(rd, w, f"{key}.wheel[{j}]") for j, w in enumerate(wheels_raw))
+    _check_trailer_axles(rd, wheels, key)
     return Trailer(rd.label(t["name"], f"{key}.name"),
                    rd.identifier(t["heading"], f"{key}.heading"),
                    rd.vector2(t["hitch"], f"{key}.hitch"), mass, inertia,
                    rd.vector2(t["center_of_mass"], f"{key}.center_of_mass"), height, wheels)
+
+
+def _check_trailer_axles(rd: _Reader, wheels, key: str) -> None:
+    """A trailer follows its hitch only if its wheels' axles lie on one line that misses
+    the ball: in the trailer frame (origin at the ball) their no-lateral-slip rows on
+    (v_x, v_y, w) must all be one row with a turn-rate part (else it locks, or a wheel at
+    the ball forbids some hitch velocities)."""
+    from .mobility import fixed_wheel_rows       # mobility imports this module
+    rows = fixed_wheel_rows(wheels, rd.values)
+    scale = max(1.0, float(abs(rows).max(initial=0.0)))
+    s = np.linalg.svd(rows, compute_uv=False)
+    if len(s) > 1 and s[1] > 1e-9 * scale:
+        rd.fail(f"{key}.wheel", "the trailer's wheels' axles do not lie on one line, so it "
+                "could not roll behind its hitch (give them one orientation and put them "
+                "on one axle)")
+    if abs(rows[0, 2]) <= 1e-9 * scale:
+        rd.fail(f"{key}.wheel", "the trailer's axle passes through its hitch, so it could "
+                "not turn behind it (put the axle behind the ball)")
 
 
 def _motor(rd: _Reader, raw: Any, key: str) -> Motor:
