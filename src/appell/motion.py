@@ -458,6 +458,9 @@ def run_inverse(args) -> str:
             f"{args.dt:g} s ({compiled.backend} backend)"]
     if kind == "path":
         head += limit_lines(spec, traj, motion)
+    from .robots.spec import jackknife_notes
+    head += [f"  {n}" for n in jackknife_notes(spec, compiled.coordinate_names, motion.t,
+                                                motion.q)]
     return _finish(args, targets, model, compiled, motion, head, reference)
 
 

@@ -227,3 +227,18 @@ def test_trailers_that_could_not_follow_or_are_misspelt_are_refused(tmp_path, ed
     with pytest.raises(appell.RobotFileError) as err:
         appell.load_robot(path)
     assert err.value.key == key and message in err.value.reason
+
+
+def test_a_folding_trailer_is_reported():
+    """Past 90 degrees against the tractor the cart has jackknifed: inverse and track say
+    so; the angle is the heading difference, wrapped (a turn of 2 pi is no fold)."""
+    from appell.robots.spec import articulation_angles, jackknife_notes
+    spec = appell.load_robot("tractor_trailer")
+    names = spec.coordinate_names
+    q = np.zeros((3, len(names)))
+    q[:, names.index("beta")] = [0.0, 1.0, 7.0]
+    q[:, names.index("psi1")] = [0.5, 3.0, 7.2 + 2 * np.pi]
+    np.testing.assert_allclose(articulation_angles(spec, names, q)[:, 0], [0.5, 2.0, 0.2])
+    notes = jackknife_notes(spec, names, np.array([0.0, 1.0, 2.0]), q)
+    assert len(notes) == 1 and "cart folds to 115 degrees" in notes[0] and "t = 1 s" in notes[0]
+    assert jackknife_notes(spec, names, np.zeros(1), q[:1]) == []

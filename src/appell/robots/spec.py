@@ -149,6 +149,37 @@ class Trailer:
     relative: bool = False
 
 
+#: Past this articulation (rad) a trailer has folded: it jackknifes.
+JACKKNIFE = math.pi / 2
+
+
+def articulation_angles(spec, names, q) -> np.ndarray:
+    """(samples, trailers): each trailer's heading relative to the body in front of it,
+    wrapped to [-pi, pi), along samples q (rows in the order of ``names``)."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    front = q[:, list(names).index(spec.pose[2])]
+    out = []
+    for t in spec.trailers:
+        heading = q[:, list(names).index(t.heading)]
+        heading = front + heading if t.relative else heading
+        out.append((heading - front + math.pi) % (2 * math.pi) - math.pi)
+        front = heading
+    return np.column_stack(out) if out else np.empty((len(q), 0))
+
+
+def jackknife_notes(spec, names, t, q) -> list[str]:
+    """A note for each trailer that folds past JACKKNIFE along the motion."""
+    notes = []
+    angles = articulation_angles(spec, names, q)
+    for j, trailer in enumerate(spec.trailers):
+        i = int(np.argmax(np.abs(angles[:, j])))
+        if abs(angles[i, j]) > JACKKNIFE:
+            notes.append(f"trailer {trailer.name} folds to {math.degrees(angles[i, j]):.0f} "
+                         f"degrees against the body in front at t = {t[i]:.4g} s: past 90 it "
+                         "jackknifes (a path of wider turns keeps it straighter)")
+    return notes
+
+
 @dataclass(frozen=True)
 class SupportPoint:
     """A passive castor: carries load, its dynamics neglected."""
