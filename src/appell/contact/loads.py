@@ -107,7 +107,10 @@ def solve_balance(layout: Layout, points, rhs) -> np.ndarray:
     w = rhs[..., 0::3, :]                                             # each group's weight
     b[..., 1::3, :] -= w * centre[..., None, 1:2]
     b[..., 2::3, :] -= w * centre[..., None, 0:1]
-    return (np.linalg.pinv(A) @ b)[..., :S, :]
+    # as many unknowns as equations (three supports a group): a plain solve, which is what
+    # the emulator's and the wheel-slip model's every step can afford
+    solved = np.linalg.solve(A, b) if A.shape[-1] == A.shape[-2] else np.linalg.pinv(A) @ b
+    return solved[..., :S, :]
 
 
 class NormalLoads:
