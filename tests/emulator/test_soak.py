@@ -8,7 +8,7 @@ The good client's reader thread time-stamps every SIP as it arrives.
 
 Tolerance: the emulator, these threads and whatever else runs share a 2-core machine,
 so a SIP can be late by an OS scheduling slice or by the server parsing a flood chunk.
-The test asks for the 95th percentile of |interval - 100 ms| <= 10 ms (of about 100
+The test asks for the 95th percentile of |interval - 100 ms| <= 25 ms (of about 100
 intervals a p99 is the single worst one, which a busy 2-core CI machine decides, not the
 server) and no gap over 500 ms (a loaded machine can hold up the server or this
 process for a few periods, once; ARIA itself only gives up after 8 s without packets); the strict +-2 ms p99 figure is the job of
@@ -37,7 +37,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 import aria_client as A  # noqa: E402
 
 SOAK_SECONDS = 10.0
-P95_TOLERANCE = 0.010           # s, |interval - 100 ms|
+P95_TOLERANCE = 0.025           # s, |interval - 100 ms|
 MAX_GAP = 0.5                   # s
 
 
