@@ -394,10 +394,9 @@ def _trajectory(args, spec):
         raise AppellError(f"--trajectory {args.trajectory}: --facing applies to paths, not "
                           "to wheel-angle trajectories")
     if turning:
-        from .paths import facing
-        start, rate = turning.get("facing", 0.0), turning.get("facing_rate", 0.0)
-        trajectory = facing(trajectory, start, rate)
-        words += f", facing {start:g} rad turning at {rate:g} rad/s"
+        from .paths import path_from
+        trajectory = path_from(trajectory, **turning)
+        words += f", facing {trajectory.start:g} rad turning at {trajectory.rate:g} rad/s"
     return kind, trajectory, words
 
 

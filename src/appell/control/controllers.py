@@ -66,6 +66,7 @@ class Kanayama:
             raise AppellError(f"{compiled.name}: tracking a path needs a planar pose")
         self.steering = steering_coordinates(compiled, self.pose)
         self.drive = [j for j in range(compiled.m) if j not in {s for _, s in self.steering}]
+        self.target = np.zeros(len(self.steering))     # the steering angles last commanded
         q = np.random.default_rng(0).uniform(-1.0, 1.0, compiled.n)
         self.holonomic = np.linalg.matrix_rank(speed_matrix(compiled, q)[self.pose]) == 3
 
@@ -99,7 +100,6 @@ class Kanayama:
         u[self.drive] = np.linalg.lstsq(Dp, rate, rcond=None)[0]
         return u
 
-
     def _holonomic(self, q, ref, i) -> np.ndarray:
         """A base that moves in any direction while turning needs no Kanayama law: the
         pose error, in the world frame, is corrected at the rate k_pose (1/s) on top of
@@ -132,7 +132,7 @@ class _Tracking:
         u_c = self.kin.speeds(q, self.ref, i)
         if i > 0:
             self.alpha_c = self.alpha_c + self.ref.period * (self.u_c + u_c) / 2
-        for (_, j), angle in zip(self.kin.steering, getattr(self.kin, "target", ())):
+        for (_, j), angle in zip(self.kin.steering, self.kin.target):
             self.alpha_c[j] = angle          # a steering angle is aimed at, not integrated
         self.u_c = u_c
         ahead = self.ref.udot[min(i + 1, len(self.ref.t) - 1)]
