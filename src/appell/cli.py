@@ -113,6 +113,10 @@ def _parser() -> argparse.ArgumentParser:
                    "their friction force would leave the friction cone (Coulomb, load "
                    "transfer; logged as it starts and ends): the odometry then drifts from "
                    "the true pose as on the real robot")
+    e.add_argument("--aria-params", metavar="FILE.p", help="write the ARIA parameter file "
+                   "of the robot as served (size, speeds, conversion factors, lateral "
+                   "velocity, sonar): ARIA connects only to a subtype it has parameters for; "
+                   "put it in ARIA's params directory as SUBTYPE.p")
     e.add_argument("--duration", type=TIME, help="stop after this many seconds")
     e.add_argument("--quiet", action="store_true", help="do not log client events")
     r = sub.add_parser("replay", help="play a run log (appell emulate --log) back in the "
@@ -361,7 +365,8 @@ def _emulate(args) -> int:
     if args.port and args.port + args.robots - 1 > 65535:
         raise AppellError(f"--port {args.port} + --robots {args.robots} - 1 is not a valid "
                           "port (at most 65535)")
-    log = check_targets(args, {"log": CSV})["log"]
+    targets = check_targets(args, {"log": CSV, "aria_params": (".p",)})
+    log = targets["log"]
     world_map = None
     if args.map is not None:
         from .emulator.maps import load_map
@@ -370,6 +375,13 @@ def _emulate(args) -> int:
                         format="appell emulate: %(message)s", stream=sys.stderr)
 
     def ready(emu):
+        if targets["aria_params"] is not None:
+            from .files import Outputs
+            from .robots.aria import parameter_file
+            drive = emu.world.drive
+            with Outputs() as outputs:
+                outputs.add_text(targets["aria_params"], parameter_file(
+                    emu.world.spec, drive.half_track, drive.holonomic))
         ports = emu.ports
         where = f"{args.host}:{ports[0]}" + (f"-{ports[-1]}" if len(ports) > 1 else "")
         print(f"appell emulate: {emu.world.spec.name} x {len(ports)} listening on {where}",

@@ -37,6 +37,7 @@ ENABLE, SETA, SETV, SETO, MOVE, ROTATE, SETRV, VEL, HEAD, DHEAD = 4, 5, 6, 7, 8,
 SAY, CONFIG, ENCODER, RVEL, DCHEAD, SETRA, SONAR, STOP = 15, 18, 19, 21, 22, 23, 28, 29
 DIGOUT, VEL2, IOREQUEST, BUMPSTALL, HOSTBAUD, ESTOP, GYRO = 30, 32, 40, 44, 50, 55, 58
 SIM_SET_POSE, SIM_RESET, SIM_CTRL, SIM_STAT, SIM_MESSAGE, SIM_EXIT = 224, 225, 236, 237, 238, 239
+LATVEL, LATACCEL = 110, 113          # lateral-capable robots (Seekur): mm/s; +accel/-decel
 
 SIP_STOPPED, SIP_MOVING, CONFIG_PACKET = 0x32, 0x33, 0x20
 
@@ -248,6 +249,11 @@ class Sip:
         return bool(self.flags & 0x0020)
 
     @property
+    def lateral(self) -> float:
+        """m/s to the left: LATVEL from the tail (0 if not sent)."""
+        return self.tail.get("latvel", 0) * VEL_CONV / 1000
+
+    @property
     def rotvel(self) -> float:
         """rad/s: ROTVEL from the tail if sent, else derived from the wheels."""
         if "rotvel" in self.tail:
@@ -335,7 +341,10 @@ _CONFIG_FIELDS = [
     ("TransAccel", "u16"), ("TransDecel", "u16"), ("TransKP", "u16"), ("TransKV", "u16"),
     ("TransKI", "u16"), ("FrontBumps", "u8"), ("RearBumps", "u8"), ("Charger", "u8"),
     ("SonarCycle", "u8"), ("AutoBaud", "u8"), ("GyroType", "u8"), ("DriftFactor", "i16"),
-    ("Aux2Baud", "u8"), ("Aux3Baud", "u8"), ("TicksMM", "u16"), ("ShutdownVolts", "u16")]
+    ("Aux2Baud", "u8"), ("Aux3Baud", "u8"), ("TicksMM", "u16"), ("ShutdownVolts", "u16"),
+    ("FirmwareVersion", "string"), ("GyroCW", "u16"), ("GyroCCW", "u16"),
+    ("KinematicsDelay", "u8"), ("LatVelTop", "u16"), ("LatAccTop", "u16"),
+    ("LatVelMax", "u16"), ("LatAccel", "u16"), ("LatDecel", "u16")]
 
 
 def decode_config(pkt: Packet) -> dict:
@@ -474,6 +483,8 @@ class AriaClient:
     def move(self, mm: int): self.com_int(MOVE, mm)
     def vel(self, mm_s: int): self.com_int(VEL, mm_s)
     def rvel(self, deg_s: int): self.com_int(RVEL, deg_s)
+    def latvel(self, mm_s: int): self.com_int(LATVEL, mm_s)
+    def lataccel(self, mm_s2: int): self.com_int(LATACCEL, mm_s2)
     def head(self, deg: int): self.com_int(HEAD, deg)
     def dhead(self, deg: int): self.com_int(DHEAD, deg)
     def stop(self): self.com(STOP)

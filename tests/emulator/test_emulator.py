@@ -607,6 +607,43 @@ def test_a_pioneer_announces_itself_as_one():
         emu.stop()
 
 
+def test_a_mecanum_base_strafes_on_latvel_and_tells_aria_it_can(tmp_path):
+    """LATVEL moves a holonomic base sideways: the SIP's LATVEL and pose say so, its wheel
+    speeds (LVEL, RVEL) stay those of no forward motion; the config packet has the lateral
+    limits, and --aria-params writes the parameter file that makes ARIA send LATVEL."""
+    params = tmp_path / "mecanum4.p"
+    emu = A.EmulatorProcess(robot="mecanum4", extra=["--aria-params", params])
+    try:
+        text = params.read_text()
+        assert "Subclass mecanum4" in text and "HasLatVel true" in text
+        assert "DiffConvFactor 0.00632911" in text          # 1 / 158 mm, the half-track
+        with emu.client(0) as c:
+            info = c.connect_robot()
+            assert info.subtype == "mecanum4"
+            c.config()
+            cfg = A.decode_config(c.expect(A.CONFIG_PACKET, 1.0))
+            assert cfg["LatVelTop"] == 800 and cfg["LatVelMax"] == 750
+            assert cfg["LatAccel"] == 300 and cfg["LatDecel"] == 750
+            start = c.latest_sip()
+            t0 = time.monotonic()
+            sips = keep_sending(c, lambda: c.latvel(-200), 2.5)
+            cruise = between(sips, t0 + 1.2, t0 + 2.5)
+            assert cruise
+            for s in cruise:
+                assert abs(s.lateral + 0.200) < 0.01, s.lateral
+                assert abs(s.left) < 0.01 and abs(s.right) < 0.01 and abs(s.rotvel) < 0.02
+                assert s.id == A.SIP_MOVING
+            # 2 s to the right at 0.2 m/s less the 0.67 s ramp at 0.3 m/s^2: 333 mm
+            y2 = at(sips, t0 + 2.0, "y") - start.y
+            assert -0.36 < y2 < -0.29, y2
+            assert abs(sips[-1].x - start.x) < 0.01
+            c.stop()
+            s = c.wait_sip(lambda s: abs(s.lateral) < 0.002 and s.id == A.SIP_STOPPED, 3.0)
+            assert abs(s.lateral) < 0.002
+    finally:
+        emu.stop()
+
+
 def _sonar_robot(tmp_path, model: str, noise: float) -> Path:
     """AmigoBot's robot file with the sonar model and noise changed."""
     from importlib import resources
@@ -743,6 +780,8 @@ def test_unknown_commands_are_ignored(robot):
     c.com_int(A.SIM_CTRL, 3)
     c.send(A.VEL, b"")                      # a known command without its argument
     c.send(A.VEL, b"\x2b\x02hi")            # ... or with a string instead of an integer
+    c.latvel(300)                           # a differential drive cannot strafe
+    c.lataccel(500)
     sips = c.sips_for(1.5)
     dt = [round(d, 3) for d in A.intervals([s.t for s in sips])]
     assert 11 <= len(sips) <= 19, (len(sips), dt)         # 15 at 100 ms
@@ -750,6 +789,7 @@ def test_unknown_commands_are_ignored(robot):
     assert max(dt) < LATE, dt
     assert not c.closed.is_set()
     assert all(speed(s) < 0.001 for s in sips), [(s.left, s.right) for s in sips]
+    assert all(s.lateral == 0 for s in sips)
     c.vel(200)                              # and it still obeys
     c.wait_sip(lambda s: s.left > 0.1, 2.0)
     c.stop()

@@ -41,7 +41,7 @@ def test_vel_300_for_two_seconds_goes_600_mm_minus_the_ramp(world):
     x, y, beta = world.true_pose(0)
     # 1 s of ramp at 0.3 m/s^2 covers 0.15 m, then 1 s at 0.3 m/s: 0.45 m (PID lag: mm)
     assert x == pytest.approx(0.45, abs=0.005) and abs(y) < 1e-9 and abs(beta) < 1e-9
-    right, left = np.array(world.wheel_speeds(0)) * world.radius
+    right, left = world.side_speeds(0)
     assert right == pytest.approx(0.3, abs=1e-3) and left == pytest.approx(0.3, abs=1e-3)
 
 
@@ -63,7 +63,7 @@ def test_watchdog_stops_the_robot_two_seconds_after_the_last_command(world):
     run(world, WATCHDOG - 0.1, keep_alive=False)
     assert not fw.watchdog_tripped and world.wheel_speeds(0)[0] > 1.0
     run(world, 1.0, keep_alive=False)               # decelerating at 0.75 m/s^2 from 0.3
-    assert fw.watchdog_tripped and abs(world.wheel_speeds(0)[0]) * world.radius < 0.01
+    assert fw.watchdog_tripped and abs(world.side_speeds(0)[0]) < 0.01
 
 
 def test_estop_stops_sooner_than_stop():
@@ -76,7 +76,7 @@ def test_estop_stops_sooner_than_stop():
         for k in range(3000):
             fw.touch(w.time)
             w.step()
-            if abs(w.wheel_speeds(0)[0]) * w.radius < 0.01:
+            if abs(w.side_speeds(0)[0]) < 0.01:
                 return k * 1e-3
         return math.inf
     estop, stop = stopping_time("emergency_stop"), stopping_time("stop")
@@ -87,7 +87,7 @@ def test_estop_stops_sooner_than_stop():
 def test_vel2_drives_the_wheels_separately(world):
     world.robots[0].firmware.set_wheels(left=0.1, right=0.2)
     run(world, 2.0)
-    right, left = np.array(world.wheel_speeds(0)) * world.radius
+    right, left = world.side_speeds(0)
     assert right == pytest.approx(0.2, abs=1e-3) and left == pytest.approx(0.1, abs=1e-3)
 
 
@@ -137,7 +137,7 @@ ROTATION = {"RVEL": ("set_rot_velocity", math.radians(20)),
 
 def _measured(world):
     """(forward speed m/s, turn rate rad/s) from the wheels."""
-    right, left = np.array(world.wheel_speeds(0)) * world.radius
+    right, left = world.side_speeds(0)
     return (right + left) / 2, (right - left) / (2 * world.half_track)
 
 
@@ -207,3 +207,64 @@ def test_stop_ends_both_channels_and_vel2_takes_both(world):
     run(world, 3.0)
     v, w = _measured(world)
     assert v == pytest.approx(0.1, abs=2e-3) and w == pytest.approx(math.radians(10), abs=1e-3)
+
+
+# -- a holonomic base: the lateral channel (LATVEL) -------------------------------------
+
+@pytest.fixture(scope="module")
+def holonomic_worlds():
+    return {name: World(name, 1) for name in ("mecanum4", "kiwi3")}
+
+
+@pytest.fixture(params=["mecanum4", "kiwi3"])
+def holonomic(request, holonomic_worlds):
+    world = holonomic_worlds[request.param]
+    world.set_pose(0, 0.0, 0.0, 0.0)
+    world.new_session(0)
+    return world
+
+
+def test_latvel_strafes_on_a_trapezoid_with_the_odometry_following(holonomic):
+    world = holonomic
+    fw = world.robots[0].firmware
+    lim = fw.limits
+    assert fw.set_lat_velocity(0.2)
+    run(world, 3.0)
+    # 3 s at 0.2 m/s less the ramp at the lateral acceleration (less the PID's lag)
+    expected = 0.2 * 3.0 - 0.2 ** 2 / (2 * lim.lat_accel)
+    x, y, theta = world.true_pose(0)
+    assert expected - 0.02 < y < expected + 1e-3, (y, expected)
+    assert abs(x) < 2e-3 and abs(theta) < 2e-3
+    v, lateral, w = world.body_velocity(0)
+    assert lateral == pytest.approx(0.2, rel=0.01) and abs(v) < 2e-3 and abs(w) < 1e-2
+    odo = world.robots[0].odometry
+    assert math.hypot(odo.x - x, odo.y - y) < 1e-6 and abs(odo.theta - theta) < 1e-6
+
+
+def test_translation_lateral_and_rotation_act_together(holonomic):
+    world = holonomic
+    fw = world.robots[0].firmware
+    fw.set_velocity(0.2)
+    fw.set_lat_velocity(-0.1)
+    fw.set_rot_velocity(0.5)
+    run(world, 2.5)
+    assert world.body_velocity(0) == pytest.approx([0.2, -0.1, 0.5], rel=0.02, abs=2e-3)
+    assert fw.moving
+    fw.stop()
+    run(world, 1.5)
+    assert np.allclose(world.body_velocity(0), 0.0, atol=2e-3) and not fw.moving
+
+
+def test_latvel_is_held_to_its_limit(holonomic):
+    world = holonomic
+    fw = world.robots[0].firmware
+    fw.set_lat_velocity(5.0)
+    assert fw.lateral.target == fw.limits.max_lat_velocity < 5.0
+
+
+def test_a_differential_drive_ignores_latvel(world):
+    fw = world.robots[0].firmware
+    assert not fw.set_lat_velocity(0.3)
+    run(world, 1.0)
+    assert np.allclose(world.body_velocity(0), 0.0, atol=1e-9)
+    assert world.true_pose(0) == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)

@@ -243,7 +243,7 @@ def test_a_fast_robot_does_not_slip_through_a_wall_between_two_looks(tmp_path, w
     for _ in range(4000):
         fw.touch(world.time)
         world.step()
-        fastest = max(fastest, world.wheel_speeds(0)[0] * world.radius)
+        fastest = max(fastest, world.side_speeds(0)[0])
     assert fastest > 5.0                              # it did go fast
     assert world.true_pose(0)[0] + world.outline[:, 0].max() < wall_mm / 1000
     assert world.robots[0].collisions > 0

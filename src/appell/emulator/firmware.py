@@ -2,31 +2,39 @@
 
 Like the AmigoBot's controller board (and MobileSim), the firmware keeps two
 independent motion channels: translation (VEL, MOVE) and rotation (RVEL, ROTATE,
-HEAD, DHEAD, DCHEAD).  A command sets its own channel and leaves the other as it
+HEAD, DHEAD, DCHEAD); a holonomic base's (a Seekur's) has a third, the lateral
+speed (LATVEL, LATACCEL), which a differential drive's ignores.  A command sets its own channel and leaves the other as it
 is, so ARIA, which re-sends a translational and a rotational command together,
 gets both.  Each channel either holds a velocity target or drives to a position
 goal (a distance for MOVE, a heading for HEAD), and its profiled set point moves
 towards the target through a trapezoid bounded by the acceleration limits (SETA,
 SETRA) and the velocity limits (SETV, SETRV).  VEL2 drives the two wheels
-directly and takes both channels; STOP and ESTOP end both.  A PID per wheel
+directly and takes both channels (a differential drive's only); STOP and ESTOP end
+them all.  The channels' set points give the driven wheels' rates through the
+drive's matrix (:mod:`appell.emulator.drive`), and a PID per driven wheel
 turns the wheel-speed error into a motor torque, saturated at the motor limit;
 the appell model (the plant) does the rest.  Encoders and odometry come from the
 wheel angles.  A watchdog stops the robot 2 s after the last command; ESTOP
 stops it at once.  Units are SI inside; the codec converts at the edge.
 
-Wheel 1 is the right wheel and wheel 2 the left one (AmigoBot's robot file).
+The wheels are the model's inputs, in order; for AmigoBot wheel 1 is the right wheel
+and wheel 2 the left one.  ``wheel_setpoints`` are the (right, left) wheel speeds of
+the differential drive that moves as the set points do (a holonomic base's: what the
+SIP reports as its LVEL and RVEL).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
 
+from .drive import Drive
+
 WATCHDOG = 2.0          # s without a command -> stop
 #: Near a position goal the speed is at most GOAL_GAIN x the distance to it (1/s): the
 #: braking curve sqrt(2 a d) alone would chatter about the goal.
 GOAL_GAIN = 4.0
 #: A position goal closer than this is reached (m for MOVE, rad for the headings).
-GOAL_TOLERANCE = {"translation": 1e-4, "rotation": 1e-4}
+GOAL_TOLERANCE = {"translation": 1e-4, "rotation": 1e-4, "lateral": 1e-4}
 
 
 @dataclass
@@ -41,6 +49,9 @@ class Limits:
     rot_decel: float                      # rad/s^2 (SETRA -)
     top_velocity: float                   # hard limits: SETV/SETRV cannot exceed them
     top_rot_velocity: float
+    max_lat_velocity: float = 0.0         # m/s   (LATVEL's limit; holonomic bases)
+    lat_accel: float = 0.0                # m/s^2 (LATACCEL +)
+    lat_decel: float = 0.0                # m/s^2 (LATACCEL -)
 
 
 @dataclass
@@ -121,9 +132,8 @@ def _towards(remaining: float, top: float, decel: float, tolerance: float) -> fl
 
 @dataclass
 class Firmware:
-    """One robot's controller board.  ``radius`` and ``half_track`` in m."""
-    radius: float
-    half_track: float
+    """One robot's controller board: its drive, motor torque limit (N m) and profiles."""
+    drive: Drive
     torque_limit: float
     limits: Limits
     gains: tuple[float, float, float] = (0.3, 3.0, 0.0)   # N m/(rad/s), N m/rad, N m s^2/rad
@@ -136,13 +146,16 @@ class Firmware:
     heading: float = 0.0            # rad, odometric, continuous
     last_command: float = 0.0
     watchdog_tripped: bool = False
-    stall: list = field(default_factory=lambda: [False, False])   # (right, left)
-    _stall_time: list = field(default_factory=lambda: [0.0, 0.0])
 
     def __post_init__(self):
         kp, ki, kd = self.gains
-        self.pids = [PID(kp, ki, kd, self.torque_limit), PID(kp, ki, kd, self.torque_limit)]
+        k = len(self.drive.wheel_coordinates)
+        self.pids = [PID(kp, ki, kd, self.torque_limit) for _ in range(k)]
+        self.stall = [False] * k                # each driven wheel's
+        self._stall_time = [0.0] * k
+        self.rates = [0.0] * k                  # the driven wheels' rate set points, rad/s
         self.translation, self.rotation = Channel("translation"), Channel("rotation")
+        self.lateral = Channel("lateral")
         self._heading_goal: float | None = None      # DCHEAD adds to the last HEAD set point
 
     @property
@@ -165,6 +178,15 @@ class Firmware:
         """VEL: translational velocity target; the rotation channel is untouched."""
         self._channels()
         self.translation.set_velocity(_clip(v, self.limits.max_velocity))
+
+    def set_lat_velocity(self, v: float) -> bool:
+        """LATVEL: lateral velocity target (m/s, to the left); False (and nothing done) if
+        the robot cannot strafe."""
+        if not self.drive.holonomic:
+            return False
+        self._channels()
+        self.lateral.set_velocity(_clip(v, self.limits.max_lat_velocity))
+        return True
 
     def set_rot_velocity(self, w: float) -> None:
         """RVEL / ROTATE: rotational velocity target; the translation channel is untouched."""
@@ -211,16 +233,17 @@ class Firmware:
         if self.wheels:
             self.wheels = False
             right, left = self.wheel_setpoints
-            v, w = (right + left) / 2, (right - left) / (2 * self.half_track)
+            v, w = (right + left) / 2, (right - left) / (2 * self.drive.half_track)
             self.translation.value, self.rotation.value = v, w
             self.translation.set_velocity(v)
             self.rotation.set_velocity(w)
 
     def stop(self) -> None:
-        """STOP: both channels decelerate to rest with the profile's limits."""
+        """STOP: every channel decelerates to rest with the profile's limits."""
         self._channels()
         self.translation.stop()
         self.rotation.stop()
+        self.lateral.stop()
         self._heading_goal = None
 
     def emergency_stop(self) -> None:
@@ -234,8 +257,9 @@ class Firmware:
         self._zero()
 
     def _zero(self) -> None:
-        self.translation.value = self.rotation.value = 0.0
+        self.translation.value = self.rotation.value = self.lateral.value = 0.0
         self.wheel_setpoints = [0.0, 0.0]
+        self.rates = [0.0] * len(self.pids)
 
     def enable(self, on: bool) -> None:
         self.motors_enabled = bool(on)
@@ -260,14 +284,13 @@ class Firmware:
 
     # -- the firmware loop -----------------------------------------------------------
     def step(self, now: float, dt: float, wheel_speeds, heading: float | None = None
-             ) -> tuple[float, float]:
-        """Advance the profiles by dt and return the motor torques (right, left), N m.
+             ) -> list[float]:
+        """Advance the profiles by dt and return the motor torques (N m, the inputs' order).
 
-        ``wheel_speeds``: measured (right, left) wheel angular speeds, rad/s;
+        ``wheel_speeds``: the driven wheels' measured angular speeds, rad/s;
         ``heading``: the odometric heading (rad), which HEAD turns to.
         """
-        right, left = wheel_speeds
-        self.travelled += self.radius * (right + left) / 2 * dt
+        self.travelled += float(self.drive.body_velocity(wheel_speeds)[0]) * dt
         if heading is not None:
             self.heading = heading
         if now - self.last_command > WATCHDOG and not self.watchdog_tripped:
@@ -276,35 +299,40 @@ class Firmware:
         if not self.motors_enabled:
             # motors off: the profiles wait at rest, so ENABLE 1 starts from standstill
             self._zero()
-            return 0.0, 0.0
+            return [0.0] * len(self.pids)
         lim = self.limits
         if self.wheels:
             for j, target in enumerate((self.wheel_targets[1], self.wheel_targets[0])):
                 self.wheel_setpoints[j] = ramp(self.wheel_setpoints[j], target, lim.accel,
                                                lim.decel, dt)
+            right, left = self.wheel_setpoints
+            v, w = (right + left) / 2, (right - left) / (2 * self.drive.half_track)
         else:
-            self.translation.step(dt, self.travelled, lim.max_velocity, lim.accel, lim.decel)
-            self.rotation.step(dt, self.heading, lim.max_rot_velocity, lim.rot_accel,
-                               lim.rot_decel)
+            v = self.translation.step(dt, self.travelled, lim.max_velocity, lim.accel,
+                                      lim.decel)
+            w = self.rotation.step(dt, self.heading, lim.max_rot_velocity, lim.rot_accel,
+                                   lim.rot_decel)
             self.wheel_setpoints = self._channel_setpoints()
+        lateral = self.lateral.step(dt, 0.0, lim.max_lat_velocity, lim.lat_accel,
+                                    lim.lat_decel)
+        self.rates = self.drive.wheel_rates((v, lateral, w))
         torques = []
-        for j in range(2):
-            error = self.wheel_setpoints[j] / self.radius - wheel_speeds[j]
+        for j in range(len(self.pids)):
+            error = self.rates[j] - wheel_speeds[j]
             tau, saturated = self.pids[j](error, dt)
             # stalled: pushing at the limit while the wheel hardly turns, for 0.2 s
             stuck = saturated and abs(wheel_speeds[j]) < 0.5
             self._stall_time[j] = self._stall_time[j] + dt if stuck else 0.0
             self.stall[j] = self._stall_time[j] > 0.2
             torques.append(tau)
-        return torques[0], torques[1]
+        return torques
 
     def _channel_setpoints(self) -> list:
-        v, w = self.translation.value, self.rotation.value
-        return [v + w * self.half_track, v - w * self.half_track]
+        return list(self.drive.sides(self.translation.value, self.rotation.value))
 
     @property
     def moving(self) -> bool:
-        return abs(self.v) > 1e-4 or abs(self.w) > 1e-4 or any(
+        return abs(self.v) > 1e-4 or abs(self.w) > 1e-4 or abs(self.lateral.value) > 1e-4 or any(
             abs(s) > 1e-4 for s in self.wheel_setpoints)
 
 
@@ -318,24 +346,25 @@ def _wrap(a: float) -> float:
 
 @dataclass
 class Odometry:
-    """Dead reckoning from the wheel encoders, as the robot reports it (x, y, theta)."""
-    radius: float
-    half_track: float
+    """Dead reckoning from the wheel encoders, as the robot reports it (x, y, theta): the
+    chassis's displacement J+ (the wheel angles' change), integrated at its mid heading."""
+    drive: Drive
     x: float = 0.0
     y: float = 0.0
     theta: float = 0.0
-    last: tuple[float, float] | None = None   # (right, left) wheel angles
+    last: list | None = None              # the driven wheels' angles at the last update
 
-    def update(self, right: float, left: float) -> None:
+    def update(self, angles) -> None:
+        angles = [float(a) for a in angles]
         if self.last is not None:
-            dr, dl = right - self.last[0], left - self.last[1]
-            ds = self.radius * (dr + dl) / 2
-            dth = self.radius * (dr - dl) / (2 * self.half_track)
+            ds, dl, dth = self.drive.body_velocity(
+                [a - b for a, b in zip(angles, self.last)])
             mid = self.theta + dth / 2
-            self.x += ds * math.cos(mid)
-            self.y += ds * math.sin(mid)
+            c, s = math.cos(mid), math.sin(mid)
+            self.x += ds * c - dl * s
+            self.y += ds * s + dl * c
             self.theta += dth
-        self.last = (right, left)
+        self.last = angles
 
     def reset(self, x: float = 0.0, y: float = 0.0, theta: float = 0.0) -> None:
         self.x, self.y, self.theta = x, y, theta

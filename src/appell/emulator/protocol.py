@@ -79,6 +79,8 @@ class Command(enum.IntEnum):
     LASER_START = 36
     LASER_END = 37
     LASER_INCREMENT = 38
+    LATVEL = 110             # a lateral-capable robot's (Seekur's): mm/s, to the left
+    LATACCEL = 113           # + lateral acceleration, - deceleration, mm/s^2
     SIM_SET_POSE = 224
     SIM_RESET = 225
     SIM_CTRL = 236

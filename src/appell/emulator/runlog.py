@@ -84,8 +84,9 @@ class RunLog:
             i = robot.index
             fw, odo = robot.firmware, robot.odometry
             sonar = tuple(robot.sonar.latest) if robot.sonar is not None else ()
-            self.rows[i].append((w.time, *fw.wheel_setpoints, w.x[i].copy(), w.tau[i].copy(),
-                                 (odo.x, odo.y, odo.theta), sonar))
+            self.rows[i].append((w.time, tuple(fw.wheel_setpoints), w.side_speeds(i),
+                                 w.x[i].copy(), w.tau[i].copy(), (odo.x, odo.y, odo.theta),
+                                 sonar))
         if len(self.rows[0]) >= self.block:
             self.flush()
 
@@ -107,15 +108,13 @@ class RunLog:
             motion = SimulationResult(t, X[:, :n], X[:, n:], tau, cm.coordinate_names,
                                       cm.speed_names, cm.input_names)
             forces = contact_forces(w.model, cm, motion)
-            r = w.radius
-            for k, row in enumerate(rows):
-                x = row[3]
+            for k, (t_k, commanded, measured, x, torques, odometry, latest) in enumerate(rows):
                 friction = [v for j in range(len(self.wheels))
                             for v in (forces.longitudinal[k, j], forces.lateral[k, j])]
-                sonar = [v if math.isfinite(v) else self.sonar_none for v in row[6]]
-                values = [row[1], row[2], x[n] * r, x[n + 1] * r, *row[4], *x[w.pose],
-                          *row[5], *friction, *forces.normal[k], *sonar]
-                self.out.writerow([f"{row[0]:.3f}", i, *map(number, values)])
+                sonar = [v if math.isfinite(v) else self.sonar_none for v in latest]
+                values = [*commanded, *measured, *torques, *x[w.pose], *odometry, *friction,
+                          *forces.normal[k], *sonar]
+                self.out.writerow([f"{t_k:.3f}", i, *map(number, values)])
         self.file.flush()
 
     def close(self) -> None:

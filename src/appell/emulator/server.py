@@ -243,6 +243,8 @@ class Emulator:
             w.set_pose(i, values[0] / 1000, values[1] / 1000, values[2] * DEG)
         elif cid == C.SETO:
             w.robots[i].odometry.reset()
+        elif cid == C.VEL2 and w.drive.holonomic:
+            return self._ignore(conn, pkt, "VEL2 drives a differential drive's two wheels")
         elif cid == C.VEL2:
             pair = P.vel2_argument(pkt.data)
             if pair is None:
@@ -268,6 +270,13 @@ class Emulator:
             sonar.enable(arg != 0, w.time)
         elif cid == C.VEL:
             fw.set_velocity(arg / 1000)
+        elif cid == C.LATVEL:
+            if not fw.set_lat_velocity(arg / 1000):
+                return self._ignore(conn, pkt, "this robot cannot move sideways")
+        elif cid == C.LATACCEL:
+            if not w.drive.holonomic:
+                return self._ignore(conn, pkt, "this robot cannot move sideways")
+            fw.set_limits(**{"lat_accel" if arg > 0 else "lat_decel": arg / 1000})
         elif cid in (C.RVEL, C.ROTATE):
             fw.set_rot_velocity(arg * DEG)
         elif cid == C.SETV:
@@ -322,7 +331,16 @@ class Emulator:
                 "RotVelMax": round(lim.max_rot_velocity / DEG),
                 "TransVelMax": round(lim.max_velocity * 1000),
                 "RotAccel": round(lim.rot_accel / DEG), "RotDecel": round(lim.rot_decel / DEG),
-                "TransAccel": round(lim.accel * 1000), "TransDecel": round(lim.decel * 1000)}
+                "TransAccel": round(lim.accel * 1000), "TransDecel": round(lim.decel * 1000),
+                **(self._lateral_config(lim) if self.world.drive.holonomic else {})}
+
+    def _lateral_config(self, lim) -> dict:
+        """A holonomic base's lateral figures (ARIA reads them when its parameter file says
+        HasLatVel); mm/s and mm/s^2."""
+        return {"LatVelTop": round(self.world.emulator.top_lateral_speed * 1000),
+                "LatAccTop": round(max(lim.lat_accel, lim.lat_decel) * 1000),
+                "LatVelMax": round(lim.max_lat_velocity * 1000),
+                "LatAccel": round(lim.lat_accel * 1000), "LatDecel": round(lim.lat_decel * 1000)}
 
     # -- the clocks -------------------------------------------------------------------
     async def _physics(self) -> None:
@@ -400,14 +418,15 @@ class Emulator:
         w = self.world
         robot = w.robots[i]
         fw, odo = robot.firmware, robot.odometry
-        right, left = w.wheel_speeds(i)
-        r = w.radius
+        v, lateral, rotation = (float(c) for c in w.body_velocity(i))
+        right, left = w.drive.sides(v, rotation)
+        stall_right, stall_left = w.drive.side_stall(fw.stall)
         sonar = robot.sonar
         return P.SipState(
-            x=odo.x, y=odo.y, theta=odo.theta, left=left * r, right=right * r,
-            battery=13.0, stall_left=fw.stall[1], stall_right=fw.stall[0],
+            x=odo.x, y=odo.y, theta=odo.theta, left=left, right=right,
+            battery=13.0, stall_left=stall_left, stall_right=stall_right,
             motors_enabled=fw.motors_enabled, estop=fw.estop, moving=fw.moving,
-            rotvel=r * (right - left) / (2 * w.half_track),
+            rotvel=rotation, lateral_velocity=lateral,
             sonar_on=sonar is not None and sonar.enabled,
             sonar=tuple(sonar.take()) if sonar is not None else ())
 
@@ -417,7 +436,8 @@ _LASER_COMMANDS = {P.Command.LASER_ENABLE, P.Command.LASER_START, P.Command.LASE
 _INT_COMMANDS = _LASER_COMMANDS | {
     P.Command.SIM_STAT, P.Command.ENABLE, P.Command.VEL, P.Command.RVEL, P.Command.ROTATE,
     P.Command.SETV, P.Command.SETRV, P.Command.SETA, P.Command.SETRA, P.Command.MOVE,
-    P.Command.HEAD, P.Command.DHEAD, P.Command.DCHEAD, P.Command.SONAR}
+    P.Command.HEAD, P.Command.DHEAD, P.Command.DCHEAD, P.Command.SONAR, P.Command.LATVEL,
+    P.Command.LATACCEL}
 
 
 async def serve(robot="amigobot", count=1, host="127.0.0.1", port=8101, log_path=None,
@@ -432,9 +452,9 @@ async def serve(robot="amigobot", count=1, host="127.0.0.1", port=8101, log_path
     emu = Emulator(robot, count, host, port, log_path, log_every=log_every,
                    world_map=world_map, seed=seed, view=view, wheel_slip=wheel_slip)
     await emu.start()
-    if ready is not None:
-        ready(emu)
     try:
+        if ready is not None:
+            ready(emu)
         if duration is None:
             await asyncio.Event().wait()
         else:

@@ -72,12 +72,12 @@ def frame(emulator, friction_use) -> dict:
         i = robot.index
         x, y, theta = w.true_pose(i)
         odo, fw = robot.odometry, robot.firmware
-        right, left = w.wheel_speeds(i)
+        right, left = w.side_speeds(i)
         sonar = robot.sonar
         entry = {
             "pose": [_r(x), _r(y), _r(theta)],
             "odometry": [_r(odo.x), _r(odo.y), _r(odo.theta)],
-            "wheel_speeds": [_r(right * w.radius), _r(left * w.radius)],
+            "wheel_speeds": [_r(right), _r(left)],
             "setpoints": [_r(s) for s in fw.wheel_setpoints],
             "torques": [_r(t) for t in w.tau[i]],
             "stall": [bool(s) for s in fw.stall],

@@ -32,6 +32,7 @@ import numpy as np
 from ..errors import AppellError
 from ..robots.aria import emulator_of, outline_of
 from . import geometry as G
+from .drive import drive_of
 from .firmware import Firmware, Limits, Odometry
 from .laser import Laser
 from .maps import empty_map
@@ -79,12 +80,13 @@ class World:
         if cm.parameters.get("sign_smoothing_speed", 0.0) != 0.0:   # the exact law, always
             cm = cm.with_parameters(sign_smoothing_speed=0.0)
         names = cm.coordinate_names
-        if len(cm.pose_names) != 3 or cm.m != 2 or cm.k != 2:
-            raise AppellError(f"{spec.name}: the emulator drives differential-drive robots "
-                              "(a planar pose, two driven wheels)")
+        self.drive = drive_of(spec, cm)
         self.pose = [names.index(n) for n in cm.pose_names]
-        self.wheels = [names.index(s[:-4]) for s in cm.speed_names]    # (right, left)
-        self.radius, self.half_track = self._geometry(spec)
+        self.wheels = list(self.drive.wheel_coordinates)        # the driven wheels' angles
+        rates = [names[c] + "_dot" for c in self.wheels]
+        # a differential drive's speeds are its wheels' rates: read them off the state
+        self._rates_in_u = ([cm.speed_names.index(r) for r in rates]
+                            if set(rates) <= set(cm.speed_names) else None)
         torque = spec.limits.get("max_wheel_torque", 0.3)
         n = cm.n + cm.m
         self.x = np.zeros((count, n))
@@ -110,9 +112,8 @@ class World:
         #: the robots whose sensors run (the server: those with an open connection); all if None
         self.sensing: set[int] | None = None
         sonar, laser = self.emulator.sonar, self.emulator.laser
-        self.robots = [RobotState(i, Firmware(self.radius, self.half_track, torque,
-                                              self._limits()),
-                                  Odometry(self.radius, self.half_track, last=(0.0, 0.0)),
+        self.robots = [RobotState(i, Firmware(self.drive, torque, self._limits()),
+                                  Odometry(self.drive, last=[0.0] * len(self.wheels)),
                                   SonarRing(sonar, seed=seed * 1000 + i,
                                             phase=sonar.cycle * i / count) if sonar else None,
                                   Laser(laser, seed=seed * 1000 + 500 + i) if laser else None)
@@ -154,16 +155,13 @@ class World:
         return Limits(max_velocity=e.max_speed, max_rot_velocity=e.max_turn_rate,
                       accel=e.acceleration, decel=e.deceleration, rot_accel=e.turn_acceleration,
                       rot_decel=e.turn_deceleration, top_velocity=e.top_speed,
-                      top_rot_velocity=e.top_turn_rate)
+                      top_rot_velocity=e.top_turn_rate, max_lat_velocity=e.max_lateral_speed,
+                      lat_accel=e.lateral_acceleration, lat_decel=e.lateral_deceleration)
 
-    @staticmethod
-    def _geometry(spec) -> tuple[float, float]:
-        """Wheel radius and half-track from the two driven wheels' positions."""
-        driven = [w for w in spec.wheels if w.driven]
-        values = spec.values()
-        r = float(driven[0].radius.xreplace(values))
-        ys = [float(w.position[1].xreplace(values)) for w in driven]
-        return r, abs(ys[0] - ys[1]) / 2
+    @property
+    def half_track(self) -> float:
+        """m: the SIP's wheel speeds are v +- w half_track (a differential drive's own)."""
+        return self.drive.half_track
 
     @property
     def compiled(self):
@@ -195,9 +193,22 @@ class World:
         return self.compiled.with_parameters(**dict(zip(self.compiled.parameter_names,
                                                        self.params[i])))
 
-    def wheel_speeds(self, i: int) -> tuple[float, float]:
+    def wheel_speeds(self, i: int) -> list[float]:
+        """Robot i's driven wheels' rates now (rad/s, the inputs' order)."""
         n = self.compiled.n
-        return float(self.x[i, n]), float(self.x[i, n + 1])
+        if self._rates_in_u is not None:
+            return self.x[i, n:][self._rates_in_u].tolist()
+        return self.compiled.qdot(self.x[i, :n], self.x[i, n:])[self.wheels].tolist()
+
+    def body_velocity(self, i: int) -> list[float]:
+        """Robot i's (v, v_lat, w) from its wheels' rates (what its encoders measure)."""
+        return self.drive.body_velocity(self.wheel_speeds(i))
+
+    def side_speeds(self, i: int) -> tuple[float, float]:
+        """(right, left) wheel speeds (m/s) of the differential drive moving as robot i does:
+        a differential drive's own, what the SIP reports as RVEL and LVEL."""
+        v, _, w = self.body_velocity(i)
+        return self.drive.sides(float(v), float(w))
 
     def step(self, dt: float = PHYSICS_DT) -> None:
         """One firmware tick for every robot, one RK4 step of the model, collisions undone,
@@ -219,8 +230,7 @@ class World:
             self.robots[i].collisions += 1
             self._edges_at = None                   # it is back where it was
         for r in self.robots:
-            right, left = self.x[r.index, self.wheels]
-            r.odometry.update(float(right), float(left))
+            r.odometry.update(self.x[r.index, self.wheels].tolist())
             if (r.sonar is not None and r.sonar.enabled and r.sonar.next_time <= self.time
                     and (self.sensing is None or r.index in self.sensing)):
                 r.sonar.update(self.time, self.true_pose(r.index),
@@ -374,7 +384,7 @@ class World:
         self.status[i] = 0
         robot = self.robots[i]
         robot.odometry.reset(x, y, theta)
-        robot.odometry.last = (0.0, 0.0)          # the wheel angles were just zeroed
+        robot.odometry.last = [0.0] * len(self.wheels)     # the wheel angles were just zeroed
         robot.firmware.halt()
         robot.firmware.heading = theta
         self._nearby_until[i] = self._pairs_until = -1.0      # it jumped: look again
@@ -383,11 +393,9 @@ class World:
         """A client opened the connection: the firmware's defaults and odometry (0, 0, 0),
         as MobileSim starts every connection; the robot stays where it is."""
         robot = self.robots[i]
-        robot.firmware = Firmware(self.radius, self.half_track, robot.firmware.torque_limit,
-                                  self._limits())
+        robot.firmware = Firmware(self.drive, robot.firmware.torque_limit, self._limits())
         robot.firmware.last_command = self.time
-        right, left = self.x[i, self.wheels]
-        robot.odometry = Odometry(self.radius, self.half_track, last=(float(right), float(left)))
+        robot.odometry = Odometry(self.drive, last=self.x[i, self.wheels].tolist())
 
     def reset(self, i: int) -> None:
         """SIM_RESET: back to the start pose, firmware defaults, odometry (0, 0, 0)."""

@@ -33,7 +33,14 @@ MOTION = {
     "turn_deceleration": "RotDecel: rotational deceleration, rad/s^2",
     "top_speed": "TransVelTop: the hard translational limit, m/s",
     "top_turn_rate": "RotVelTop: the hard rotational limit, rad/s",
+    "max_lateral_speed": "LatVelMax: lateral velocity limit at connection, m/s (holonomic)",
+    "lateral_acceleration": "LatAccel: lateral acceleration, m/s^2 (holonomic)",
+    "lateral_deceleration": "LatDecel: lateral deceleration, m/s^2 (holonomic)",
+    "top_lateral_speed": "LatVelTop: the hard lateral limit, m/s (holonomic)",
 }
+#: each translational figure's lateral twin, which takes its value unless the file sets it
+LATERAL = {"max_speed": "max_lateral_speed", "acceleration": "lateral_acceleration",
+           "deceleration": "lateral_deceleration", "top_speed": "top_lateral_speed"}
 
 
 #: The sonar models: MobileSim's (the nearest obstacle along each transducer's axis) and
@@ -86,6 +93,10 @@ class EmulatorSpec:
     turn_deceleration: float
     top_speed: float
     top_turn_rate: float
+    max_lateral_speed: float
+    lateral_acceleration: float
+    lateral_deceleration: float
+    top_lateral_speed: float
     outline: tuple[tuple[float, float], ...] = ()    # polygon in the robot's frame, m
     sonar: SonarSpec | None = None
     laser: LaserSpec | None = None
@@ -93,12 +104,14 @@ class EmulatorSpec:
 
 def default_motion(limits: dict) -> dict[str, float]:
     """MobileSim's AmigoBot profile (0.75 m/s, 0.3 / 0.75 m/s^2, 300 deg/s,
-    0.87 / 2.5 rad/s^2), within the robot file's [limits]."""
+    0.87 / 2.5 rad/s^2), within the robot file's [limits]; a holonomic base strafes with
+    the translational figures."""
     top_speed = limits.get("max_speed", 1.0)
     top_turn = limits.get("max_turn_rate", math.radians(300))
-    return {"max_speed": min(0.75, top_speed), "acceleration": 0.3, "deceleration": 0.75,
-            "max_turn_rate": min(math.radians(300), top_turn), "turn_acceleration": 0.87,
-            "turn_deceleration": 2.5, "top_speed": top_speed, "top_turn_rate": top_turn}
+    motion = {"max_speed": min(0.75, top_speed), "acceleration": 0.3, "deceleration": 0.75,
+              "max_turn_rate": min(math.radians(300), top_turn), "turn_acceleration": 0.87,
+              "turn_deceleration": 2.5, "top_speed": top_speed, "top_turn_rate": top_turn}
+    return motion | {lateral: motion[key] for key, lateral in LATERAL.items()}
 
 
 def emulator_of(spec) -> EmulatorSpec:
@@ -130,6 +143,45 @@ def outline_of(spec) -> tuple[tuple[float, float], ...]:
     return ((x1, y1), (x0, y1), (x0, y0), (x1, y0))
 
 
+def parameter_file(spec, half_track: float, lateral: bool) -> str:
+    """The ARIA parameter file (``params/<subtype>.p``) of the robot as the emulator serves it.
+
+    ARIA connects only to a robot whose subtype it has parameters for, and sends LATVEL
+    only to one whose file says ``HasLatVel true``; a robot of a new kind needs this file in
+    ARIA's ``params`` directory.  It gives the outline's size, the top speeds, the
+    conversion factors the emulator's SIPs use (amigo-sh's: every one 1 but the angle's;
+    DiffConvFactor from ``half_track``, m), the lateral velocity and the sonar ring.
+    Only validated words (type, subtype) and numbers go into it.
+    """
+    e = emulator_of(spec)
+    outline = outline_of(spec)
+    xs, ys = [p[0] for p in outline], [p[1] for p in outline]
+
+    def mm(v: float) -> str:
+        return f"{v * 1000:.1f}"
+
+    lines = ["; ARIA robot parameters for appell's emulated " + e.subtype,
+             "ConfigVersion 2.0", "Section General settings", f"Class {e.type}",
+             f"Subclass {e.subtype}",
+             f"RobotRadius {mm(max(math.hypot(x, y) for x, y in outline))}",
+             f"RobotWidth {mm(max(ys) - min(ys))}", f"RobotLength {mm(max(xs) - min(xs))}",
+             f"RobotLengthFront {mm(max(xs))}", f"RobotLengthRear {mm(-min(xs))}",
+             "Holonomic true", f"MaxRVelocity {math.degrees(e.top_turn_rate):.1f}",
+             f"MaxVelocity {mm(e.top_speed)}",
+             f"MaxLatVelocity {mm(e.top_lateral_speed if lateral else 0.0)}",
+             "HasMoveCommand true", "Section Conversion factors",
+             f"AngleConvFactor {2 * math.pi / 4096:.8f}", "DistConvFactor 1.0",
+             "VelConvFactor 1.0", "RangeConvFactor 1.0",
+             f"DiffConvFactor {1 / (half_track * 1000):.8f}", "Vel2Divisor 20",
+             "Section Movement control parameters",
+             f"HasLatVel {'true' if lateral else 'false'}", "Section Sonar parameters"]
+    units = e.sonar.units if e.sonar is not None else ()
+    lines.append(f"SonarNum {len(units)}")
+    lines += [f"SonarUnit {i} {round(x * 1000)} {round(y * 1000)} {round(math.degrees(h))}"
+              for i, (x, y, h) in enumerate(units)]
+    return "\n".join(lines) + "\n"
+
+
 def parse_emulator(rd, raw: Any, name: str, limits: dict) -> EmulatorSpec:
     """The [emulator] table of a robot file (``rd``: the file's reader, for messages)."""
     if raw is None:
@@ -150,7 +202,11 @@ def parse_emulator(rd, raw: Any, name: str, limits: dict) -> EmulatorSpec:
         if key in raw:
             motion[key] = rd.positive(rd.expr(raw[key], f"emulator.{key}"), f"emulator.{key}",
                                       key.replace("_", " "))
-    for limit, top in (("max_speed", "top_speed"), ("max_turn_rate", "top_turn_rate")):
+    for key, lateral in LATERAL.items():
+        if key in raw and lateral not in raw:       # strafing as it drives, unless told
+            motion[lateral] = motion[key]
+    for limit, top in (("max_speed", "top_speed"), ("max_turn_rate", "top_turn_rate"),
+                       ("max_lateral_speed", "top_lateral_speed")):
         if motion[limit] > motion[top]:
             rd.fail(f"emulator.{limit}", f"{motion[limit]:g} is above {top} "
                     f"{motion[top]:g}, which the firmware cannot exceed")
