@@ -55,5 +55,5 @@ def test_a_kiwi_robot_has_the_textbook_inverse_kinematics():
 @pytest.mark.parametrize("name", ["car", "tricycle"])
 def test_a_steered_robot_is_refused_with_the_reason(name):
     spec = appell.load_robot(name)
-    with pytest.raises(AppellError, match="tauS.*steering torque"):
+    with pytest.raises(AppellError, match="'tauS' is wheel .*'s steering torque"):
         drive_of(spec, compile_model(appell.derive(spec)))

@@ -45,3 +45,43 @@ def test_without_the_table_a_robot_announces_its_own_name(tmp_path):
 def test_a_wrong_emulator_table_names_the_key(tmp_path, old, new, key, reason):
     assert old in section(AMIGOBOT, "[emulator]")
     expect_error(write(tmp_path, replace(AMIGOBOT, old, new)), key, reason)
+
+
+def _parameters(text: str) -> dict[str, list[str]]:
+    """An ARIA parameter file's entries: name -> the words after it (SonarUnit: a list)."""
+    out: dict = {}
+    for line in text.splitlines():
+        words = line.split(";")[0].split()
+        if words and words[0] != "Section":
+            if words[0] == "SonarUnit":
+                out.setdefault("SonarUnit", []).append([float(w) for w in words[1:]])
+            else:
+                out[words[0]] = words[1:]
+    return out
+
+
+def test_the_aria_parameter_file_has_amigo_sh_factors_and_sonar():
+    """AmigoBot's file against ARIA's amigo-sh figures (the protocol notes)."""
+    from appell.robots.aria import parameter_file
+    p = _parameters(parameter_file(appell.load_robot("amigobot"), 1 / 11.0, lateral=False))
+    assert p["Subclass"] == ["amigo-sh"] and p["HasLatVel"] == ["false"]
+    assert float(p["DiffConvFactor"][0]) == pytest.approx(0.011)
+    assert float(p["AngleConvFactor"][0]) == pytest.approx(0.001534, rel=1e-3)
+    assert [float(p[k][0]) for k in ("DistConvFactor", "VelConvFactor", "Vel2Divisor")] == [
+        1.0, 1.0, 20.0]
+    assert [u[1:] for u in p["SonarUnit"]] == [
+        [70, 100, 90], [125, 75, 41], [144, 30, 15], [144, -30, -15], [120, -75, -41],
+        [70, -100, -90], [-146, -58, -145], [-146, 58, 145]]
+    assert float(p["RobotWidth"][0]) == pytest.approx(279.0)
+    assert float(p["RobotLengthFront"][0]) + float(p["RobotLengthRear"][0]) == pytest.approx(
+        float(p["RobotLength"][0]))
+
+
+def test_a_holonomic_base_tells_aria_it_has_lateral_velocity():
+    from appell.robots.aria import parameter_file
+    spec = appell.load_robot("mecanum4")
+    p = _parameters(parameter_file(spec, 0.158, lateral=True))
+    assert p["HasLatVel"] == ["true"] and p["Subclass"] == ["mecanum4"]
+    assert float(p["MaxLatVelocity"][0]) == pytest.approx(emulator_of(spec).top_lateral_speed
+                                                          * 1000)
+    assert p["SonarNum"] == ["0"]

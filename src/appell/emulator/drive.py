@@ -77,13 +77,16 @@ def drive_of(spec, compiled, seed: int = 0) -> Drive:
         raise AppellError(f"{spec.name}: the emulator drives robots with a planar pose "
                           "(x, y, heading)")
     by_torque = {str(w.torque): w for w in spec.wheels if w.driven and w.torque is not None}
+    steering = {str(w.steering_torque): w.name for w in spec.wheels if w.steering_torque}
     wheels = []
     for name in compiled.input_names:
         wheel = by_torque.get(name)
         if wheel is None or str(wheel.angle) not in names:
-            raise AppellError(f"{spec.name}: the emulator's firmware drives wheels only; the "
-                              f"input {name!r} is no driven wheel's torque (a steering "
-                              "torque?)")
+            what = (f"wheel {steering[name]}'s steering torque" if name in steering
+                    else "no driven wheel's torque")
+            raise AppellError(f"{spec.name}: the emulator drives differential drives and "
+                              f"holonomic bases, whose inputs are wheel torques; the input "
+                              f"{name!r} is {what}")
         wheels.append(wheel)
     columns = [names.index(str(w.angle)) for w in wheels]
     pose = [names.index(n) for n in compiled.pose_names]
