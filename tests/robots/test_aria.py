@@ -73,6 +73,9 @@ def test_the_aria_parameter_file_has_amigo_sh_factors_and_sonar():
         [70, 100, 90], [125, 75, 41], [144, 30, 15], [144, -30, -15], [120, -75, -41],
         [70, -100, -90], [-146, -58, -145], [-146, 58, 145]]
     assert float(p["RobotWidth"][0]) == pytest.approx(279.0)
+    # ARIA's integer parameters: a decimal point makes it reject the whole file
+    for key in ("MaxVelocity", "MaxRVelocity", "MaxLatVelocity", "SonarNum"):
+        assert p[key][0].lstrip("-").isdigit(), (key, p[key])
     assert float(p["RobotLengthFront"][0]) + float(p["RobotLengthRear"][0]) == pytest.approx(
         float(p["RobotLength"][0]))
 

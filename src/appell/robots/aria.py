@@ -166,9 +166,10 @@ def parameter_file(spec, half_track: float, lateral: bool) -> str:
              f"RobotRadius {mm(max(math.hypot(x, y) for x, y in outline))}",
              f"RobotWidth {mm(max(ys) - min(ys))}", f"RobotLength {mm(max(xs) - min(xs))}",
              f"RobotLengthFront {mm(max(xs))}", f"RobotLengthRear {mm(-min(xs))}",
-             "Holonomic true", f"MaxRVelocity {math.degrees(e.top_turn_rate):.1f}",
-             f"MaxVelocity {mm(e.top_speed)}",
-             f"MaxLatVelocity {mm(e.top_lateral_speed if lateral else 0.0)}",
+             # ARIA reads the top speeds as whole numbers (and rejects the file otherwise)
+             "Holonomic true", f"MaxRVelocity {round(math.degrees(e.top_turn_rate))}",
+             f"MaxVelocity {round(e.top_speed * 1000)}",
+             f"MaxLatVelocity {round(e.top_lateral_speed * 1000) if lateral else 0}",
              "HasMoveCommand true", "Section Conversion factors",
              f"AngleConvFactor {2 * math.pi / 4096:.8f}", "DistConvFactor 1.0",
              "VelConvFactor 1.0", "RangeConvFactor 1.0",
