@@ -146,19 +146,29 @@ def canonical_coriolis(C: sp.Matrix, u) -> sp.Matrix:
     m = len(u)
     if m < 3:                  # no totally antisymmetric tensor in two dimensions
         return tidy(C)
-    A = [[[sp.diff(canonical(C[i, j]), u[k]) for k in range(m)] for j in range(m)] for i in range(m)]
-    perms = [((0, 1, 2), 1), ((1, 2, 0), 1), ((2, 0, 1), 1),
-             ((1, 0, 2), -1), ((0, 2, 1), -1), ((2, 1, 0), -1)]
-    out = sp.zeros(m, m)
+    A = [[[sp.diff(canonical(C[i, j]), u[k]) for k in range(m)] for j in range(m)]
+         for i in range(m)]
+    return tidy(sp.Matrix(six_times_without_antisymmetric(A, u)) / 6)
+
+
+_PERMUTATIONS = (((0, 1, 2), 1), ((1, 2, 0), 1), ((2, 0, 1), 1),
+                 ((1, 0, 2), -1), ((0, 2, 1), -1), ((2, 1, 0), -1))
+
+
+def six_times_without_antisymmetric(A, u) -> list[list]:
+    """6 C_ij = 6 sum_k (A_ijk - alt(A)_ijk) u_k, alt the totally antisymmetric part; the
+    entries of A and u may be expressions or polynomials (no division)."""
+    m = len(u)
+    out = [[0] * m for _ in range(m)]
     for i in range(m):
         for j in range(m):
             total = 0
             for k in range(m):
                 idx = (i, j, k)
-                alt = sum(sign * A[idx[p[0]]][idx[p[1]]][idx[p[2]]] for p, sign in perms) / 6
-                total += (A[i][j][k] - alt) * u[k]
-            out[i, j] = total
-    return tidy(out)
+                alt = sum(sign * A[idx[p[0]]][idx[p[1]]][idx[p[2]]] for p, sign in _PERMUTATIONS)
+                total += (6 * A[i][j][k] - alt) * u[k]
+            out[i][j] = total
+    return out
 
 
 def mass_matrix_rate(M: sp.Matrix, coords: Coordinates, D: sp.Matrix, u) -> sp.Matrix:

@@ -24,6 +24,7 @@ from .constraints import constraint_bias, constraint_jacobian, structured_speed_
 from .forces import friction_generalized_forces, generalized_forces, reduced_generalized_forces
 from .gibbs import gibbs_function
 from .maggi import coriolis_by_body, mass_matrix_by_body, on_constraints, project_bodies
+from .ring_maggi import mass_and_coriolis
 from .simplify import tidy
 from .structure import NONE, Intermediates, expand, rate, values, with_rates
 from .system import APPLIED, INPUT, MechanicalSystem, Parameter
@@ -161,9 +162,14 @@ def derive(robot, structured: bool = True) -> DynamicModel:
     lap("constraints")
     u = tuple(coords.qd[coords.index(n)] for n in system.independent)
     u_dot = tuple(coords.qdd[coords.index(n)] for n in system.independent)
-    bodies = project_bodies(system, D, u, inter)
-    M = mass_matrix_by_body(bodies)
-    C = coriolis_by_body(bodies, u)
+    # the polynomial ring where it applies (no intermediates), else expressions
+    ring = None if inter.definitions else mass_and_coriolis(system, D, u)
+    if ring is not None:
+        M, C = ring
+    else:
+        bodies = project_bodies(system, D, u, inter)
+        M = mass_matrix_by_body(bodies)
+        C = coriolis_by_body(bodies, u)
     lap("maggi")
     reduced = lambda role: tidy(on_constraints(reduced_generalized_forces(system, role, D),
                                                coords, D, u))

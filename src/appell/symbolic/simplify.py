@@ -153,6 +153,17 @@ def _tidy_ring(e, symbols, angles, opaque, readable):
         atoms[sp.sin(a)] = atoms[s]
         atoms[sp.cos(a)] = atoms[c]
     n, d = _Converter(R, atoms).frac(e)
+    return from_ring(n, d, angles, readable).xreplace(opaque)
+
+
+def from_ring(n, d, angles, readable: bool = True):
+    """The canonical expression of n / d, elements of a ring over ZZ (n Laurent, d an
+    ordinary polynomial) whose generators include the trigonometric placeholders of
+    ``angles`` (:func:`_trig_dummies`), ordered as :func:`_tidy_ring` orders them."""
+    R = n.ring
+    index = {g: i for i, g in enumerate(R.symbols)}
+    sc = [_trig_dummies(a) for a in angles]
+    trig_gens = [s for s, _ in sc] + [c for _, c in sc]
     if not n:
         return sp.Integer(0)
     num, den = _lowest_terms(n, d)
@@ -183,7 +194,7 @@ def _tidy_ring(e, symbols, angles, opaque, readable):
             out = _factor_expr(num, k) / _factor_expr(den)
         else:
             out = _collect_ring(num, trig_gens, trig_idx, k) / _factor_expr(den)
-    return out.xreplace(back).xreplace(opaque)
+    return out.xreplace(back)
 
 
 class _Converter:

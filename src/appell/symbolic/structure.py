@@ -144,13 +144,19 @@ def rate(A, coords, D: sp.Matrix, u, inter: Intermediates = NONE):
     """d/dt of A(q, intermediates) along q-dot = D u."""
     qd = D * sp.Matrix(u)
     present = A.free_symbols
-    out = sum((A.diff(q) * qd[k] for k, q in enumerate(coords.q) if q in present),
+    out = sum((_diff(A, q) * qd[k] for k, q in enumerate(coords.q) if q in present),
               sp.zeros(*A.shape) if isinstance(A, sp.MatrixBase) else sp.Integer(0))
     for z in present & inter.symbols:
         if z not in inter.rates:
             raise ModelError(f"the rate of {z} is not among the model's intermediates")
-        out += A.diff(z) * sum((w * ui for w, ui in zip(inter.rates[z], u)), sp.Integer(0))
+        out += _diff(A, z) * sum((w * ui for w, ui in zip(inter.rates[z], u)), sp.Integer(0))
     return out
+
+
+def _diff(A, x):
+    """dA/dx entry by entry: Matrix.diff goes through SymPy's array-derivative machinery,
+    several times slower for the same result."""
+    return A.applyfunc(lambda e: e.diff(x)) if isinstance(A, sp.MatrixBase) else A.diff(x)
 
 
 def expansion(inter: Intermediates) -> dict:

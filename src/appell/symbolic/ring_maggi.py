@@ -1,0 +1,165 @@
+"""Maggi's projection (eqs. 16-17) body by body, computed in a polynomial ring.
+
+The same sums as :func:`appell.symbolic.maggi.project_bodies`,
+:func:`~appell.symbolic.maggi.mass_matrix_by_body` and
+:func:`~appell.symbolic.maggi.coriolis_by_body`,
+
+    M = sum of m V^T V + W^T I W,
+    C = sum of m V^T V_dot + W^T (I W_dot - [I w]x W),   V = J_b D, W = K_b D,
+
+but with every quantity an element of one sparse polynomial ring over QQ: the
+parameters, coordinates and speeds are its generators, sin and cos of each angle two
+more, and the monomial denominators of D (``2*l1*rc``) negative exponents.  There the
+Jacobians and the rates along q-dot = D u are exact derivatives of polynomials
+(d/dt sin a = cos a a-dot), and the products are polynomial products, with none of
+SymPy's expression trees in between; only the results go back to expressions, through
+the same canonical simplifier as everywhere.  Where the model is not of this class (a
+denominator that is not a monomial, named intermediates, other functions) it returns
+None and the expression route serves.  Tests check that both routes give the same M
+and C for every built-in robot.
+"""
+from __future__ import annotations
+
+import sympy as sp
+from sympy.polys.domains import QQ
+from sympy.polys.orderings import lex
+from sympy.polys.polyutils import _sort_gens
+from sympy.polys.rings import PolyRing
+
+from .kinematics import body_angular_velocity, position
+from .maggi import six_times_without_antisymmetric
+from .simplify import (_atomic_angles, _Converter, _NotPolynomial, _ring, _trig_dummies,
+                       from_ring)
+
+
+class _Ring:
+    """The ring of one model, and the conversions and derivatives in it."""
+
+    def __init__(self, exprs, coords):
+        trig = set().union(*(e.atoms(sp.sin, sp.cos) for e in exprs))
+        functions = set().union(*(e.atoms(sp.Function) for e in exprs))
+        if functions - trig or any(not t.args[0].is_Symbol for t in trig):
+            raise _NotPolynomial
+        self.angles = sorted({t.args[0] for t in trig}, key=sp.default_sort_key)
+        symbols = set().union(*(e.free_symbols for e in exprs)) | set(coords.q) | set(coords.qd)
+        trig_gens = [g for a in self.angles for g in _trig_dummies(a)]
+        # the simplifier's order of generators, so that its readable form is the same
+        gens = _sort_gens(sorted(symbols | set(trig_gens), key=sp.default_sort_key))
+        self.R = PolyRing(gens, QQ, lex)
+        g = dict(zip(gens, self.R.gens))
+        atoms = dict(g)
+        for a in self.angles:
+            s, c = _trig_dummies(a)
+            atoms[sp.sin(a)], atoms[sp.cos(a)] = g[s], g[c]
+        self.gen = g
+        position = {x: i for i, x in enumerate(gens)}
+        self.trig_index = {a: tuple(position[d] for d in _trig_dummies(a)) for a in self.angles}
+        self.converter = _Converter(self.R, atoms)
+        self.back = {}
+        for a in self.angles:
+            s, c = _trig_dummies(a)
+            self.back[s], self.back[c] = sp.sin(a), sp.cos(a)
+
+    def element(self, e):
+        n, d = self.converter.frac(sp.sympify(e))
+        if not d.is_ground:             # a denominator that is not a monomial
+            raise _NotPolynomial
+        return n if d == self.R.one else n.mul_ground(1 / d.LC)
+
+    def matrix(self, A):
+        return [[self.element(x) for x in row] for row in A.tolist()]
+
+    def derivative(self, p, x):
+        """dp/dx for a coordinate or speed x (through sin x and cos x for an angle)."""
+        out = p.diff(self.gen[x])
+        if x in self.angles:
+            s, c = (self.gen[d] for d in _trig_dummies(x))
+            out += p.diff(s) * c - p.diff(c) * s
+        return out
+
+    def tidy(self, p, divisor: int = 1):
+        """p / divisor in the canonical simplifier's readable form (what ``tidy`` gives)."""
+        if p.is_ground:
+            return sp.Rational(str(p.LC)) / divisor if p else sp.Integer(0)
+        k, q = p.clear_denoms()
+        # in the ring of the generators it uses, as the simplifier would: its gcds and
+        # factorizations slow down with every generator more
+        used = {i for i in range(self.R.ngens) if any(m[i] for m in q.keys())}
+        angles = [a for a, pair in self.trig_index.items() if used & set(pair)]
+        used = sorted(used.union(*(self.trig_index[a] for a in angles)))
+        Z = _ring(tuple(self.R.symbols[i] for i in used))
+        n = Z({tuple(m[i] for i in used): int(c) for m, c in q.items()})
+        return from_ring(n, Z.ground_new(int(k) * divisor), angles)
+
+
+def _mul(A, B):
+    return [[sum((a * B[k][j] for k, a in enumerate(row)), A[0][0].ring.zero)
+             for j in range(len(B[0]))] for row in A]
+
+
+def _T(A):
+    return [list(col) for col in zip(*A)]
+
+
+def _add(A, B):
+    return [[a + b for a, b in zip(ra, rb)] for ra, rb in zip(A, B)]
+
+
+def _scale(k, A):
+    return [[k * a for a in row] for row in A]
+
+
+def mass_and_coriolis(system, D: sp.Matrix, u) -> tuple[sp.Matrix, sp.Matrix] | None:
+    """(M, C) of eqs. (16)-(17) by the ring route, or None where it does not apply."""
+    coords = system.coords
+    positions = [position(b.chain) for b in system.bodies]
+    omegas = [body_angular_velocity(b.chain, coords) for b in system.bodies]
+    exprs = [_atomic_angles(e) for e in [*D, *(x for p in positions for x in p),
+                                         *(x for w in omegas for x in w),
+                                         *(b.mass for b in system.bodies),
+                                         *(x for b in system.bodies for x in b.inertia)]]
+    if not exprs:
+        return None
+    try:
+        ring = _Ring(exprs, coords)
+        Dr = ring.matrix(D.applyfunc(_atomic_angles))
+        m = len(u)
+        zero = ring.R.zero
+        qd = [sum((Dr[k][j] * ring.gen[uj] for j, uj in enumerate(u)), zero)
+              for k in range(len(coords.q))]
+
+        def rate(p):
+            return sum((ring.derivative(p, q) * qd[k] for k, q in enumerate(coords.q)
+                        if qd[k]), zero)
+
+        def through_D(entries, variables):
+            """rows of [d entry / d variable_k] times D."""
+            jac = [[ring.derivative(e, x) for x in variables] for e in entries]
+            return _mul(jac, Dr)
+
+        M = [[zero] * m for _ in range(m)]
+        C = [[zero] * m for _ in range(m)]
+        uu = [[ring.gen[x]] for x in u]
+        for b, p, w in zip(system.bodies, positions, omegas):
+            mass = ring.element(_atomic_angles(b.mass))
+            inertia = ring.matrix(b.inertia.applyfunc(_atomic_angles))
+            V = through_D([ring.element(_atomic_angles(x)) for x in p], coords.q)
+            W = through_D([ring.element(_atomic_angles(x)) for x in w], coords.qd)
+            V_dot = [[rate(x) for x in row] for row in V]
+            W_dot = [[rate(x) for x in row] for row in W]
+            M = _add(M, _add(_scale(mass, _mul(_T(V), V)), _mul(_T(W), _mul(inertia, W))))
+            Iw = _mul(inertia, _mul(W, uu))
+            cross = [[zero, -Iw[2][0], Iw[1][0]], [Iw[2][0], zero, -Iw[0][0]],
+                     [-Iw[1][0], Iw[0][0], zero]]
+            C = _add(C, _add(_scale(mass, _mul(_T(V), V_dot)),
+                             _mul(_T(W), _add(_mul(inertia, W_dot),
+                                              _scale(-1, _mul(cross, W))))))
+    except _NotPolynomial:
+        return None
+    divisor = 1
+    if m >= 3:                  # C without its totally antisymmetric part (eq. 17)
+        us = [ring.gen[x] for x in u]
+        A = [[[ring.derivative(C[i][j], x) for x in u] for j in range(m)] for i in range(m)]
+        C, divisor = six_times_without_antisymmetric(A, us), 6
+    readable = lambda A, k=1: sp.Matrix([[ring.tidy(x, k) for x in row] for row in A])
+    return readable(M), readable(C, divisor)
