@@ -19,11 +19,12 @@ def _expression_route(model):
 
 
 @pytest.mark.parametrize("name", ["amigobot", "amigobot_castor", "mecanum4", "car",
-                                  "tricycle"])
+                                  "tricycle", "tractor_trailer"])
 def test_the_ring_route_gives_the_expression_routes_m_and_c(name):
+    """tractor_trailer has named intermediates, generators of the ring with their rates."""
     model = appell.derive(name)
-    assert not model.intermediates.definitions
-    ring = mass_and_coriolis(model.system, model.D, model.u)
+    assert bool(model.intermediates) == (name == "tractor_trailer")
+    ring = mass_and_coriolis(model.system, model.D, model.u, model.intermediates)
     assert ring is not None
     M, C = _expression_route(model)
     assert ring[0] == M and ring[1] == C                    # the same readable form, too

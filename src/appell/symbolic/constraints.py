@@ -47,7 +47,7 @@ def constraint_bias(J: sp.Matrix, coords: Coordinates) -> sp.Matrix:
 def _samples(J: sp.Matrix, system: MechanicalSystem, count: int, seed: int = 0):
     """J evaluated at random configurations with the robot's parameter values."""
     rng = np.random.default_rng(seed)
-    f = sp.lambdify(system.coords.q, J.subs(system.values), "numpy")
+    f = sp.lambdify(system.coords.q, J.xreplace(system.values), "numpy")
     return [np.array(f(*rng.uniform(-np.pi, np.pi, len(system.coords))),
                      dtype=float).reshape(J.shape) for _ in range(count)]
 

@@ -162,8 +162,8 @@ def derive(robot, structured: bool = True) -> DynamicModel:
     lap("constraints")
     u = tuple(coords.qd[coords.index(n)] for n in system.independent)
     u_dot = tuple(coords.qdd[coords.index(n)] for n in system.independent)
-    # the polynomial ring where it applies (no intermediates), else expressions
-    ring = None if inter.definitions else mass_and_coriolis(system, D, u)
+    # the polynomial ring where it applies, else expressions
+    ring = mass_and_coriolis(system, D, u, inter)
     if ring is not None:
         M, C = ring
     else:

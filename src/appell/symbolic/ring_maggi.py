@@ -14,7 +14,7 @@ Jacobians and the rates along q-dot = D u are exact derivatives of polynomials
 (d/dt sin a = cos a a-dot), and the products are polynomial products, with none of
 SymPy's expression trees in between; only the results go back to expressions, through
 the same canonical simplifier as everywhere.  Where the model is not of this class (a
-denominator that is not a monomial, named intermediates, other functions) it returns
+denominator that is not a monomial, other functions, irrational numbers) it returns
 None and the expression route serves.  Tests check that both routes give the same M
 and C for every built-in robot.
 """
@@ -28,6 +28,7 @@ from sympy.polys.rings import PolyRing
 
 from .kinematics import body_angular_velocity, position
 from .maggi import six_times_without_antisymmetric
+from .structure import NONE
 from .simplify import (_atomic_angles, _Converter, _NotPolynomial, _ring, _trig_dummies,
                        from_ring)
 
@@ -35,13 +36,14 @@ from .simplify import (_atomic_angles, _Converter, _NotPolynomial, _ring, _trig_
 class _Ring:
     """The ring of one model, and the conversions and derivatives in it."""
 
-    def __init__(self, exprs, coords):
+    def __init__(self, exprs, coords, extra=()):
         trig = set().union(*(e.atoms(sp.sin, sp.cos) for e in exprs))
         functions = set().union(*(e.atoms(sp.Function) for e in exprs))
         if functions - trig or any(not t.args[0].is_Symbol for t in trig):
             raise _NotPolynomial
         self.angles = sorted({t.args[0] for t in trig}, key=sp.default_sort_key)
-        symbols = set().union(*(e.free_symbols for e in exprs)) | set(coords.q) | set(coords.qd)
+        symbols = (set().union(*(e.free_symbols for e in exprs)) | set(coords.q)
+                   | set(coords.qd) | set(extra))
         trig_gens = [g for a in self.angles for g in _trig_dummies(a)]
         # the simplifier's order of generators, so that its readable form is the same
         gens = _sort_gens(sorted(symbols | set(trig_gens), key=sp.default_sort_key))
@@ -109,8 +111,12 @@ def _scale(k, A):
     return [[k * a for a in row] for row in A]
 
 
-def mass_and_coriolis(system, D: sp.Matrix, u) -> tuple[sp.Matrix, sp.Matrix] | None:
-    """(M, C) of eqs. (16)-(17) by the ring route, or None where it does not apply."""
+def mass_and_coriolis(system, D: sp.Matrix, u, inter=NONE
+                      ) -> tuple[sp.Matrix, sp.Matrix] | None:
+    """(M, C) of eqs. (16)-(17) by the ring route, or None where it does not apply.
+
+    A chain's named intermediates z (``appell.symbolic.structure``) are generators too,
+    with dz/dt = sum_i w_{z,i} u_i, as :func:`appell.symbolic.structure.rate` has it."""
     coords = system.coords
     positions = [position(b.chain) for b in system.bodies]
     omegas = [body_angular_velocity(b.chain, coords) for b in system.bodies]
@@ -121,16 +127,23 @@ def mass_and_coriolis(system, D: sp.Matrix, u) -> tuple[sp.Matrix, sp.Matrix] | 
     if not exprs:
         return None
     try:
-        ring = _Ring(exprs, coords)
+        ring = _Ring(exprs, coords, inter.symbols)      # the rate symbols among them
         Dr = ring.matrix(D.applyfunc(_atomic_angles))
         m = len(u)
         zero = ring.R.zero
         qd = [sum((Dr[k][j] * ring.gen[uj] for j, uj in enumerate(u)), zero)
               for k in range(len(coords.q))]
 
+        z_rates = {z: sum((ring.gen[w] * ring.gen[ui] for w, ui in zip(inter.rates[z], u)),
+                          zero) for z in inter.rates}
+        no_rate = [ring.gen[z] for z in inter.symbols if z not in inter.rates]
+
         def rate(p):
-            return sum((ring.derivative(p, q) * qd[k] for k, q in enumerate(coords.q)
-                        if qd[k]), zero)
+            out = sum((ring.derivative(p, q) * qd[k] for k, q in enumerate(coords.q)
+                       if qd[k]), zero)
+            if any(p.diff(z) for z in no_rate):     # as structure.rate, no rate known
+                raise _NotPolynomial
+            return out + sum((p.diff(ring.gen[z]) * w for z, w in z_rates.items()), zero)
 
         def through_D(entries, variables):
             """rows of [d entry / d variable_k] times D."""
