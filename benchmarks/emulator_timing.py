@@ -1,7 +1,7 @@
 """SIP timing of ``appell emulate`` with 10 robots, and the real-time factor of its model.
 
     python benchmarks/emulator_timing.py [--seconds 30] [--robots 10] [--ticks 20000] [--log]
-                                         [--map office] [--view]
+                                         [--map office] [--view] [--robot mecanum4]
 
 1. Starts ``python -m appell.cli emulate --robots N --port P --quiet`` (a subprocess on
    free successive ports), connects one client per robot (the independent protocol
@@ -12,7 +12,8 @@
    at p50, p99 and max (ms), and the longest gap.  Target: p99 jitter <= 2 ms.
    ``--log``: the emulator also writes its run log (``--log`` of the CLI, to a
    temporary file), to see what the logging costs the SIP clock.
-2. The real-time factor the model could reach unthrottled: ``World("amigobot", n).step()``
+   ``--robot``: another robot than AmigoBot (a holonomic base strafes as well).
+2. The real-time factor the model could reach unthrottled: ``World(robot, n).step()``
    (firmware + RK4 at 1 kHz, as the server's physics loop calls it) in a tight loop for
    ``--ticks`` ticks, for 1 and N robots, reported as simulated seconds per wall second
    (and with the run log's per-tick bookkeeping and flushes, as ``--log`` adds them).
@@ -42,10 +43,12 @@ SIP_PERIOD = 0.1
 
 
 def start_emulator(robots: int, log=None, timeout: float = 120.0,
-                   world_map=None, view: bool = False) -> A.EmulatorProcess:
+                   world_map=None, view: bool = False, robot: str = "amigobot"
+                   ) -> A.EmulatorProcess:
     extra = (["--map", world_map] if world_map else []) + (
         ["--view", "--view-port", "0"] if view else [])
-    return A.EmulatorProcess(robots=robots, log=log, startup_timeout=timeout, extra=extra)
+    return A.EmulatorProcess(robot=robot, robots=robots, log=log, startup_timeout=timeout,
+                             extra=extra)
 
 
 def watch(url: str, stop, frames: list) -> None:
@@ -133,10 +136,10 @@ def jitter_row(label: str, sips: int, intervals: list[float]) -> str:
 
 
 def sip_timing(robots: int, seconds: float, log=None, world_map=None,
-               view: bool = False) -> tuple[str, float]:
+               view: bool = False, robot: str = "amigobot") -> tuple[str, float]:
     import re
     import threading
-    emu = start_emulator(robots, log, world_map=world_map, view=view)
+    emu = start_emulator(robots, log, world_map=world_map, view=view, robot=robot)
     socks, frames, stop, viewer = [], [], threading.Event(), None
     try:
         if view:
@@ -183,26 +186,28 @@ def sip_timing(robots: int, seconds: float, log=None, world_map=None,
     return "\n".join(lines), p99
 
 
-def real_time_factor(robots_list, ticks: int, world_map=None) -> str:
+def real_time_factor(robots_list, ticks: int, world_map=None, robot: str = "amigobot") -> str:
     from appell.emulator.maps import load_map
     from appell.emulator.runlog import RunLog
     from appell.emulator.world import PHYSICS_DT, World
     lines = [f"Model real-time factor, unthrottled ({ticks} ticks of {PHYSICS_DT * 1000:g} ms "
-             "each, `World(\"amigobot\", n).step()` in a tight loop)", "",
+             f"each, `World({robot!r}, n).step()` in a tight loop)", "",
              "| robots | world | run log | wall per tick (us) | simulated s per wall s | "
              "robot-seconds per wall s |", "|---|---|---|---|---|---|"]
     flushes = []
     settings = [(False, False), (False, True)] + ([(True, False)] if world_map else [])
     for n in robots_list:
         for in_world, with_log in settings:
-            world = World("amigobot", n, world_map=load_map(world_map) if in_world else None)
+            world = World(robot, n, world_map=load_map(world_map) if in_world else None)
             if not in_world:
                 for r in world.robots:
-                    r.sonar.enabled = False
+                    if r.sonar is not None:
+                        r.sonar.enabled = False
             for k, r in enumerate(world.robots):         # moving, so the profiles work
                 r.firmware.set_velocity(0.3)
                 # in a map: straight on, so that no robot spends the run against a wall
                 r.firmware.set_rot_velocity(0.0 if in_world else 0.2 * (-1) ** k)
+                r.firmware.set_lat_velocity(0.0 if in_world else 0.1)   # a holonomic base
                 r.firmware.touch(1e9)                    # no watchdog stop in the loop
             log = None
             if with_log:
@@ -250,6 +255,7 @@ def main(argv=None) -> int:
                     help="run the emulator with its run log (to a temporary file)")
     ap.add_argument("--map", help="run the emulator in this map (a shipped name or a file)")
     ap.add_argument("--view", action="store_true", help="serve the live view, and watch it")
+    ap.add_argument("--robot", default="amigobot", help="the robot (default amigobot)")
     args = ap.parse_args(argv)
     load = os.getloadavg()
     print(f"# appell emulator timing\n\n{os.cpu_count()} CPUs, load average "
@@ -257,9 +263,10 @@ def main(argv=None) -> int:
     if not args.no_sips:
         with tempfile.TemporaryDirectory() as tmp:
             log = Path(tmp) / "run.csv" if args.log else None
-            table, _ = sip_timing(args.robots, args.seconds, log, args.map, args.view)
+            table, _ = sip_timing(args.robots, args.seconds, log, args.map, args.view,
+                                  args.robot)
         print(table + "\n")
-    print(real_time_factor(sorted({1, args.robots}), args.ticks, args.map))
+    print(real_time_factor(sorted({1, args.robots}), args.ticks, args.map, args.robot))
     return 0
 
 

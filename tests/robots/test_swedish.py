@@ -111,8 +111,9 @@ def test_what_does_not_take_swedish_wheels_says_so(derived):
     model = derived("mecanum4")
     with pytest.raises(AppellError, match="two friction forces per contact"):
         full_model(model, compile_model(model).parameters)
-    with pytest.raises(AppellError, match="differential-drive"):
-        World("mecanum4")
+    with pytest.raises(AppellError, match="two friction forces per contact"):
+        World("mecanum4", wheel_slip=True)
+    assert World("mecanum4").drive.holonomic          # the emulator drives it (LATVEL)
     assert math.isclose(model.parameters["gamma"].value, math.pi / 4)
 
 

@@ -30,4 +30,6 @@ def support_loads(weight: float, com_xy, supports, couplings: int = 0
 
 
 def evaluate(expr, values) -> float:
-    return float(sp.sympify(expr, strict=True).subs(values))
+    """The value of ``expr`` at ``values`` (Symbol -> number); exact substitution, which
+    is all an expression of the parameters needs (``subs`` is many times slower)."""
+    return float(sp.sympify(expr, strict=True).xreplace(values))

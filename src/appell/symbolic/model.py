@@ -24,7 +24,7 @@ from .constraints import constraint_bias, constraint_jacobian, structured_speed_
 from .forces import friction_generalized_forces, generalized_forces, reduced_generalized_forces
 from .gibbs import gibbs_function
 from .maggi import coriolis_by_body, mass_matrix_by_body, on_constraints, project_bodies
-from .ring_maggi import mass_and_coriolis
+from .ring_maggi import mass_and_coriolis, reduced_forces
 from .simplify import tidy
 from .structure import NONE, Intermediates, expand, rate, values, with_rates
 from .system import APPLIED, INPUT, MechanicalSystem, Parameter
@@ -171,9 +171,12 @@ def derive(robot, structured: bool = True) -> DynamicModel:
         M = mass_matrix_by_body(bodies)
         C = coriolis_by_body(bodies, u)
     lap("maggi")
-    reduced = lambda role: tidy(on_constraints(reduced_generalized_forces(system, role, D),
-                                               coords, D, u))
-    F, Q = tidy(-reduced(APPLIED)), reduced(INPUT)
+    F = reduced_forces(system, APPLIED, D, u, inter, sign=-1)
+    Q = reduced_forces(system, INPUT, D, u, inter)
+    if F is None or Q is None:          # outside the ring's class: expressions
+        reduced = lambda role: tidy(on_constraints(
+            reduced_generalized_forces(system, role, D), coords, D, u))
+        F, Q = tidy(-reduced(APPLIED)), reduced(INPUT)
     lap("forces")
     _check_numerically(system, J, D, M, inter)
     return DynamicModel(

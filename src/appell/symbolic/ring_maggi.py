@@ -13,7 +13,9 @@ more, and the monomial denominators of D (``2*l1*rc``) negative exponents.  Ther
 Jacobians and the rates along q-dot = D u are exact derivatives of polynomials
 (d/dt sin a = cos a a-dot), and the products are polynomial products, with none of
 SymPy's expression trees in between; only the results go back to expressions, through
-the same canonical simplifier as everywhere.  Where the model is not of this class (a
+the same canonical simplifier as everywhere.  The generalized forces D^T Pi go the same
+way, load by load ((P D)^T f, eq. 16), with each sign(...) of a load an opaque generator
+as the simplifier keeps it.  Where the model is not of this class (a
 denominator that is not a monomial, other functions, irrational numbers) it returns
 None and the expression route serves.  Tests check that both routes give the same M
 and C for every built-in robot.
@@ -26,17 +28,19 @@ from sympy.polys.orderings import lex
 from sympy.polys.polyutils import _sort_gens
 from sympy.polys.rings import PolyRing
 
-from .kinematics import body_angular_velocity, position
-from .maggi import six_times_without_antisymmetric
+from .kinematics import angular_velocity, body_angular_velocity, position
+from .maggi import six_times_without_antisymmetric, speeds_in_independent
+from .simplify import (_atomic_angles, _Converter, _hide_opaque, _NotPolynomial, _ring,
+                       _trig_dummies, from_ring)
 from .structure import NONE
-from .simplify import (_atomic_angles, _Converter, _NotPolynomial, _ring, _trig_dummies,
-                       from_ring)
+from .system import Force
 
 
 class _Ring:
-    """The ring of one model, and the conversions and derivatives in it."""
+    """The ring of one model, and the conversions and derivatives in it; ``opaque``: the
+    placeholders of sign(...) and other atoms (:func:`appell.symbolic.simplify._hide_opaque`)."""
 
-    def __init__(self, exprs, coords, extra=()):
+    def __init__(self, exprs, coords, extra=(), opaque=None):
         trig = set().union(*(e.atoms(sp.sin, sp.cos) for e in exprs))
         functions = set().union(*(e.atoms(sp.Function) for e in exprs))
         if functions - trig or any(not t.args[0].is_Symbol for t in trig):
@@ -57,10 +61,7 @@ class _Ring:
         position = {x: i for i, x in enumerate(gens)}
         self.trig_index = {a: tuple(position[d] for d in _trig_dummies(a)) for a in self.angles}
         self.converter = _Converter(self.R, atoms)
-        self.back = {}
-        for a in self.angles:
-            s, c = _trig_dummies(a)
-            self.back[s], self.back[c] = sp.sin(a), sp.cos(a)
+        self.opaque = opaque or {}
 
     def element(self, e):
         n, d = self.converter.frac(sp.sympify(e))
@@ -68,8 +69,11 @@ class _Ring:
             raise _NotPolynomial
         return n if d == self.R.one else n.mul_ground(1 / d.LC)
 
+    def vector(self, v):
+        return [self.element(_atomic_angles(x)) for x in v]
+
     def matrix(self, A):
-        return [[self.element(x) for x in row] for row in A.tolist()]
+        return [[self.element(_atomic_angles(x)) for x in row] for row in A.tolist()]
 
     def derivative(self, p, x):
         """dp/dx for a coordinate or speed x (through sin x and cos x for an angle)."""
@@ -91,7 +95,11 @@ class _Ring:
         used = sorted(used.union(*(self.trig_index[a] for a in angles)))
         Z = _ring(tuple(self.R.symbols[i] for i in used))
         n = Z({tuple(m[i] for i in used): int(c) for m, c in q.items()})
-        return from_ring(n, Z.ground_new(int(k) * divisor), angles)
+        out = from_ring(n, Z.ground_new(int(k) * divisor), angles)
+        return out.xreplace(self.opaque) if self.opaque else out
+
+    def readable(self, A, divisor: int = 1) -> sp.Matrix:
+        return sp.Matrix([[self.tidy(x, divisor) for x in row] for row in A])
 
 
 def _mul(A, B):
@@ -111,6 +119,41 @@ def _scale(k, A):
     return [[k * a for a in row] for row in A]
 
 
+def _cross(a, b):
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+class _Projection:
+    """The ring with D in it: velocities per independent speed, and rates along D u."""
+
+    def __init__(self, exprs, system, D, u, inter, opaque=None):
+        self.coords, self.u = system.coords, u
+        self.ring = ring = _Ring([_atomic_angles(e) for e in [*D, *exprs]], self.coords,
+                                 inter.symbols, opaque)
+        self.zero = zero = ring.R.zero
+        self.D = ring.matrix(D)
+        self.qd = [sum((self.D[k][j] * ring.gen[uj] for j, uj in enumerate(u)), zero)
+                   for k in range(len(self.coords.q))]
+        self.z_rates = {z: sum((ring.gen[w] * ring.gen[ui]
+                                for w, ui in zip(inter.rates[z], u)), zero)
+                        for z in inter.rates}
+        self.no_rate = [ring.gen[z] for z in inter.symbols if z not in inter.rates]
+
+    def through_D(self, entries, variables):
+        """[d entry / d variable_k] times D: per independent speed."""
+        jac = [[self.ring.derivative(e, x) for x in variables] for e in entries]
+        return _mul(jac, self.D)
+
+    def rate(self, p):
+        """dp/dt along q-dot = D u (and the intermediates' rates)."""
+        ring, zero = self.ring, self.zero
+        out = sum((ring.derivative(p, q) * self.qd[k] for k, q in enumerate(self.coords.q)
+                   if self.qd[k]), zero)
+        if any(p.diff(z) for z in self.no_rate):     # as structure.rate, no rate known
+            raise _NotPolynomial
+        return out + sum((p.diff(ring.gen[z]) * w for z, w in self.z_rates.items()), zero)
+
+
 def mass_and_coriolis(system, D: sp.Matrix, u, inter=NONE
                       ) -> tuple[sp.Matrix, sp.Matrix] | None:
     """(M, C) of eqs. (16)-(17) by the ring route, or None where it does not apply.
@@ -120,46 +163,23 @@ def mass_and_coriolis(system, D: sp.Matrix, u, inter=NONE
     coords = system.coords
     positions = [position(b.chain) for b in system.bodies]
     omegas = [body_angular_velocity(b.chain, coords) for b in system.bodies]
-    exprs = [_atomic_angles(e) for e in [*D, *(x for p in positions for x in p),
-                                         *(x for w in omegas for x in w),
-                                         *(b.mass for b in system.bodies),
-                                         *(x for b in system.bodies for x in b.inertia)]]
-    if not exprs:
+    exprs = [*(x for p in positions for x in p), *(x for w in omegas for x in w),
+             *(b.mass for b in system.bodies), *(x for b in system.bodies for x in b.inertia)]
+    if not system.bodies:
         return None
     try:
-        ring = _Ring(exprs, coords, inter.symbols)      # the rate symbols among them
-        Dr = ring.matrix(D.applyfunc(_atomic_angles))
-        m = len(u)
-        zero = ring.R.zero
-        qd = [sum((Dr[k][j] * ring.gen[uj] for j, uj in enumerate(u)), zero)
-              for k in range(len(coords.q))]
-
-        z_rates = {z: sum((ring.gen[w] * ring.gen[ui] for w, ui in zip(inter.rates[z], u)),
-                          zero) for z in inter.rates}
-        no_rate = [ring.gen[z] for z in inter.symbols if z not in inter.rates]
-
-        def rate(p):
-            out = sum((ring.derivative(p, q) * qd[k] for k, q in enumerate(coords.q)
-                       if qd[k]), zero)
-            if any(p.diff(z) for z in no_rate):     # as structure.rate, no rate known
-                raise _NotPolynomial
-            return out + sum((p.diff(ring.gen[z]) * w for z, w in z_rates.items()), zero)
-
-        def through_D(entries, variables):
-            """rows of [d entry / d variable_k] times D."""
-            jac = [[ring.derivative(e, x) for x in variables] for e in entries]
-            return _mul(jac, Dr)
-
+        P = _Projection(exprs, system, D, u, inter)
+        ring, zero, m = P.ring, P.zero, len(u)
         M = [[zero] * m for _ in range(m)]
         C = [[zero] * m for _ in range(m)]
         uu = [[ring.gen[x]] for x in u]
         for b, p, w in zip(system.bodies, positions, omegas):
             mass = ring.element(_atomic_angles(b.mass))
-            inertia = ring.matrix(b.inertia.applyfunc(_atomic_angles))
-            V = through_D([ring.element(_atomic_angles(x)) for x in p], coords.q)
-            W = through_D([ring.element(_atomic_angles(x)) for x in w], coords.qd)
-            V_dot = [[rate(x) for x in row] for row in V]
-            W_dot = [[rate(x) for x in row] for row in W]
+            inertia = ring.matrix(b.inertia)
+            V = P.through_D(ring.vector(p), coords.q)
+            W = P.through_D(ring.vector(w), coords.qd)
+            V_dot = [[P.rate(x) for x in row] for row in V]
+            W_dot = [[P.rate(x) for x in row] for row in W]
             M = _add(M, _add(_scale(mass, _mul(_T(V), V)), _mul(_T(W), _mul(inertia, W))))
             Iw = _mul(inertia, _mul(W, uu))
             cross = [[zero, -Iw[2][0], Iw[1][0]], [Iw[2][0], zero, -Iw[0][0]],
@@ -167,12 +187,69 @@ def mass_and_coriolis(system, D: sp.Matrix, u, inter=NONE
             C = _add(C, _add(_scale(mass, _mul(_T(V), V_dot)),
                              _mul(_T(W), _add(_mul(inertia, W_dot),
                                               _scale(-1, _mul(cross, W))))))
+        divisor = 1
+        if m >= 3:                  # C without its totally antisymmetric part (eq. 17)
+            us = [ring.gen[x] for x in u]
+            A = [[[ring.derivative(C[i][j], x) for x in u] for j in range(m)]
+                 for i in range(m)]
+            C, divisor = six_times_without_antisymmetric(A, us), 6
     except _NotPolynomial:
         return None
-    divisor = 1
-    if m >= 3:                  # C without its totally antisymmetric part (eq. 17)
-        us = [ring.gen[x] for x in u]
-        A = [[[ring.derivative(C[i][j], x) for x in u] for j in range(m)] for i in range(m)]
-        C, divisor = six_times_without_antisymmetric(A, us), 6
-    readable = lambda A, k=1: sp.Matrix([[ring.tidy(x, k) for x in row] for row in A])
-    return readable(M), readable(C, divisor)
+    return ring.readable(M), ring.readable(C, divisor)
+
+
+def reduced_forces(system, role: str, D: sp.Matrix, u, inter=NONE, sign: int = 1
+                   ) -> sp.Matrix | None:
+    """sign x D^T Pi of the loads with ``role``, on the constraints (eq. 16), load by load
+    as :func:`appell.symbolic.forces.reduced_generalized_forces`: (P D)^T f, with P D the
+    load's velocity per independent speed; None where the ring route does not apply."""
+    coords = system.coords
+    loads = [load for load in system.loads if load.role == role]
+    on = speeds_in_independent(coords, D, u)
+    opaque: dict = {}
+    vectors = []
+    for load in loads:
+        f = load.vector if isinstance(load, Force) else load.axis * load.magnitude
+        hidden = []
+        for x in f.xreplace(on):
+            e, found = _hide_opaque(x)
+            opaque.update(found)
+            hidden.append(e)
+        vectors.append(hidden)
+    chains = {b.name: b.chain for b in system.bodies}
+    kinematics = {}                 # body -> (position of its origin, world angular velocity)
+    for load in loads:
+        for body in (load.body, getattr(load, "reaction", None)):
+            if body is not None and body not in kinematics:
+                kinematics[body] = (position(chains[body]),
+                                    angular_velocity(chains[body], coords))
+    exprs = [*(x for v in vectors for x in v),
+             *(x for p, w in kinematics.values() for x in (*p, *w)),
+             *(x for load in loads if isinstance(load, Force) for x in load.point)]
+    try:
+        P = _Projection(exprs, system, D, u, inter, opaque)
+        ring, zero, m = P.ring, P.zero, len(u)
+        per_u = {}
+        for body, (p, w) in kinematics.items():
+            per_u[body] = (P.through_D(ring.vector(p), coords.q),
+                           P.through_D(ring.vector(w), coords.qd))
+        out = [zero] * m
+        for load, f in zip(loads, vectors):
+            f = [ring.element(_atomic_angles(x)) for x in f]
+            V, W = per_u[load.body]
+            if isinstance(load, Force):
+                r = [a - b for a, b in zip(ring.vector(load.point),
+                                           ring.vector(kinematics[load.body][0]))]
+                # the material point's velocity: v_O + omega x (P - O), per speed
+                columns = [[a + b for a, b in zip(v, _cross(w, r))]
+                           for v, w in zip(_T(V), _T(W))]
+            else:
+                columns = _T(W)
+                if load.reaction is not None:
+                    columns = [[a - b for a, b in zip(col, rcol)]
+                               for col, rcol in zip(columns, _T(per_u[load.reaction][1]))]
+            for j in range(m):
+                out[j] += sum((v * x for v, x in zip(columns[j], f)), zero)
+    except _NotPolynomial:
+        return None
+    return ring.readable([[sign * x] for x in out])
