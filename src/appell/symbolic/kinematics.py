@@ -8,6 +8,7 @@ so velocities and accelerations follow by differentiation, as in the paper.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
@@ -90,10 +91,21 @@ def homogeneous(step: Translation | Rotation) -> sp.Matrix:
 
 def pose(chain: Chain) -> sp.Matrix:
     """T(q) = T_1 T_2 ... T_n, the body frame in the world frame (eq. 6)."""
+    chain = tuple(chain)
+    try:
+        hash(chain)
+    except TypeError:                   # a step holding a mutable matrix: no cache
+        return _pose.__wrapped__(chain).as_mutable()
+    return _pose(chain).as_mutable()
+
+
+@functools.lru_cache(maxsize=1024)
+def _pose(chain: tuple) -> sp.ImmutableMatrix:
+    # every stage places the same bodies: multiply each chain out once
     T = sp.eye(4)
     for step in chain:
         T = T * homogeneous(step)
-    return T
+    return sp.ImmutableMatrix(T)
 
 
 def position(chain: Chain, point=(0, 0, 0)) -> sp.Matrix:

@@ -24,7 +24,7 @@ from .constraints import constraint_bias, constraint_jacobian, structured_speed_
 from .forces import friction_generalized_forces, generalized_forces, reduced_generalized_forces
 from .gibbs import gibbs_function
 from .maggi import coriolis_by_body, mass_matrix_by_body, on_constraints, project_bodies
-from .ring_maggi import mass_and_coriolis, reduced_forces
+from .ring_route import jacobian_and_bias, mass_and_coriolis, reduced_forces
 from .simplify import tidy
 from .structure import NONE, Intermediates, expand, rate, values, with_rates
 from .system import APPLIED, INPUT, MechanicalSystem, Parameter
@@ -155,8 +155,10 @@ def derive(robot, structured: bool = True) -> DynamicModel:
         clock = now
 
     coords = system.coords
-    J = constraint_jacobian(system)
-    gamma = constraint_bias(J, coords)
+    ring_J = jacobian_and_bias(system)
+    J, gamma = ring_J if ring_J is not None else (constraint_jacobian(system), None)
+    if gamma is None:
+        gamma = constraint_bias(J, coords)
     D, inter = structured_speed_transform(J, system, structured)
     inter = with_rates(inter, coords, D)
     lap("constraints")

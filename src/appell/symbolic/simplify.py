@@ -88,10 +88,12 @@ _tidy_cached = functools.lru_cache(maxsize=8192)(_tidy)
 
 
 def clear_caches() -> None:
-    """Forget cached results (benchmarks start each run cold)."""
+    """Forget cached results (benchmarks start each run cold), the kinematics' too."""
+    from .kinematics import _pose
     _tidy_cached.cache_clear()
     _ring.cache_clear()
     _factor_expr.cache_clear()
+    _pose.cache_clear()
 
 
 @functools.lru_cache(maxsize=None)

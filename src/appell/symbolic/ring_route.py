@@ -1,24 +1,29 @@
-"""Maggi's projection (eqs. 16-17) body by body, computed in a polynomial ring.
+"""The derivation's stages computed in a polynomial ring: the constraints (eqs. 1-5),
+Maggi's projection body by body (eqs. 16-17) and the generalized forces (eq. 16).
 
-The same sums as :func:`appell.symbolic.maggi.project_bodies`,
-:func:`~appell.symbolic.maggi.mass_matrix_by_body` and
-:func:`~appell.symbolic.maggi.coriolis_by_body`,
+The same sums as :func:`appell.symbolic.constraints.constraint_jacobian`,
+:func:`~appell.symbolic.maggi.project_bodies`,
+:func:`~appell.symbolic.maggi.mass_matrix_by_body`,
+:func:`~appell.symbolic.maggi.coriolis_by_body` and
+:func:`~appell.symbolic.forces.reduced_generalized_forces`,
 
+    J = d(e . v_P)/d q-dot per contact direction,   gamma* = J-dot q-dot,
     M = sum of m V^T V + W^T I W,
     C = sum of m V^T V_dot + W^T (I W_dot - [I w]x W),   V = J_b D, W = K_b D,
+    Q_M = sum over loads of (P D)^T f,
 
 but with every quantity an element of one sparse polynomial ring over QQ: the
 parameters, coordinates and speeds are its generators, sin and cos of each angle two
-more, and the monomial denominators of D (``2*l1*rc``) negative exponents.  There the
-Jacobians and the rates along q-dot = D u are exact derivatives of polynomials
-(d/dt sin a = cos a a-dot), and the products are polynomial products, with none of
-SymPy's expression trees in between; only the results go back to expressions, through
-the same canonical simplifier as everywhere.  The generalized forces D^T Pi go the same
-way, load by load ((P D)^T f, eq. 16), with each sign(...) of a load an opaque generator
-as the simplifier keeps it.  Where the model is not of this class (a
-denominator that is not a monomial, other functions, irrational numbers) it returns
-None and the expression route serves.  Tests check that both routes give the same M
-and C for every built-in robot.
+more, a chain's named intermediates and their rate symbols more again, each sign(...)
+of a load an opaque generator (as the simplifier keeps it), and the monomial
+denominators of D (``2*l1*rc``) negative exponents.  There the Jacobians and the rates
+along q-dot = D u are exact derivatives of polynomials (d/dt sin a = cos a a-dot), and
+the products are polynomial products, with none of SymPy's expression trees in between;
+only the results go back to expressions, through the same canonical simplifier as
+everywhere, and they are the expression route's exactly.  Where a model is not of this
+class (a denominator that is not a monomial, an angle that is not a coordinate such as a
+gear ratio times one, an irrational number) a stage returns None and ``derive`` takes
+the expression route.  ``tests/symbolic/test_ring_route.py`` compares both routes.
 """
 from __future__ import annotations
 
@@ -58,7 +63,7 @@ class _Ring:
             s, c = _trig_dummies(a)
             atoms[sp.sin(a)], atoms[sp.cos(a)] = g[s], g[c]
         self.gen = g
-        position = {x: i for i, x in enumerate(gens)}
+        self.position = position = {x: i for i, x in enumerate(gens)}
         self.trig_index = {a: tuple(position[d] for d in _trig_dummies(a)) for a in self.angles}
         self.converter = _Converter(self.R, atoms)
         self.opaque = opaque or {}
@@ -77,11 +82,18 @@ class _Ring:
 
     def derivative(self, p, x):
         """dp/dx for a coordinate or speed x (through sin x and cos x for an angle)."""
-        out = p.diff(self.gen[x])
-        if x in self.angles:
-            s, c = (self.gen[d] for d in _trig_dummies(x))
-            out += p.diff(s) * c - p.diff(c) * s
+        out = self.partial(p, self.position[x])
+        if x in self.trig_index:
+            i, j = self.trig_index[x]
+            s, c = self.R.gens[i], self.R.gens[j]
+            out += self.partial(p, i) * c - self.partial(p, j) * s
         return out
+
+    def partial(self, p, i: int):
+        """dp/d(generator i), by exponents (PolyElement.diff looks the generator up by
+        comparing it with every other one)."""
+        terms = [(m[:i] + (m[i] - 1,) + m[i + 1:], c * m[i]) for m, c in p.items() if m[i]]
+        return self.R.dtype(terms) if terms else self.R.zero
 
     def tidy(self, p, divisor: int = 1):
         """p / divisor in the canonical simplifier's readable form (what ``tidy`` gives)."""
@@ -137,7 +149,7 @@ class _Projection:
         self.z_rates = {z: sum((ring.gen[w] * ring.gen[ui]
                                 for w, ui in zip(inter.rates[z], u)), zero)
                         for z in inter.rates}
-        self.no_rate = [ring.gen[z] for z in inter.symbols if z not in inter.rates]
+        self.no_rate = [ring.position[z] for z in inter.symbols if z not in inter.rates]
 
     def through_D(self, entries, variables):
         """[d entry / d variable_k] times D: per independent speed."""
@@ -149,9 +161,10 @@ class _Projection:
         ring, zero = self.ring, self.zero
         out = sum((ring.derivative(p, q) * self.qd[k] for k, q in enumerate(self.coords.q)
                    if self.qd[k]), zero)
-        if any(p.diff(z) for z in self.no_rate):     # as structure.rate, no rate known
+        if any(m[i] for m in p.keys() for i in self.no_rate):   # as structure.rate: no rate
             raise _NotPolynomial
-        return out + sum((p.diff(ring.gen[z]) * w for z, w in self.z_rates.items()), zero)
+        return out + sum((ring.partial(p, ring.position[z]) * w
+                          for z, w in self.z_rates.items()), zero)
 
 
 def mass_and_coriolis(system, D: sp.Matrix, u, inter=NONE
@@ -253,3 +266,38 @@ def reduced_forces(system, role: str, D: sp.Matrix, u, inter=NONE, sign: int = 1
     except _NotPolynomial:
         return None
     return ring.readable([[sign * x] for x in out])
+
+
+def jacobian_and_bias(system) -> tuple[sp.Matrix, sp.Matrix] | None:
+    """(J, gamma*) of eqs. (2)-(5) by the ring route: each contact's slip velocity
+    v_O + omega x (P - O) along its rolling and lateral directions (eq. 1), its gradient
+    in q-dot, and gamma* = J-dot q-dot; None where the ring route does not apply."""
+    coords, contacts = system.coords, system.contacts
+    if not contacts:
+        return None
+    chains = {b.name: b.chain for b in system.bodies}
+    kinematics = {c.body: (position(chains[c.body]), angular_velocity(chains[c.body], coords))
+                  for c in contacts}
+    exprs = [*(x for p, w in kinematics.values() for x in (*p, *w)),
+             *(x for c in contacts for x in c.point),
+             *(x for c in contacts for e in c.directions for x in e)]
+    try:
+        ring = _Ring([_atomic_angles(e) for e in exprs], coords)
+        zero = ring.R.zero
+        qd = [ring.gen[s] for s in coords.qd]
+        rows = []
+        for c in contacts:
+            p, w = kinematics[c.body]
+            O, omega = ring.vector(p), ring.vector(w)
+            v_O = [sum((ring.derivative(o, q) * s for q, s in zip(coords.q, qd)), zero)
+                   for o in O]
+            r = [a - b for a, b in zip(ring.vector(c.point), O)]
+            v = [a + b for a, b in zip(v_O, _cross(omega, r))]
+            rows += [sum((a * b for a, b in zip(ring.vector(e), v)), zero)
+                     for e in c.directions]
+        J = [[ring.derivative(row, s) for s in coords.qd] for row in rows]
+        gamma = [sum((sum((ring.derivative(x, q) * s for q, s in zip(coords.q, qd)), zero) * t
+                      for x, t in zip(row, qd)), zero) for row in J]
+    except _NotPolynomial:
+        return None
+    return ring.readable(J), ring.readable([[g] for g in gamma])

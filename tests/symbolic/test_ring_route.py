@@ -9,7 +9,7 @@ import appell
 from appell.robots import build_system, load_robot
 from appell.symbolic.constraints import constraint_jacobian, structured_speed_transform
 from appell.symbolic.maggi import coriolis_by_body, mass_matrix_by_body, project_bodies
-from appell.symbolic.ring_maggi import mass_and_coriolis
+from appell.symbolic.ring_route import mass_and_coriolis
 from appell.symbolic.simplify import is_zero
 
 
@@ -51,3 +51,23 @@ def test_a_denominator_that_is_not_a_monomial_steps_aside():
     bent = D.applyfunc(lambda e: e / (r + sp.cos(q)))          # 1/(r + cos beta)
     u = tuple(system.coords.qd[system.coords.index(n)] for n in system.independent)
     assert mass_and_coriolis(system, bent, u) is None
+
+
+@pytest.mark.parametrize("name", ["amigobot_castor", "mecanum4", "tricycle",
+                                  "tractor_trailer", "pioneer3dx"])
+def test_the_ring_route_gives_the_same_forces_and_constraints(name):
+    """F, Q (sign(...) kept opaque) and J, gamma* by the ring against the expression route."""
+    from appell.symbolic.constraints import constraint_bias
+    from appell.symbolic.forces import reduced_generalized_forces
+    from appell.symbolic.maggi import on_constraints
+    from appell.symbolic.ring_route import jacobian_and_bias, reduced_forces
+    from appell.symbolic.simplify import tidy
+    from appell.symbolic.system import APPLIED, INPUT
+    model = appell.derive(name)
+    s, D, u, inter = model.system, model.D, model.u, model.intermediates
+    reduced = lambda role: tidy(on_constraints(reduced_generalized_forces(s, role, D),
+                                               s.coords, D, u))
+    assert reduced_forces(s, APPLIED, D, u, inter, sign=-1) == tidy(-reduced(APPLIED))
+    assert reduced_forces(s, INPUT, D, u, inter) == reduced(INPUT)
+    J, gamma = jacobian_and_bias(s)
+    assert J == constraint_jacobian(s) and gamma == constraint_bias(J, s.coords)
