@@ -283,14 +283,17 @@ class Firmware:
         self.estop = False
 
     # -- the firmware loop -----------------------------------------------------------
-    def step(self, now: float, dt: float, wheel_speeds, heading: float | None = None
-             ) -> list[float]:
+    def step(self, now: float, dt: float, wheel_speeds, heading: float | None = None,
+             forward: float | None = None) -> list[float]:
         """Advance the profiles by dt and return the motor torques (N m, the inputs' order).
 
         ``wheel_speeds``: the driven wheels' measured angular speeds, rad/s;
-        ``heading``: the odometric heading (rad), which HEAD turns to.
+        ``heading``: the odometric heading (rad), which HEAD turns to; ``forward``: the
+        forward speed those wheel speeds give (m/s), if the caller has it already.
         """
-        self.travelled += float(self.drive.body_velocity(wheel_speeds)[0]) * dt
+        if forward is None:
+            forward = self.drive.body_velocity(wheel_speeds)[0]
+        self.travelled += forward * dt
         if heading is not None:
             self.heading = heading
         if now - self.last_command > WATCHDOG and not self.watchdog_tripped:
@@ -313,8 +316,8 @@ class Firmware:
             w = self.rotation.step(dt, self.heading, lim.max_rot_velocity, lim.rot_accel,
                                    lim.rot_decel)
             self.wheel_setpoints = self._channel_setpoints()
-        lateral = self.lateral.step(dt, 0.0, lim.max_lat_velocity, lim.lat_accel,
-                                    lim.lat_decel)
+        lateral = (self.lateral.step(dt, 0.0, lim.max_lat_velocity, lim.lat_accel,
+                                     lim.lat_decel) if self.drive.holonomic else 0.0)
         self.rates = self.drive.wheel_rates((v, lateral, w))
         torques = []
         for j in range(len(self.pids)):
@@ -352,19 +355,19 @@ class Odometry:
     x: float = 0.0
     y: float = 0.0
     theta: float = 0.0
-    last: list | None = None              # the driven wheels' angles at the last update
 
-    def update(self, angles) -> None:
-        angles = [float(a) for a in angles]
-        if self.last is not None:
-            ds, dl, dth = self.drive.body_velocity(
-                [a - b for a, b in zip(angles, self.last)])
-            mid = self.theta + dth / 2
-            c, s = math.cos(mid), math.sin(mid)
-            self.x += ds * c - dl * s
-            self.y += ds * s + dl * c
-            self.theta += dth
-        self.last = angles
+    def update(self, turned) -> None:
+        """The driven wheels turned by ``turned`` (rad each) since the last update."""
+        self.advance(*self.drive.body_velocity(turned))
+
+    def advance(self, forward: float, lateral: float, turn: float) -> None:
+        """The chassis moved by ``forward`` and ``lateral`` (m, in its frame at the mid
+        heading) and turned by ``turn`` (rad)."""
+        mid = self.theta + turn / 2
+        c, s = math.cos(mid), math.sin(mid)
+        self.x += forward * c - lateral * s
+        self.y += forward * s + lateral * c
+        self.theta += turn
 
     def reset(self, x: float = 0.0, y: float = 0.0, theta: float = 0.0) -> None:
         self.x, self.y, self.theta = x, y, theta

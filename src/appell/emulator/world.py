@@ -91,6 +91,7 @@ class World:
         n = cm.n + cm.m
         self.x = np.zeros((count, n))
         self.tau = np.zeros((count, cm.k))
+        self._encoders = np.zeros((count, len(self.wheels)))   # the odometry's last angles
         self.compiled = cm              # and each robot's parameter row (its payload)
         # rolling resistance's stick-slip modes (appell.simulate.stick_slip); 2: decide anew
         self.modes = np.full((count, max(cm.layout.friction_terms, 1)), 2, dtype=np.int32)
@@ -113,7 +114,7 @@ class World:
         self.sensing: set[int] | None = None
         sonar, laser = self.emulator.sonar, self.emulator.laser
         self.robots = [RobotState(i, Firmware(self.drive, torque, self._limits()),
-                                  Odometry(self.drive, last=[0.0] * len(self.wheels)),
+                                  Odometry(self.drive),
                                   SonarRing(sonar, seed=seed * 1000 + i,
                                             phase=sonar.cycle * i / count) if sonar else None,
                                   Laser(laser, seed=seed * 1000 + 500 + i) if laser else None)
@@ -200,6 +201,13 @@ class World:
             return self.x[i, n:][self._rates_in_u].tolist()
         return self.compiled.qdot(self.x[i, :n], self.x[i, n:])[self.wheels].tolist()
 
+    def _all_wheel_speeds(self) -> np.ndarray:
+        """Every robot's driven wheels' rates: (robots, wheels)."""
+        n = self.compiled.n
+        if self._rates_in_u is not None:
+            return self.x[:, n:][:, self._rates_in_u]
+        return np.array([self.compiled.qdot(x[:n], x[n:])[self.wheels] for x in self.x])
+
     def body_velocity(self, i: int) -> list[float]:
         """Robot i's (v, v_lat, w) from its wheels' rates (what its encoders measure)."""
         return self.drive.body_velocity(self.wheel_speeds(i))
@@ -213,9 +221,12 @@ class World:
     def step(self, dt: float = PHYSICS_DT) -> None:
         """One firmware tick for every robot, one RK4 step of the model, collisions undone,
         then odometry and the sonar transducers that are due."""
-        for r in self.robots:
-            self.tau[r.index] = r.firmware.step(self.time, dt, self.wheel_speeds(r.index),
-                                                r.odometry.theta)
+        # every robot's wheel speeds and forward speed at once: the per-robot Python is
+        # what limits the real-time factor of a world of many robots
+        rates = self._all_wheel_speeds()
+        forward = (rates @ self.drive.to_body[0]).tolist()
+        for r, w, v in zip(self.robots, rates.tolist(), forward):
+            self.tau[r.index] = r.firmware.step(self.time, dt, w, r.odometry.theta, v)
         before = self.x.copy()
         self.compiled.rk4_stick_slip_batch(self.x, self.modes, self.tau, dt, 1, self.params,
                                            self.status)
@@ -229,8 +240,11 @@ class World:
             self._roll_again(i)
             self.robots[i].collisions += 1
             self._edges_at = None                   # it is back where it was
-        for r in self.robots:
-            r.odometry.update(self.x[r.index, self.wheels].tolist())
+        angles = self.x[:, self.wheels]
+        moved = ((angles - self._encoders) @ self.drive.to_body.T).tolist()
+        self._encoders = angles
+        for r, (forward, lateral, turn) in zip(self.robots, moved):
+            r.odometry.advance(forward, lateral, turn)
             if (r.sonar is not None and r.sonar.enabled and r.sonar.next_time <= self.time
                     and (self.sensing is None or r.index in self.sensing)):
                 r.sonar.update(self.time, self.true_pose(r.index),
@@ -384,7 +398,7 @@ class World:
         self.status[i] = 0
         robot = self.robots[i]
         robot.odometry.reset(x, y, theta)
-        robot.odometry.last = [0.0] * len(self.wheels)     # the wheel angles were just zeroed
+        self._encoders[i] = 0.0                 # the wheel angles were just zeroed
         robot.firmware.halt()
         robot.firmware.heading = theta
         self._nearby_until[i] = self._pairs_until = -1.0      # it jumped: look again
@@ -395,7 +409,8 @@ class World:
         robot = self.robots[i]
         robot.firmware = Firmware(self.drive, robot.firmware.torque_limit, self._limits())
         robot.firmware.last_command = self.time
-        robot.odometry = Odometry(self.drive, last=self.x[i, self.wheels].tolist())
+        robot.odometry = Odometry(self.drive)
+        self._encoders[i] = self.x[i, self.wheels]
 
     def reset(self, i: int) -> None:
         """SIM_RESET: back to the start pose, firmware defaults, odometry (0, 0, 0)."""
