@@ -206,7 +206,12 @@ class World:
         n = self.compiled.n
         if self._rates_in_u is not None:
             return self.x[:, n:][:, self._rates_in_u]
-        return np.array([self.compiled.qdot(x[:n], x[n:])[self.wheels] for x in self.x])
+        try:                # one C call for all (q-dot comes with u-dot: cheaper still)
+            qd, _ = self.compiled.forward_dynamics_batch(self.x[:, :n], self.x[:, n:],
+                                                         self.tau)
+        except AppellError:     # M singular in some row (a diverged robot): one by one
+            qd = np.array([self.compiled.qdot(x[:n], x[n:]) for x in self.x])
+        return qd[:, self.wheels]
 
     def body_velocity(self, i: int) -> list[float]:
         """Robot i's (v, v_lat, w) from its wheels' rates (what its encoders measure)."""
