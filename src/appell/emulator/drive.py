@@ -61,6 +61,11 @@ class Drive:
         the SIP's LVEL and RVEL, the driven wheels' own for a differential drive."""
         return v + w * self.half_track, v - w * self.half_track
 
+    def from_sides(self, right: float, left: float) -> tuple[float, float]:
+        """(v, w) of the differential drive whose wheels run at (right, left) m/s: the
+        inverse of :meth:`sides` (VEL2's wheel speeds)."""
+        return (right + left) / 2, (right - left) / (2 * self.half_track)
+
     def side_stall(self, stall) -> tuple[bool, bool]:
         """(right, left) stall flags from the driven wheels' own."""
         right = any(s for s, r in zip(stall, self.right_side) if r)
@@ -91,7 +96,7 @@ def drive_of(spec, compiled, seed: int = 0) -> Drive:
     columns = [names.index(str(w.angle)) for w in wheels]
     pose = [names.index(n) for n in compiled.pose_names]
     rng = np.random.default_rng(seed)
-    found = []
+    first = None                          # (J, P) at the first configuration
     for _ in range(CHECKS):
         q = rng.uniform(-math.pi, math.pi, compiled.n)
         D = np.column_stack([compiled.qdot(q, e) for e in np.eye(compiled.m)])
@@ -102,12 +107,12 @@ def drive_of(spec, compiled, seed: int = 0) -> Drive:
         J = W @ np.linalg.pinv(P)
         scale = max(np.abs(W).max(), 1.0)
         if np.abs(J @ P - W).max() > TOLERANCE * scale or (
-                found and np.abs(J - found[0][0]).max() > TOLERANCE * max(np.abs(J).max(), 1.0)):
+                first and np.abs(J - first[0]).max() > TOLERANCE * max(np.abs(J).max(), 1.0)):
             raise AppellError(f"{spec.name}: the emulator's firmware turns a chassis velocity "
                               "into wheel speeds by one fixed matrix; this robot's wheel "
                               "speeds depend on its configuration (steered wheels?)")
-        found.append((J, P))
-    J, P = found[0][0], found[0][1]
+        first = first or (J, P)
+    J, P = first
     rank = np.linalg.matrix_rank(P, tol=1e-9 * max(np.abs(P).max(), 1.0))
     differential = rank == 2 and np.abs(P[1]).max() <= TOLERANCE * np.abs(P).max()
     if not (rank == 3 or differential):

@@ -3,9 +3,9 @@
 Like the AmigoBot's controller board (and MobileSim), the firmware keeps two
 independent motion channels: translation (VEL, MOVE) and rotation (RVEL, ROTATE,
 HEAD, DHEAD, DCHEAD); a holonomic base's (a Seekur's) has a third, the lateral
-speed (LATVEL, LATACCEL), which a differential drive's ignores.  A command sets its own channel and leaves the other as it
-is, so ARIA, which re-sends a translational and a rotational command together,
-gets both.  Each channel either holds a velocity target or drives to a position
+speed (LATVEL, LATACCEL), which a differential drive's ignores.  A command sets its
+own channel and leaves the other as it is, so ARIA, which re-sends a translational
+and a rotational command together, gets both.  Each channel either holds a velocity target or drives to a position
 goal (a distance for MOVE, a heading for HEAD), and its profiled set point moves
 towards the target through a trapezoid bounded by the acceleration limits (SETA,
 SETRA) and the velocity limits (SETV, SETRV).  VEL2 drives the two wheels
@@ -34,7 +34,7 @@ WATCHDOG = 2.0          # s without a command -> stop
 #: braking curve sqrt(2 a d) alone would chatter about the goal.
 GOAL_GAIN = 4.0
 #: A position goal closer than this is reached (m for MOVE, rad for the headings).
-GOAL_TOLERANCE = {"translation": 1e-4, "rotation": 1e-4, "lateral": 1e-4}
+GOAL_TOLERANCE = {"translation": 1e-4, "rotation": 1e-4}
 
 
 @dataclass
@@ -232,8 +232,7 @@ class Firmware:
         self._motion()
         if self.wheels:
             self.wheels = False
-            right, left = self.wheel_setpoints
-            v, w = (right + left) / 2, (right - left) / (2 * self.drive.half_track)
+            v, w = self.drive.from_sides(*self.wheel_setpoints)
             self.translation.value, self.rotation.value = v, w
             self.translation.set_velocity(v)
             self.rotation.set_velocity(w)
@@ -308,8 +307,7 @@ class Firmware:
             for j, target in enumerate((self.wheel_targets[1], self.wheel_targets[0])):
                 self.wheel_setpoints[j] = ramp(self.wheel_setpoints[j], target, lim.accel,
                                                lim.decel, dt)
-            right, left = self.wheel_setpoints
-            v, w = (right + left) / 2, (right - left) / (2 * self.drive.half_track)
+            v, w = self.drive.from_sides(*self.wheel_setpoints)
         else:
             v = self.translation.step(dt, self.travelled, lim.max_velocity, lim.accel,
                                       lim.decel)
@@ -335,8 +333,8 @@ class Firmware:
 
     @property
     def moving(self) -> bool:
-        return abs(self.v) > 1e-4 or abs(self.w) > 1e-4 or abs(self.lateral.value) > 1e-4 or any(
-            abs(s) > 1e-4 for s in self.wheel_setpoints)
+        return any(abs(s) > 1e-4 for s in (self.v, self.w, self.lateral.value,
+                                            *self.wheel_setpoints))
 
 
 def _clip(x: float, top: float) -> float:
@@ -350,15 +348,11 @@ def _wrap(a: float) -> float:
 @dataclass
 class Odometry:
     """Dead reckoning from the wheel encoders, as the robot reports it (x, y, theta): the
-    chassis's displacement J+ (the wheel angles' change), integrated at its mid heading."""
-    drive: Drive
+    chassis's displacement (J+ times the wheel angles' change, which the world computes
+    for all robots at once), integrated at its mid heading."""
     x: float = 0.0
     y: float = 0.0
     theta: float = 0.0
-
-    def update(self, turned) -> None:
-        """The driven wheels turned by ``turned`` (rad each) since the last update."""
-        self.advance(*self.drive.body_velocity(turned))
 
     def advance(self, forward: float, lateral: float, turn: float) -> None:
         """The chassis moved by ``forward`` and ``lateral`` (m, in its frame at the mid

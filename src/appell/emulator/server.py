@@ -270,12 +270,11 @@ class Emulator:
             sonar.enable(arg != 0, w.time)
         elif cid == C.VEL:
             fw.set_velocity(arg / 1000)
+        elif cid in (C.LATVEL, C.LATACCEL) and not w.drive.holonomic:
+            return self._ignore(conn, pkt, "this robot cannot move sideways")
         elif cid == C.LATVEL:
-            if not fw.set_lat_velocity(arg / 1000):
-                return self._ignore(conn, pkt, "this robot cannot move sideways")
+            fw.set_lat_velocity(arg / 1000)
         elif cid == C.LATACCEL:
-            if not w.drive.holonomic:
-                return self._ignore(conn, pkt, "this robot cannot move sideways")
             fw.set_limits(**{"lat_accel" if arg > 0 else "lat_decel": arg / 1000})
         elif cid in (C.RVEL, C.ROTATE):
             fw.set_rot_velocity(arg * DEG)

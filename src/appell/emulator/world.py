@@ -114,7 +114,7 @@ class World:
         self.sensing: set[int] | None = None
         sonar, laser = self.emulator.sonar, self.emulator.laser
         self.robots = [RobotState(i, Firmware(self.drive, torque, self._limits()),
-                                  Odometry(self.drive),
+                                  Odometry(),
                                   SonarRing(sonar, seed=seed * 1000 + i,
                                             phase=sonar.cycle * i / count) if sonar else None,
                                   Laser(laser, seed=seed * 1000 + 500 + i) if laser else None)
@@ -414,7 +414,7 @@ class World:
         robot = self.robots[i]
         robot.firmware = Firmware(self.drive, robot.firmware.torque_limit, self._limits())
         robot.firmware.last_command = self.time
-        robot.odometry = Odometry(self.drive)
+        robot.odometry = Odometry()
         self._encoders[i] = self.x[i, self.wheels]
 
     def reset(self, i: int) -> None:
