@@ -155,16 +155,18 @@ def derive(robot, structured: bool = True) -> DynamicModel:
         clock = now
 
     coords = system.coords
-    ring_J = jacobian_and_bias(system)
-    J, gamma = ring_J if ring_J is not None else (constraint_jacobian(system), None)
-    if gamma is None:
+    # each stage in the polynomial ring where it applies (ring_route), else as expressions
+    ring = jacobian_and_bias(system)
+    if ring is not None:
+        J, gamma = ring
+    else:
+        J = constraint_jacobian(system)
         gamma = constraint_bias(J, coords)
     D, inter = structured_speed_transform(J, system, structured)
     inter = with_rates(inter, coords, D)
     lap("constraints")
     u = tuple(coords.qd[coords.index(n)] for n in system.independent)
     u_dot = tuple(coords.qdd[coords.index(n)] for n in system.independent)
-    # the polynomial ring where it applies, else expressions
     ring = mass_and_coriolis(system, D, u, inter)
     if ring is not None:
         M, C = ring
@@ -175,7 +177,7 @@ def derive(robot, structured: bool = True) -> DynamicModel:
     lap("maggi")
     F = reduced_forces(system, APPLIED, D, u, inter, sign=-1)
     Q = reduced_forces(system, INPUT, D, u, inter)
-    if F is None or Q is None:          # outside the ring's class: expressions
+    if F is None or Q is None:
         reduced = lambda role: tidy(on_constraints(
             reduced_generalized_forces(system, role, D), coords, D, u))
         F, Q = tidy(-reduced(APPLIED)), reduced(INPUT)

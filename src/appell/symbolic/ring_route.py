@@ -46,6 +46,7 @@ class _Ring:
     placeholders of sign(...) and other atoms (:func:`appell.symbolic.simplify._hide_opaque`)."""
 
     def __init__(self, exprs, coords, extra=(), opaque=None):
+        exprs = [_atomic_angles(e) for e in exprs]
         trig = set().union(*(e.atoms(sp.sin, sp.cos) for e in exprs))
         functions = set().union(*(e.atoms(sp.Function) for e in exprs))
         if functions - trig or any(not t.args[0].is_Symbol for t in trig):
@@ -69,16 +70,16 @@ class _Ring:
         self.opaque = opaque or {}
 
     def element(self, e):
-        n, d = self.converter.frac(sp.sympify(e))
+        n, d = self.converter.frac(_atomic_angles(sp.sympify(e)))
         if not d.is_ground:             # a denominator that is not a monomial
             raise _NotPolynomial
         return n if d == self.R.one else n.mul_ground(1 / d.LC)
 
     def vector(self, v):
-        return [self.element(_atomic_angles(x)) for x in v]
+        return [self.element(x) for x in v]
 
     def matrix(self, A):
-        return [[self.element(_atomic_angles(x)) for x in row] for row in A.tolist()]
+        return [[self.element(x) for x in row] for row in A.tolist()]
 
     def derivative(self, p, x):
         """dp/dx for a coordinate or speed x (through sin x and cos x for an angle)."""
@@ -88,6 +89,12 @@ class _Ring:
             s, c = self.R.gens[i], self.R.gens[j]
             out += self.partial(p, i) * c - self.partial(p, j) * s
         return out
+
+    def rate(self, p, coords, qd):
+        """dp/dt for a function of the coordinates, with q-dot = ``qd`` (ring elements:
+        the speeds' generators, or D u)."""
+        return sum((self.derivative(p, q) * s for q, s in zip(coords.q, qd) if s),
+                   self.R.zero)
 
     def partial(self, p, i: int):
         """dp/d(generator i), by exponents (PolyElement.diff looks the generator up by
@@ -139,9 +146,8 @@ class _Projection:
     """The ring with D in it: velocities per independent speed, and rates along D u."""
 
     def __init__(self, exprs, system, D, u, inter, opaque=None):
-        self.coords, self.u = system.coords, u
-        self.ring = ring = _Ring([_atomic_angles(e) for e in [*D, *exprs]], self.coords,
-                                 inter.symbols, opaque)
+        self.coords = system.coords
+        self.ring = ring = _Ring([*D, *exprs], self.coords, inter.symbols, opaque)
         self.zero = zero = ring.R.zero
         self.D = ring.matrix(D)
         self.qd = [sum((self.D[k][j] * ring.gen[uj] for j, uj in enumerate(u)), zero)
@@ -158,13 +164,20 @@ class _Projection:
 
     def rate(self, p):
         """dp/dt along q-dot = D u (and the intermediates' rates)."""
-        ring, zero = self.ring, self.zero
-        out = sum((ring.derivative(p, q) * self.qd[k] for k, q in enumerate(self.coords.q)
-                   if self.qd[k]), zero)
+        ring = self.ring
         if any(m[i] for m in p.keys() for i in self.no_rate):   # as structure.rate: no rate
             raise _NotPolynomial
-        return out + sum((ring.partial(p, ring.position[z]) * w
-                          for z, w in self.z_rates.items()), zero)
+        return ring.rate(p, self.coords, self.qd) + sum(
+            (ring.partial(p, ring.position[z]) * w for z, w in self.z_rates.items()),
+            self.zero)
+
+
+def _placements(system, bodies) -> dict:
+    """body name -> (its frame's origin, its angular velocity), in the world frame; None
+    (no body: a torque without reaction) skipped."""
+    chains = {b.name: b.chain for b in system.bodies}
+    return {name: (position(chains[name]), angular_velocity(chains[name], system.coords))
+            for name in dict.fromkeys(bodies) if name is not None}
 
 
 def mass_and_coriolis(system, D: sp.Matrix, u, inter=NONE
@@ -187,7 +200,7 @@ def mass_and_coriolis(system, D: sp.Matrix, u, inter=NONE
         C = [[zero] * m for _ in range(m)]
         uu = [[ring.gen[x]] for x in u]
         for b, p, w in zip(system.bodies, positions, omegas):
-            mass = ring.element(_atomic_angles(b.mass))
+            mass = ring.element(b.mass)
             inertia = ring.matrix(b.inertia)
             V = P.through_D(ring.vector(p), coords.q)
             W = P.through_D(ring.vector(w), coords.qd)
@@ -229,13 +242,8 @@ def reduced_forces(system, role: str, D: sp.Matrix, u, inter=NONE, sign: int = 1
             opaque.update(found)
             hidden.append(e)
         vectors.append(hidden)
-    chains = {b.name: b.chain for b in system.bodies}
-    kinematics = {}                 # body -> (position of its origin, world angular velocity)
-    for load in loads:
-        for body in (load.body, getattr(load, "reaction", None)):
-            if body is not None and body not in kinematics:
-                kinematics[body] = (position(chains[body]),
-                                    angular_velocity(chains[body], coords))
+    kinematics = _placements(system, [b for load in loads
+                                      for b in (load.body, getattr(load, "reaction", None))])
     exprs = [*(x for v in vectors for x in v),
              *(x for p, w in kinematics.values() for x in (*p, *w)),
              *(x for load in loads if isinstance(load, Force) for x in load.point)]
@@ -248,7 +256,7 @@ def reduced_forces(system, role: str, D: sp.Matrix, u, inter=NONE, sign: int = 1
                            P.through_D(ring.vector(w), coords.qd))
         out = [zero] * m
         for load, f in zip(loads, vectors):
-            f = [ring.element(_atomic_angles(x)) for x in f]
+            f = ring.vector(f)
             V, W = per_u[load.body]
             if isinstance(load, Force):
                 r = [a - b for a, b in zip(ring.vector(load.point),
@@ -275,29 +283,26 @@ def jacobian_and_bias(system) -> tuple[sp.Matrix, sp.Matrix] | None:
     coords, contacts = system.coords, system.contacts
     if not contacts:
         return None
-    chains = {b.name: b.chain for b in system.bodies}
-    kinematics = {c.body: (position(chains[c.body]), angular_velocity(chains[c.body], coords))
-                  for c in contacts}
+    kinematics = _placements(system, [c.body for c in contacts])
     exprs = [*(x for p, w in kinematics.values() for x in (*p, *w)),
              *(x for c in contacts for x in c.point),
              *(x for c in contacts for e in c.directions for x in e)]
     try:
-        ring = _Ring([_atomic_angles(e) for e in exprs], coords)
+        ring = _Ring(exprs, coords)
         zero = ring.R.zero
         qd = [ring.gen[s] for s in coords.qd]
         rows = []
         for c in contacts:
             p, w = kinematics[c.body]
             O, omega = ring.vector(p), ring.vector(w)
-            v_O = [sum((ring.derivative(o, q) * s for q, s in zip(coords.q, qd)), zero)
-                   for o in O]
+            v_O = [ring.rate(o, coords, qd) for o in O]
             r = [a - b for a, b in zip(ring.vector(c.point), O)]
             v = [a + b for a, b in zip(v_O, _cross(omega, r))]
             rows += [sum((a * b for a, b in zip(ring.vector(e), v)), zero)
                      for e in c.directions]
         J = [[ring.derivative(row, s) for s in coords.qd] for row in rows]
-        gamma = [sum((sum((ring.derivative(x, q) * s for q, s in zip(coords.q, qd)), zero) * t
-                      for x, t in zip(row, qd)), zero) for row in J]
+        gamma = [sum((ring.rate(x, coords, qd) * s for x, s in zip(row, qd)), zero)
+                 for row in J]
     except _NotPolynomial:
         return None
     return ring.readable(J), ring.readable([[g] for g in gamma])
