@@ -670,3 +670,63 @@ def test_the_docs_test_vectors():
                            re.M))
     assert rows == {"PULSE": PULSE.hex(" "), "CLOSE": CLOSE.hex(" "),
                     "ENABLE 1": ENABLE_1.hex(" "), "VEL −300": VEL_M300.hex(" ")}
+
+
+# -- strict parsing: a connection before its handshake -----------------------------------
+SYNCS = b"".join(P.packet(bytes((k,))) for k in (P.SYNC0, P.SYNC1, P.SYNC2))
+OPEN_ENABLE_POSE = (P.packet(bytes((1,))) + ENABLE_1
+                    + P.packet(bytes((P.Command.SIM_SET_POSE,)) + b"\x00"
+                               + struct.pack("<3i", 7777, 3333, 90)))
+
+
+def browser_post(body: bytes) -> bytes:
+    """What a page's ``fetch(url, {method: "POST", mode: "no-cors", body})`` sends."""
+    return (b"POST / HTTP/1.1\r\nHost: 127.0.0.1:8101\r\nConnection: keep-alive\r\n"
+            b"Content-Type: text/plain;charset=UTF-8\r\nOrigin: http://elsewhere.example\r\n"
+            b"Content-Length: %d\r\n\r\n" % len(body)) + body
+
+
+@pytest.mark.parametrize("split", [None, 1, 7, 64])
+def test_strict_parser_refuses_a_browser_request_with_packets_behind_it(split):
+    """The lenient parser finds the handshake behind the HTTP lines (the attack); the
+    strict one delivers nothing and says it refused, however the bytes arrive."""
+    data = browser_post(SYNCS + OPEN_ENABLE_POSE)
+    lenient, _ = parse_all(data)
+    assert [p.id for p in lenient] == [0, 1, 2, 1, 4, P.Command.SIM_SET_POSE]
+    strict = P.Parser(strict=True)
+    pieces = [data] if split is None else [data[k:k + split]
+                                           for k in range(0, len(data), split)]
+    out = [pkt for piece in pieces for pkt in strict.feed(piece, 0.0)]
+    assert out == [] and strict.rejected
+    assert strict.buffered == 0 and strict.garbage_bytes == len(data)
+
+
+@pytest.mark.parametrize("junk", [b"\x00", b"G", b"\xfa\x00", P.HEADER + b"\x02",
+                                  P.HEADER + b"\xff"])
+def test_strict_parser_rejects_at_the_first_byte_outside_a_packet(junk):
+    parser = P.Parser(strict=True)
+    out = parser.feed(SYNCS + junk + PULSE, 0.0)
+    assert [p.id for p in out] == [0, 1, 2]       # the packets before it are whole ones
+    assert parser.rejected
+    assert parser.feed(PULSE, 0.1) == []          # and nothing is taken after it
+
+
+def test_strict_parser_rejects_a_bad_checksum_and_a_stalled_packet():
+    bad = bytearray(ENABLE_1)
+    bad[-1] ^= 1
+    parser = P.Parser(strict=True)
+    assert parser.feed(bytes(bad) + PULSE, 0.0) == [] and parser.rejected
+    stalled = P.Parser(strict=True, timeout=0.1)
+    assert stalled.feed(ENABLE_1[:5], 0.0) == []
+    assert stalled.poll(0.5) == [] and stalled.rejected and stalled.truncated == 1
+
+
+def test_strict_parser_takes_a_handshake_split_anywhere_then_resyncs_when_lenient():
+    data = SYNCS + OPEN_ENABLE_POSE
+    parser = P.Parser(strict=True)
+    out = [pkt for b in data for pkt in parser.feed(bytes((b,)), 0.0)]
+    assert [p.id for p in out] == [0, 1, 2, 1, 4, P.Command.SIM_SET_POSE]
+    assert not parser.rejected and parser.garbage_bytes == 0
+    parser.strict = False                          # the handshake is done
+    assert parser.feed(b"junk" + PULSE, 0.0) == [P.Packet(0, b"")]
+    assert not parser.rejected and parser.garbage_bytes == 4

@@ -149,6 +149,12 @@ class Parser:
     The result depends only on the bytes and the timing, not on how the bytes are split
     between calls. At most MAX_PARTIAL bytes are kept between calls, whatever the input.
 
+    A ``strict`` parser (what a connection uses until its handshake completes) does not
+    hunt: the first byte that is not part of a valid packet sets ``rejected`` and every
+    byte from there on is discarded. A real client's first bytes are a SYNC0 packet; a
+    browser's HTTP request, or a page's body of packets behind one, is not (set
+    ``strict`` to False once the handshake is done, to resynchronize from then on).
+
     Counters (attributes, also as the ``counters`` dict): ``packets`` delivered,
     ``bad_checksum``, ``bad_count`` (COUNT < 3 or > MAX_COUNT), ``truncated`` (unfinished
     packets that timed out) and ``garbage_bytes`` (every byte discarded, that is not part
@@ -159,8 +165,10 @@ class Parser:
     #: input is scanned in slices of this many bytes, to bound the work buffer
     CHUNK = 4096
 
-    def __init__(self, timeout: float = 0.1):
+    def __init__(self, timeout: float = 0.1, strict: bool = False):
         self.timeout = timeout
+        self.strict = strict
+        self.rejected = False
         self._buf = bytearray()
         self._last: float | None = None     # when the latest bytes arrived
         self.packets = 0
@@ -193,6 +201,9 @@ class Parser:
         if not isinstance(data, (bytes, bytearray)):
             data = bytes(data)
         for k in range(0, len(data), self.CHUNK):
+            if self.rejected:
+                self.garbage_bytes += len(data) - k
+                break
             self._buf += data[k:k + self.CHUNK]
             out.extend(self._scan())
         self._last = now
@@ -219,9 +230,13 @@ class Parser:
             j = buf.find(HEADER, i)
             if j < 0:                          # no header: keep a final FA, it may start one
                 end = n - 1 if buf[n - 1] == HEADER[0] else n
+                if end > i and self.strict:
+                    return out + self._reject(i)
                 self.garbage_bytes += end - i
                 i = end
                 break
+            if j > i and self.strict:
+                return out + self._reject(i)
             self.garbage_bytes += j - i
             i = j
             if n - i < 3:
@@ -229,6 +244,8 @@ class Parser:
             count = buf[i + 2]
             if count < 3 or count > MAX_COUNT:
                 self.bad_count += 1
+                if self.strict:
+                    return out + self._reject(i)
                 self.garbage_bytes += 1
                 i += 1
                 continue
@@ -241,14 +258,29 @@ class Parser:
                 i = end
             else:
                 self.bad_checksum += 1
+                if self.strict:
+                    return out + self._reject(i)
                 self.garbage_bytes += 1
                 i += 1
         del buf[:i]
         return out
 
+    def _reject(self, start: int = 0) -> list[Packet]:
+        """Strict: the buffer from ``start`` on is not a packet; discard it and all that
+        follows (the bytes before ``start`` were delivered)."""
+        del self._buf[:start]
+        self.rejected = True
+        self.garbage_bytes += len(self._buf)
+        self._buf.clear()
+        return []
+
     def _expire(self) -> list[Packet]:
         """Drop the stale unfinished packet, salvaging whole packets among its bytes."""
         out = []
+        if self.strict:
+            if self._buf[:2] == HEADER:
+                self.truncated += 1
+            return self._reject()
         while self._buf:
             if self._buf[:2] == HEADER:
                 self.truncated += 1

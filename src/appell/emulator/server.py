@@ -35,7 +35,8 @@ class Connection:
     writer: asyncio.StreamWriter
     peer: str
     stage: int = 0                   # 0, 1, 2: next SYNC expected; 3: synced; 4: open
-    parser: P.Parser = field(default_factory=P.Parser)
+    # strict until the handshake completes: a browser's request is not a packet
+    parser: P.Parser = field(default_factory=lambda: P.Parser(strict=True))
     last_heard: float = 0.0
     sips: int = 0
     laser: ScanSettings | None = None     # the simulated laser, if the robot has one
@@ -67,6 +68,7 @@ class Emulator:
         self.connections: list[Connection] = []
         self.servers: list[asyncio.base_events.Server] = []
         self.ignored = 0
+        self.refused = 0             # connections closed for bytes that were not packets
         self.overruns = 0
         self.started = 0.0
         self.logger = None
@@ -162,12 +164,14 @@ class Emulator:
                     break
                 now = self.now()
                 conn.last_heard = now
-                for pkt in conn.parser.feed(data, now):
-                    self._packet(conn, pkt, now)
-                    if conn.stage < 0:
-                        break
-                if conn.stage < 0:
+                packets = conn.parser.feed(data, now)
+                if conn.parser.rejected:
+                    self.refused += 1
+                    log.info("robot %d: client %s closed: it sent bytes outside a robot "
+                             "packet before its handshake (a browser's request?)", robot, peer)
                     break
+                for pkt in packets:
+                    self._packet(conn, pkt, now)
                 await writer.drain()
         except (ConnectionError, OSError):
             pass
@@ -200,6 +204,7 @@ class Emulator:
         if conn.stage == 3 and pkt.id in (P.Command.OPEN, P.Command.CLOSE):
             if pkt.id == P.Command.OPEN:
                 conn.stage = 4
+                conn.parser.strict = False
                 self.world.new_session(conn.robot)
                 log.info("robot %d: %s opened the connection", conn.robot, conn.peer)
             else:
@@ -224,6 +229,7 @@ class Emulator:
             return
         if cid == C.CLOSE:
             conn.stage = 0
+            conn.parser.strict = True
             fw.stop()
             log.info("robot %d: %s closed the connection", i, conn.peer)
             return

@@ -16,20 +16,29 @@ does not wait for them.  Frames are JSON, floats rounded to what a screen shows.
 from __future__ import annotations
 
 import asyncio
+import gzip
 import json
+import logging
 import math
+import os
 from importlib import resources
 
 import numpy as np
 
 from ..errors import AppellError
 from ..robots.aria import emulator_of
+from .guard import (MAX_JSON_DEPTH, REQUEST_DEADLINE, Gate, allowed_hosts, host_allowed,
+                    json_depth, origin_allowed, quiet_server_logger)
+
+log = logging.getLogger("appell.emulator.view")
 
 FRAME_PERIOD = 0.1           # s between frames
 #: frames between two recoveries of the friction forces (a worker thread that holds the
 #: GIL for about 2 ms with 10 robots: more often and the SIP clock feels it)
 FRICTION_EVERY = 10
-MAX_VIEWERS = 16
+MAX_VIEWERS = 16             # WebSockets open at once
+VIEWERS_PER_CLIENT = 4       # ... from one address
+MAX_PAYLOAD_BYTES = 1024
 
 
 def description(spec, world_map, robots: int, wheels, sonar: bool = True,
@@ -40,7 +49,8 @@ def description(spec, world_map, robots: int, wheels, sonar: bool = True,
     from ..robots.aria import outline_of
     e, m = emulator_of(spec), world_map
     return {
-        "robot": spec.name, "robots": robots, "map": m.file,
+        # the map's name, not where it lies on this machine: any page may read this
+        "robot": spec.name, "robots": robots, "map": os.path.basename(m.file),
         "lines": np.round(m.lines, 4).tolist(), "points": np.round(m.points, 4).tolist(),
         "point_radius": m.resolution / 2,
         "cairns": [{"kind": c.kind, "x": c.x, "y": c.y, "theta": c.theta, "label": c.label,
@@ -184,43 +194,82 @@ def _payload_fields(body) -> tuple[int, float, tuple, tuple]:
     return robot, mass, com, inertia
 
 
+def _world_body(source) -> tuple[bytes, bytes]:
+    """``source.describe()`` as JSON, plain and gzip-compressed (built once)."""
+    raw = json.dumps(source.describe(), separators=(",", ":"), allow_nan=False).encode()
+    return raw, gzip.compress(raw, compresslevel=6)
+
+
 class View:
     """The view's web server on the running loop; ``source`` gives what it shows
     (:class:`EmulatorSource`, or a replay's)."""
 
     def __init__(self, source, host: str = "127.0.0.1", port: int = 8180):
         self.source, self.host, self.port = source, host, port
-        self.sockets: set = set()
-        self.runner = None
-        self.task = None
+        self.sockets: dict = {}                  # WebSocket -> its client's address
+        self.gate = Gate()
+        self.hosts = allowed_hosts(host, port)
+        self.runner = self.server = self.task = self.watchdog = None
+        self.world_body = None
         self.frames = 0
+        self.refused = 0                         # requests refused by Host or Origin
 
     async def start(self) -> None:
         from aiohttp import web
-        app = web.Application()
+
+        @web.middleware
+        async def guard(request, handler):
+            return await self._guard(request, handler)
+        app = web.Application(middlewares=[guard], client_max_size=4096)
         app.router.add_get("/", self._index)
         app.router.add_get("/world.json", self._world)
+        app.router.add_get("/viewers.json", self._viewers)
         app.router.add_get("/ws", self._socket)
         app.router.add_get("/favicon.ico", self._no_icon)
         if hasattr(self.source, "put_payload"):
             app.router.add_post("/payload", self._payload)
-        self.runner = web.AppRunner(app, access_log=None)
+        self.runner = web.AppRunner(app, access_log=None, logger=quiet_server_logger())
         await self.runner.setup()
-        site = web.TCPSite(self.runner, self.host, self.port)
-        await site.start()
-        self.port = self.runner.addresses[0][1]          # the one bound (port 0: any)
+        loop = asyncio.get_running_loop()
+        # aiohttp's protocol behind the gate (TCPSite would hand it every connection)
+        self.server = await loop.create_server(self.gate.wrap(self.runner.server),
+                                               self.host, self.port)
+        self.port = self.server.sockets[0].getsockname()[1]   # the one bound (port 0: any)
+        self.hosts = allowed_hosts(self.host, self.port)
+        # what does not move, built once, off the loop: a big map takes a while
+        self.world_body = loop.run_in_executor(None, _world_body, self.source)
         self.task = asyncio.create_task(self._broadcast())
+        self.watchdog = asyncio.create_task(self.gate.watch())
         if hasattr(self.source, "start"):
-            self.source.start(asyncio.get_running_loop())
+            self.source.start(loop)
 
     async def stop(self) -> None:
-        if self.task is not None:
-            self.task.cancel()
-            await asyncio.gather(self.task, return_exceptions=True)
+        for task in (self.task, self.watchdog):
+            if task is not None:
+                task.cancel()
+                await asyncio.gather(task, return_exceptions=True)
+        if self.server is not None:
+            self.server.close()
         for ws in list(self.sockets):
             await ws.close()
         if self.runner is not None:
             await self.runner.cleanup()
+
+    async def _guard(self, request, handler):
+        """Every route: a foreign ``Host`` (DNS rebinding) is refused before any handler;
+        the connection's deadline pauses while its request is served."""
+        from aiohttp import web
+        if not host_allowed(request.headers.get("Host"), self.hosts):
+            self.refused += 1
+            log.info("view: refused a request for a foreign Host (DNS rebinding?)")
+            raise web.HTTPForbidden(text="this server answers only to "
+                                    f"http://{self.host}:{self.port}/ (its own address)")
+        transport = request.transport
+        self.gate.begin(transport)
+        try:
+            return await handler(request)
+        finally:
+            self.gate.end(transport)
 
     @property
     def url(self) -> str:
@@ -238,7 +287,19 @@ class View:
 
     async def _world(self, request):
         from aiohttp import web
-        return web.json_response(self.source.describe())
+        raw, packed = await asyncio.shield(self.world_body)
+        if "gzip" in request.headers.get("Accept-Encoding", ""):
+            return web.Response(body=packed, content_type="application/json",
+                                headers={"Content-Encoding": "gzip"})
+        return web.Response(body=raw, content_type="application/json")
+
+    async def _viewers(self, request):
+        """How many views are open, and the limits (the page says why it was refused)."""
+        from aiohttp import web
+        client = request.remote
+        return web.json_response({
+            "open": len(self.sockets), "max": MAX_VIEWERS, "per_client": VIEWERS_PER_CLIENT,
+            "yours": sum(1 for c in self.sockets.values() if c == client)})
 
     async def _payload(self, request):
         """POST /payload, JSON {"robot": i, "mass": kg, "center_of_mass": [x, y, z] m,
@@ -246,17 +307,28 @@ class View:
         JSON from the page's own origin (a page elsewhere cannot post it: the browser
         asks first and gets no CORS answer); every field checked."""
         from aiohttp import web
-        origin = request.headers.get("Origin")
-        if request.content_type != "application/json" or (
-                origin is not None and origin != f"http://{request.host}"):
+        if request.content_type != "application/json" or not origin_allowed(
+                request.headers.get("Origin"), request.host):
             raise web.HTTPForbidden(text="JSON from the view's own page only")
-        if (request.content_length or 0) > 1024:
-            raise web.HTTPRequestEntityTooLarge(max_size=1024, actual_size=request.content_length)
+        if (request.content_length or 0) > MAX_PAYLOAD_BYTES:
+            raise web.HTTPRequestEntityTooLarge(max_size=MAX_PAYLOAD_BYTES,
+                                                actual_size=request.content_length)
         try:
-            body = json.loads(await request.content.read(1025))
+            async with asyncio.timeout(REQUEST_DEADLINE):       # a body dribbled slowly
+                raw = await request.content.read(MAX_PAYLOAD_BYTES + 1)
+        except TimeoutError:
+            raise web.HTTPRequestTimeout(text="the body took too long") from None
+        if len(raw) > MAX_PAYLOAD_BYTES:
+            raise web.HTTPRequestEntityTooLarge(max_size=MAX_PAYLOAD_BYTES,
+                                                actual_size=len(raw))
+        try:
+            text = raw.decode("utf-8")
+            if json_depth(text) > MAX_JSON_DEPTH:
+                raise ValueError(f"JSON nested deeper than {MAX_JSON_DEPTH}")
+            body = json.loads(text)
             robot, mass, com, inertia = _payload_fields(body)
             values = self.source.put_payload(robot, mass, com, inertia)
-        except (ValueError, TypeError, KeyError) as exc:
+        except (ValueError, TypeError, KeyError, RecursionError) as exc:
             return web.json_response({"ok": False, "error": str(exc)[:200]}, status=400)
         except AppellError as exc:
             return web.json_response({"ok": False, "error": str(exc)[:300]}, status=422)
@@ -264,16 +336,23 @@ class View:
 
     async def _socket(self, request):
         from aiohttp import web
-        if len(self.sockets) >= MAX_VIEWERS:
-            raise web.HTTPServiceUnavailable(text="too many viewers")
+        if not origin_allowed(request.headers.get("Origin"), request.host):
+            self.refused += 1
+            log.info("view: refused a WebSocket from a page elsewhere")
+            raise web.HTTPForbidden(text="the view's own page only")
+        client = request.remote
+        if len(self.sockets) >= MAX_VIEWERS or sum(
+                1 for c in self.sockets.values() if c == client) >= VIEWERS_PER_CLIENT:
+            raise web.HTTPServiceUnavailable(
+                text=f"at most {VIEWERS_PER_CLIENT} views from one client, {MAX_VIEWERS} in all")
         ws = web.WebSocketResponse(heartbeat=10.0, max_msg_size=4096)
         await ws.prepare(request)
-        self.sockets.add(ws)
+        self.sockets[ws] = client
         try:
             async for _ in ws:               # the page sends nothing that matters
                 pass
         finally:
-            self.sockets.discard(ws)
+            self.sockets.pop(ws, None)
         return ws
 
     async def _broadcast(self) -> None:
@@ -289,11 +368,12 @@ class View:
                 self.source.watched(bool(self.sockets))
             if not self.sockets:
                 continue
-            text = json.dumps(self.source.frame(loop), separators=(",", ":"))
+            # strict JSON: a non-finite number would stop the page's parser
+            text = json.dumps(self.source.frame(loop), separators=(",", ":"), allow_nan=False)
             self.frames += 1
             for ws in list(self.sockets):
                 if not ws.closed:
                     try:
                         await ws.send_str(text)
                     except (ConnectionError, RuntimeError):     # it went away meanwhile
-                        self.sockets.discard(ws)
+                        self.sockets.pop(ws, None)
