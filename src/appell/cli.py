@@ -358,9 +358,9 @@ def _study(args) -> int:
 def _emulate(args) -> int:
     import asyncio
     import logging
-    import signal
 
     from .emulator.server import serve
+    from .emulator.stop import Stopper
     from .files import CSV, check_targets
     if args.port and args.port + args.robots - 1 > 65535:
         raise AppellError(f"--port {args.port} + --robots {args.robots} - 1 is not a valid "
@@ -389,16 +389,19 @@ def _emulate(args) -> int:
         if emu.view is not None:
             print(f"appell emulate: live view on {emu.view.url}", flush=True)
     async def run():
-        # SIGTERM stops the emulator as Ctrl-C does: clients closed, the log put in place
-        asyncio.get_running_loop().add_signal_handler(signal.SIGTERM,
-                                                      asyncio.current_task().cancel)
-        await serve(args.robot, args.robots, args.host, args.port, log, args.duration, ready,
-                    log_every=args.log_every, world_map=world_map, seed=args.seed,
-                    view=("127.0.0.1", args.view_port) if args.view else None,
-                    wheel_slip=args.wheel_slip)
+        # SIGTERM, Ctrl-C and --duration stop the emulator whatever its loop is doing:
+        # clients closed, the log put in place
+        stopper = Stopper().install(args.duration)
+        try:
+            await serve(args.robot, args.robots, args.host, args.port, log, args.duration,
+                        ready, log_every=args.log_every, world_map=world_map, seed=args.seed,
+                        view=("127.0.0.1", args.view_port) if args.view else None,
+                        wheel_slip=args.wheel_slip)
+        finally:
+            stopper.uninstall()
     try:
         asyncio.run(run())
-    except asyncio.CancelledError:
+    except (asyncio.CancelledError, KeyboardInterrupt):
         print("appell emulate: stopped", file=sys.stderr)
     except (OSError, UnicodeError) as exc:      # UnicodeError: a host name IDNA refuses
         raise AppellError(f"cannot listen on {args.host}:{args.port}: "
@@ -408,10 +411,10 @@ def _emulate(args) -> int:
 
 def _replay(args) -> int:
     import asyncio
-    import signal
 
     from . import load_robot
     from .emulator.replay import ReplaySource
+    from .emulator.stop import Stopper
     from .emulator.view import View
     world_map = None
     if args.map is not None:
@@ -420,22 +423,22 @@ def _replay(args) -> int:
     source = ReplaySource(args.log, load_robot(args.robot), world_map, args.speed)
 
     async def run():
-        asyncio.get_running_loop().add_signal_handler(signal.SIGTERM,
-                                                      asyncio.current_task().cancel)
+        stopper = Stopper().install(args.duration)
         view = View(source, "127.0.0.1", args.view_port)
-        await view.start()
-        print(f"appell replay: {source.count} robot(s), {source.t1 - source.t0:.1f} s of "
-              f"{args.log}, on {view.url}", flush=True)
         try:
+            await view.start()
+            print(f"appell replay: {source.count} robot(s), {source.t1 - source.t0:.1f} s of "
+                  f"{args.log}, on {view.url}", flush=True)
             if args.duration is None:
                 await asyncio.Event().wait()
             else:
                 await asyncio.sleep(args.duration)
         finally:
+            stopper.uninstall()
             await view.stop()
     try:
         asyncio.run(run())
-    except asyncio.CancelledError:
+    except (asyncio.CancelledError, KeyboardInterrupt):
         print("appell replay: stopped", file=sys.stderr)
     except OSError as exc:
         raise AppellError(f"cannot serve the view on 127.0.0.1:{args.view_port}: "

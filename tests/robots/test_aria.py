@@ -47,6 +47,32 @@ def test_a_wrong_emulator_table_names_the_key(tmp_path, old, new, key, reason):
     expect_error(write(tmp_path, replace(AMIGOBOT, old, new)), key, reason)
 
 
+@pytest.mark.parametrize("old, new, key", [
+    ("cycle = 0.04 ", "cycle = 1e-300 ", "emulator.sonar.cycle"),
+    ("cycle = 0.04 ", "cycle = 3600 ", "emulator.sonar.cycle"),
+    ("max_range = 4.335 ", "max_range = 1e9 ", "emulator.sonar.max_range"),
+    ("deceleration = 0.75 ", "deceleration = 1e-12 ", "emulator.deceleration"),
+    ("acceleration = 0.3 ", "acceleration = 1e30 ", "emulator.acceleration"),
+    ('max_turn_rate = "5*pi/3"', "max_turn_rate = 1e-9", "emulator.max_turn_rate"),
+    ("[0.160, 0.09], [0.11", "[1e7, 0.09], [0.11", "emulator.outline[0]"),
+    ('[0.070, 0.100, "90*pi/180"]', "[0.070, 0.100, 1e6]", "emulator.sonar.units[0]"),
+])
+def test_an_emulator_figure_beyond_a_real_robots_range_names_the_key(tmp_path, old, new, key):
+    """Figures the emulator's loop cannot carry (a sonar cycle of 1e-300 s fires 1e297
+    transducers a step) or no robot has are refused with their physical range."""
+    assert old in AMIGOBOT
+    expect_error(write(tmp_path, replace(AMIGOBOT, old, new)), key, "outside", "range")
+
+
+def test_a_laser_beyond_its_range_names_the_key(tmp_path):
+    from importlib import resources
+    text = (resources.files("appell.robots") / "data" / "pioneer3dx.toml").read_text()
+    for old, new, key in (("max_range = 32.0", "max_range = 1e12", "emulator.laser.max_range"),
+                          ("x = 0.021", "x = 1e8", "emulator.laser.x")):
+        assert old in text
+        expect_error(write(tmp_path, text.replace(old, new, 1)), key, "outside")
+
+
 def _parameters(text: str) -> dict[str, list[str]]:
     """An ARIA parameter file's entries: name -> the words after it (SonarUnit: a list)."""
     out: dict = {}

@@ -131,6 +131,15 @@ class RunLog:
                 raise
             install(self.tmp, self.target)
 
+    def discard(self) -> None:
+        """Close without putting the log in place (a run that never started): the
+        temporary goes, and whatever the target held before stays as it was."""
+        if not self.file.closed:
+            self.worker.shutdown(wait=True)
+            self.file.close()
+            from ..files import discard
+            discard(self.tmp)
+
 
 def _every(every) -> int:
     """The row interval in ms: a positive whole number."""

@@ -80,14 +80,21 @@ class Emulator:
 
     # -- life cycle -------------------------------------------------------------------
     async def start(self) -> None:
+        """Listen, start the clocks and the view; a failure (a port taken) undoes it all,
+        the run log's temporary included."""
         self.started = time.monotonic()
-        if self.port == 0:
-            await self._listen_anywhere()
-        else:
-            await self._listen(self.port)
-        self._tasks = [asyncio.create_task(self._physics()), asyncio.create_task(self._sips())]
-        if self.view is not None:
-            await self.view.start()
+        try:
+            if self.port == 0:
+                await self._listen_anywhere()
+            else:
+                await self._listen(self.port)
+            self._tasks = [asyncio.create_task(self._physics()),
+                           asyncio.create_task(self._sips())]
+            if self.view is not None:
+                await self.view.start()
+        except BaseException:
+            await self.stop(keep_log=False)
+            raise
 
     async def _listen(self, first: int) -> None:
         """Robot i on port first + i (all or none: a failure closes what was opened)."""
@@ -122,7 +129,7 @@ class Emulator:
     def ports(self) -> list[int]:
         return [s.sockets[0].getsockname()[1] for s in self.servers]
 
-    async def stop(self) -> None:
+    async def stop(self, keep_log: bool = True) -> None:
         if self.view is not None:
             await self.view.stop()
         for server in self.servers:
@@ -133,8 +140,10 @@ class Emulator:
         await asyncio.gather(*tasks, return_exceptions=True)
         for server in self.servers:
             await server.wait_closed()
-        if self.logger is not None:
+        if self.logger is not None and keep_log:
             self.logger.close()
+        elif self.logger is not None:
+            self.logger.discard()
 
     def now(self) -> float:
         return time.monotonic() - self.started

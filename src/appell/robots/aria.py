@@ -38,6 +38,38 @@ MOTION = {
     "lateral_deceleration": "LatDecel: lateral deceleration, m/s^2 (holonomic)",
     "top_lateral_speed": "LatVelTop: the hard lateral limit, m/s (holonomic)",
 }
+#: The physical range of every [emulator] figure (SI), beyond which no robot goes and the
+#: emulator's loop would be asked for work without end (a sonar cycle of 1e-300 s fires
+#: 1e297 transducers a step): (low, high, unit).
+SPEED, ACCEL, TURN, TURN_ACCEL = (1e-3, 20.0, "m/s"), (1e-3, 100.0, "m/s^2"), \
+    (1e-3, 50.0, "rad/s"), (1e-3, 500.0, "rad/s^2")
+RANGES = {
+    "max_speed": SPEED, "top_speed": SPEED, "max_lateral_speed": SPEED,
+    "top_lateral_speed": SPEED, "acceleration": ACCEL, "deceleration": ACCEL,
+    "lateral_acceleration": ACCEL, "lateral_deceleration": ACCEL, "max_turn_rate": TURN,
+    "top_turn_rate": TURN, "turn_acceleration": TURN_ACCEL, "turn_deceleration": TURN_ACCEL,
+    "sonar.max_range": (0.05, 100.0, "m"), "sonar.min_range": (1e-3, 10.0, "m"),
+    "sonar.beam_width": (1e-3, math.pi, "rad"), "sonar.specular_angle": (1e-3, math.pi / 2, "rad"),
+    "sonar.cycle": (1e-3, 1.0, "s"), "sonar.noise": (0.0, 1.0, "m"),
+    "laser.max_range": (0.1, 100.0, "m"), "laser.noise": (0.0, 1.0, "m"),
+    "laser.increment": (math.radians(0.01), math.pi, "rad"),
+    "laser.x": (-10.0, 10.0, "m"), "laser.y": (-10.0, 10.0, "m"),
+    "laser.heading": (-2 * math.pi, 2 * math.pi, "rad"),
+    "laser.start": (-math.pi, math.pi, "rad"), "laser.end": (-math.pi, math.pi, "rad"),
+    "point": (-10.0, 10.0, "m"),            # an outline vertex or a transducer's x, y
+    "heading": (-2 * math.pi, 2 * math.pi, "rad"),     # a transducer's
+}
+
+
+def _within(rd, value: float, key: str, figure: str) -> float:
+    """``value`` if it lies in RANGES[figure], else a refusal naming ``key``."""
+    low, high, unit = RANGES[figure]
+    if not low <= value <= high:
+        rd.fail(key, f"{value:g} {unit} is outside {low:g}..{high:g} {unit}, the range of "
+                "a real robot's figure")
+    return value
+
+
 #: each translational figure's lateral twin, which takes its value unless the file sets it
 LATERAL = {"max_speed": "max_lateral_speed", "acceleration": "lateral_acceleration",
            "deceleration": "lateral_deceleration", "top_speed": "top_lateral_speed"}
@@ -201,8 +233,9 @@ def parse_emulator(rd, raw: Any, name: str, limits: dict) -> EmulatorSpec:
     motion = default_motion(limits)
     for key in MOTION:
         if key in raw:
-            motion[key] = rd.positive(rd.expr(raw[key], f"emulator.{key}"), f"emulator.{key}",
-                                      key.replace("_", " "))
+            motion[key] = _within(rd, rd.positive(
+                rd.expr(raw[key], f"emulator.{key}"), f"emulator.{key}",
+                key.replace("_", " ")), f"emulator.{key}", key)
     for key, lateral in LATERAL.items():
         if key in raw and lateral not in raw:       # strafing as it drives, unless told
             motion[lateral] = motion[key]
@@ -227,8 +260,9 @@ def _laser(rd, raw: Any) -> LaserSpec:
             e = rd.expr(raw[name], f"{key}.{name}")
             check = {"max_range": rd.positive, "increment": rd.positive,
                      "noise": rd.nonnegative}.get(name)
-            values[name] = (check(e, f"{key}.{name}", name.replace("_", " ")) if check
-                            else rd.value(e, f"{key}.{name}"))
+            values[name] = _within(rd, check(e, f"{key}.{name}", name.replace("_", " "))
+                                   if check else rd.value(e, f"{key}.{name}"),
+                                   f"{key}.{name}", f"laser.{name}")
     spec = LaserSpec(**values)
     if not -math.pi <= spec.start < spec.end <= math.pi:
         rd.fail(f"{key}.start", f"the scan from {spec.start:g} to {spec.end:g} rad must lie "
@@ -239,6 +273,7 @@ def _laser(rd, raw: Any) -> LaserSpec:
 
 
 def _point_list(rd, raw: Any, key: str, width: int, limit: int) -> list[list[float]]:
+    """Rows of x, y (m) and, with width 3, a heading (rad), each within RANGES."""
     if not isinstance(raw, list) or not raw:
         rd.fail(key, "must be a non-empty list")
     if len(raw) > limit:
@@ -247,7 +282,9 @@ def _point_list(rd, raw: Any, key: str, width: int, limit: int) -> list[list[flo
     for i, row in enumerate(raw):
         if not isinstance(row, list) or len(row) != width:
             rd.fail(f"{key}[{i}]", f"must be a list of {width} numbers or expressions")
-        out.append([rd.value(rd.expr(v, f"{key}[{i}]"), f"{key}[{i}]") for v in row])
+        out.append([_within(rd, rd.value(rd.expr(v, f"{key}[{i}]"), f"{key}[{i}]"),
+                            f"{key}[{i}]", "heading" if k == 2 else "point")
+                    for k, v in enumerate(row)])
     return out
 
 
@@ -276,8 +313,8 @@ def _sonar(rd, raw: Any) -> SonarSpec:
     for name in fields:
         if name in raw:
             e = rd.expr(raw[name], f"{key}.{name}")
-            values[name] = (rd.nonnegative if name == "noise" else rd.positive)(
-                e, f"{key}.{name}", name.replace("_", " "))
+            values[name] = _within(rd, (rd.nonnegative if name == "noise" else rd.positive)(
+                e, f"{key}.{name}", name.replace("_", " ")), f"{key}.{name}", f"sonar.{name}")
     model = rd.string(raw.get("model", "beam"), f"{key}.model")
     if model not in SONAR_MODELS:
         rd.fail(f"{key}.model", f"{model[:40]!r} is not a sonar model ({', '.join(SONAR_MODELS)})")
