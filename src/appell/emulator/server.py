@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import AppellError
 from . import protocol as P
 from .laser import ScanSettings
 from .world import PHYSICS_DT, World
@@ -27,6 +28,38 @@ SIP_PERIOD = 0.1             # s
 IDLE_LIMIT = 30.0            # s: a client that never speaks is dropped after this
 MAX_CATCH_UP = 0.1           # s of physics done at once after a stall; more is skipped
 DEG = math.pi / 180
+#: the share of real time the physics may take (the rest: SIPs, clients, the view); a
+#: world whose step costs more is refused at start-up rather than run late
+PHYSICS_SHARE = 0.6
+#: laser readings ray-cast per SIP period, over every client: past it, the scans wait for
+#: the next period (a client's scans come less often; nobody's SIPs come late)
+RAYS_PER_PERIOD = 8000
+
+
+def physics_cost(world, steps: int = 40) -> float:
+    """CPU seconds one physics step of ``world`` takes with every sensor firing (as when
+    the view watches), measured by stepping it (robots at rest stay at rest)."""
+    sensing, world.sensing = world.sensing, None
+    start = time.thread_time()
+    for _ in range(steps):
+        world.step(PHYSICS_DT)
+    cost = (time.thread_time() - start) / steps
+    world.sensing = sensing
+    return cost
+
+
+def capacity_error(cost: float, count: int, robot: str) -> str | None:
+    """Why ``count`` robots whose physics step costs ``cost`` s cannot run in real time
+    (None if they can)."""
+    budget = PHYSICS_SHARE * PHYSICS_DT
+    if cost <= budget:
+        return None
+    most = int(count * budget / cost)
+    return (f"{count} {robot} robots take {cost * 1e3:.2f} ms of CPU per "
+            f"{PHYSICS_DT * 1e3:g} ms physics step on this machine, more than the "
+            f"{budget * 1e3:.2f} ms the real-time loop can give them: "
+            + (f"at most about {most} run in real time here (--robots)" if most else
+               "one alone cannot run in real time here (a smaller map?)"))
 
 
 @dataclass
@@ -41,6 +74,7 @@ class Connection:
     sips: int = 0
     laser: ScanSettings | None = None     # the simulated laser, if the robot has one
     simstat: bool = False                  # SIM_STAT 2: a SIMSTAT before every SIP
+    scan_due: float = 0.0                  # when it last got a scan (who waits longest)
 
     @property
     def open(self) -> bool:
@@ -57,6 +91,9 @@ class Emulator:
                  world_map=None, seed: int = 0, view=None, wheel_slip: bool = False):
         self.world = World(robot, count, world_map=world_map, seed=seed,
                            wheel_slip=wheel_slip)
+        # one 1 ms step at a time: waking OpenMP's threads for it costs more than it saves
+        # (100 robots: 4 ms a step with two threads on a busy machine, 0.8 ms with one)
+        self.world.compiled.threads(1)
         self._slips_told = (0, 0)                   # slip intervals logged: started, ended
         self.latest_scans: dict[int, dict] = {}     # robot -> its last laser scan (the view)
         self.view = None
@@ -82,7 +119,12 @@ class Emulator:
     async def start(self) -> None:
         """Listen, start the clocks and the view; a failure (a port taken) undoes it all,
         the run log's temporary included."""
-        self.started = time.monotonic()
+        why = capacity_error(physics_cost(self.world), self.count, self.world.spec.name)
+        if why is not None:
+            if self.logger is not None:
+                self.logger.discard()
+            raise AppellError(why)
+        self.started = time.monotonic() - self.world.time      # its clock reads world time
         try:
             if self.port == 0:
                 await self._listen_anywhere()
@@ -399,7 +441,7 @@ class Emulator:
                 await asyncio.sleep(delay)
             else:
                 deadline = self.now()                  # fell behind: restart the schedule
-            packets, scans = {}, {}
+            packets = {}
             for conn in self.connections:
                 if conn.open:
                     if conn.simstat:
@@ -408,13 +450,29 @@ class Emulator:
                         packets[conn.robot] = P.sip(self._sip_state(conn.robot))
                     self._send(conn, packets[conn.robot])
                     conn.sips += 1
-                    if conn.laser is not None and conn.laser.on:
-                        key = (conn.robot, conn.laser.start, conn.laser.end,
-                               conn.laser.increment, conn.laser.extended)
-                        if key not in scans:
-                            scans[key] = self._scan(conn.robot, conn.laser)
-                        for pkt in scans[key]:
-                            self._send(conn, pkt)
+            await self._scans()
+
+    async def _scans(self) -> None:
+        """Each laser client's scan after its SIP, at most RAYS_PER_PERIOD readings cast in
+        a period: the clients past that get theirs in a later period, in turn (the
+        first to wait is the first served next time), so no client's SIPs wait for
+        another's scans.  Clients of one robot with the same settings share one scan."""
+        waiting = sorted((c for c in self.connections if c.open and c.laser is not None
+                          and c.laser.on), key=lambda c: c.scan_due)
+        scans, rays = {}, 0
+        for conn in waiting:
+            s = conn.laser
+            key = (conn.robot, s.start, s.end, s.increment, s.extended)
+            if key not in scans:
+                readings = len(s.angles())
+                if rays and rays + readings > RAYS_PER_PERIOD:
+                    continue                   # its turn comes in a later period
+                rays += readings
+                scans[key] = self._scan(conn.robot, s)
+                await asyncio.sleep(0)         # let the physics and the clients in
+            for pkt in scans[key]:
+                self._send(conn, pkt)
+            conn.scan_due = self.now()
 
     def _scan(self, i: int, settings: ScanSettings) -> list[bytes]:
         """Robot i's laser scan now, as the packets a client gets after its SIP."""
