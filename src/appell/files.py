@@ -292,3 +292,69 @@ def check_targets(args, kinds: dict[str, tuple[str, ...]]) -> dict[str, Target |
                for attr, extensions in kinds.items()}
     distinct(*targets.values())
     return targets
+
+
+def _check_readable(path: str, st: os.stat_result, max_bytes: int, what: str) -> None:
+    if not stat.S_ISREG(st.st_mode):
+        raise AppellError(f"{path}: the {what} is {kind_of(st.st_mode)}, not a regular file")
+    if st.st_size > max_bytes:
+        raise AppellError(f"{path}: the {what} has {st.st_size} bytes, more than the limit "
+                          f"of {max_bytes} bytes")
+
+
+def _utf8_line(raw: bytes, path: str, number: int) -> str:
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise AppellError(f"{path}: line {number}, column {exc.start + 1}: not UTF-8 text "
+                          f"(byte 0x{raw[exc.start]:02x})") from None
+
+
+CHUNK = 1 << 20         # bytes read at a time by bounded_lines
+
+
+def bounded_lines(path: Path | str, max_bytes: int, what: str, max_line: int):
+    """The lines of a regular file of at most ``max_bytes`` as (line number, text without
+    its end), read one at a time: what is kept is the caller's, not the whole text.  The
+    checks of :func:`appell.tables.read_bounded` (never a FIFO or a device, the size bound
+    also if the file grows), UTF-8 (a bad byte named by line and column) and a line of
+    more than ``max_line`` characters refused, all naming the file and the line."""
+    path = str(path)
+    try:
+        st = os.stat(path)
+        _check_readable(path, st, max_bytes, what)
+        flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+        f = os.fdopen(os.open(path, flags), "rb")
+    except (OSError, ValueError) as exc:
+        raise AppellError(f"{path}: cannot read the {what}: {exc.strerror or exc}") from None
+    with f:
+        _check_readable(path, os.fstat(f.fileno()), max_bytes, what)
+        limit = 4 * max_line + 2        # bytes: UTF-8 takes at most 4 a character, and \r\n
+        total, number, rest = 0, 0, b""
+        while True:
+            try:
+                chunk = f.read(CHUNK)
+            except OSError as exc:
+                raise AppellError(f"{path}: cannot read the {what}: "
+                                  f"{exc.strerror or exc}") from None
+            total += len(chunk)
+            if total > max_bytes:                        # grew since the stat
+                raise AppellError(f"{path}: the {what} is larger than the limit of "
+                                  f"{max_bytes} bytes")
+            lines = (rest + chunk).split(b"\n")
+            if chunk:
+                rest = lines.pop()                      # the start of a line read next
+                if len(rest) > limit:
+                    raise AppellError(f"{path}: line {number + len(lines) + 1}: longer "
+                                      f"than {max_line} characters")
+            elif lines == [b""]:                        # the end came after a line's end
+                lines = []
+            for raw in lines:
+                number += 1
+                text = _utf8_line(raw, path, number).removesuffix("\r")
+                if len(text) > max_line:
+                    raise AppellError(f"{path}: line {number}: longer than {max_line} "
+                                      "characters")
+                yield number, text
+            if not chunk:
+                return

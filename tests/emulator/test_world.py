@@ -46,13 +46,13 @@ def test_without_a_robot_home_a_dock_then_the_origin():
 
 
 @pytest.mark.parametrize("text, problem", [
-    ("", "line 1: an ARIA map starts with '2D-Map'"),
-    ("3D-Map\n", "line 1: an ARIA map starts with '2D-Map'"),
+    ("", "line 1: not an ARIA map: an ARIA map starts with a line '2D-Map'"),
+    ("3D-Map\n", "line 1: not an ARIA map: an ARIA map starts with a line '2D-Map'"),
     ("2D-Map\nLINES\n0 0 1000\n", "line 3: a line is 4 integers (mm), got 3 fields"),
     ("2D-Map\nLINES\n0 0 1000 1e3\n", "line 3: '1e3' is not an integer"),
     ("2D-Map\nDATA\n0 99999999999\n", "line 3: '99999999999' is not an integer"),
     ("2D-Map\nDATA\n0 20000000\n", "line 3: 20000000 mm is beyond the 10 km"),
-    ("2D-Map\nnot a header\n", "line 2: 'not a header' is not a 'Keyword: values' header"),
+    ("2D-Map\nnot a header\n", "line 2: not a 'Keyword: values' header line, nor LINES"),
     ('2D-Map\nCairn: RobotHome 0 0\n', "line 2: a Cairn needs at least"),
     ('2D-Map\nCairn: RobotHome 0 nan 0 "" ICON "x"\n', "line 2: the Cairn's y 'nan'"),
     ('2D-Map\nCairn: RobotHome 0 0 0 "" ICON "unclosed\n', "line 2: a Cairn that cannot be"),

@@ -57,6 +57,17 @@ def closest_points(origin, segments) -> np.ndarray:
     return a + s[:, None] * e
 
 
+def distances(points, segments) -> np.ndarray:
+    """The distance from each point (P, 2) to each segment (L, 4): (P, L)."""
+    a, e = segments[None, :, :2], segments[None, :, 2:] - segments[None, :, :2]
+    rel = points[:, None, :] - a
+    length2 = np.einsum("...i,...i->...", e, e)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.einsum("...i,...i->...", rel, e) / length2
+    s = np.clip(np.nan_to_num(s), 0.0, 1.0)
+    return np.hypot(*np.moveaxis(rel - s[..., None] * e, -1, 0))
+
+
 def near(segments, center, reach: float) -> np.ndarray:
     """The segments that come within ``reach`` of ``center`` (a cheap bounding-box test
     first, then the exact distance)."""
@@ -133,8 +144,6 @@ def polygon_touches(polygon, segments, circles=None, radius: float = 0.0) -> boo
     if circles is not None and len(circles):
         if np.any(inside(polygon, circles)):
             return True
-        e = edges(polygon)
-        for c in circles:
-            if np.min(np.hypot(*(closest_points(c, e) - c).T)) <= radius:
-                return True
+        if np.any(distances(circles, edges(polygon)) <= radius):
+            return True
     return False

@@ -19,15 +19,16 @@ not trusted (ARIA's own advice): bounds are computed from the data.
 """
 from __future__ import annotations
 
+import io
 import math
 import re
 import shlex
+from array import array
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import AppellError
-from ..tables import decode_utf8, read_bounded
 
 MAX_MAP_BYTES = 64 << 20           # 64 MiB
 MAX_LINE_CHARS = 4096
@@ -35,9 +36,16 @@ MAX_SEGMENTS = 1_000_000
 MAX_POINTS = 2_000_000
 MAX_CAIRNS = 100_000
 MAX_COORDINATE_MM = 10_000_000     # 10 km: a building, not a planet
+MAX_WALL_LENGTH_MM = 1_000_000_000  # 1000 km of walls in all (the grid's entries)
+#: lines of a file, blank ones included (a file of nothing but line ends is refused early)
+MAX_MAP_LINES = 2 * (MAX_SEGMENTS + MAX_POINTS + MAX_CAIRNS)
 HEADERS = ("2D-Map", "2D-Map-Ex", "2D-Map-Ex2", "2D-Map-Ex3", "2D-Map-Ex4")
 _INTEGER = re.compile(r"-?[0-9]{1,9}")
 _KEYWORD = re.compile(r"([A-Za-z][A-Za-z0-9_]*):(.*)")
+_SECTION = re.compile(r"[A-Za-z0-9]+_(LINES|DATA)")
+# the common rows, matched whole in one step (anything else goes through _integers)
+_PAIR = re.compile(r"(-?[0-9]{1,9})[ \t]+(-?[0-9]{1,9})")
+_QUAD = re.compile(r"(-?[0-9]{1,9})[ \t]+(-?[0-9]{1,9})[ \t]+(-?[0-9]{1,9})[ \t]+(-?[0-9]{1,9})")
 #: The Cairn types whose pose is a start pose, in order of preference.
 START_TYPES = ("RobotHome", "Dock")
 
@@ -90,28 +98,36 @@ def _fail(file: str, line: int, reason: str):
     raise AppellError(f"{file}: line {line}: {reason}")
 
 
+def _token(word: str) -> str:
+    """A short offending field of a map, escaped, for a message."""
+    return repr(word[:20]) + ("..." if len(word) > 20 else "")
+
+
 def _integers(words: list[str], count: int, file: str, line: int, what: str) -> list[int]:
     if len(words) != count:
         _fail(file, line, f"a {what} is {count} integers (mm), got {len(words)} fields")
     out = []
     for w in words:
         if not _INTEGER.fullmatch(w):
-            _fail(file, line, f"{w[:40]!r} is not an integer (mm)")
-        v = int(w)
-        if abs(v) > MAX_COORDINATE_MM:
-            _fail(file, line, f"{v} mm is beyond the {MAX_COORDINATE_MM // 1_000_000} km "
-                  "a map may span")
-        out.append(v)
+            _fail(file, line, f"{_token(w)} is not an integer (mm)")
+        out.append(_coordinate(int(w), file, line))
     return out
+
+
+def _coordinate(v: int, file: str, line: int) -> int:
+    if abs(v) > MAX_COORDINATE_MM:
+        _fail(file, line, f"{v} mm is beyond the {MAX_COORDINATE_MM // 1_000_000} km "
+              "a map may span")
+    return v
 
 
 def _number(word: str, file: str, line: int, what: str) -> float:
     try:
         v = float(word) if len(word) <= 32 else math.nan
     except ValueError:
-        _fail(file, line, f"the Cairn's {what} {word[:40]!r} is not a number")
+        _fail(file, line, f"the Cairn's {what} {_token(word)} is not a number")
     if not math.isfinite(v) or abs(v) > MAX_COORDINATE_MM:
-        _fail(file, line, f"the Cairn's {what} {word[:40]!r} is not a finite number within "
+        _fail(file, line, f"the Cairn's {what} {_token(word)} is not a finite number within "
               f"{MAX_COORDINATE_MM // 1_000_000} km")
     return v
 
@@ -125,7 +141,7 @@ def _cairn(rest: str, file: str, line: int) -> Cairn:
         _fail(file, line, "a Cairn needs at least: Type x y th \"name\" icon \"label\"")
     kind = words[0]
     if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_.]{0,63}", kind):
-        _fail(file, line, f"{kind[:40]!r} is not a Cairn type")
+        _fail(file, line, f"{_token(kind)} is not a Cairn type")
     x, y, th = (_number(w, file, line, n) for w, n in zip(words[1:4], ("x", "y", "heading")))
     points: tuple[float, ...] = ()
     if len(words) >= 11:
@@ -134,63 +150,128 @@ def _cairn(rest: str, file: str, line: int) -> Cairn:
     return Cairn(kind, x / 1000, y / 1000, math.radians(th), label, points)
 
 
-def parse_map(text: str, file: str = "<map>") -> WorldMap:
-    """A WorldMap from the text of an ARIA .map file (AppellError naming the line)."""
-    lines = text.splitlines()
-    first = lines[0].strip() if lines else ""
-    if first not in HEADERS:
-        _fail(file, 1, f"an ARIA map starts with '2D-Map', not {first[:40]!r}")
-    segments: list[list[int]] = []
-    points: list[list[int]] = []
-    cairns: list[Cairn] = []
-    resolution = 20
-    section = None
-    for number, raw in enumerate(lines[1:], start=2):
+class _Reader:
+    """An ARIA map read line by line: the walls and points kept as flat integer arrays
+    (8 bytes a coordinate), not as Python lists."""
+
+    def __init__(self, file: str):
+        self.file = file
+        self.segments = array("q")
+        self.points = array("q")
+        self.cairns: list[Cairn] = []
+        self.resolution = 20
+        self.section = None
+
+    def header(self, text: str) -> None:
+        if text.strip() not in HEADERS:       # the line itself is not quoted: it may be
+            _fail(self.file, 1, "not an ARIA map: an ARIA map starts with a line '2D-Map' "
+                  "(or '2D-Map-Ex' to '2D-Map-Ex4')")          # any file's first line
+
+    def line(self, number: int, raw: str) -> None:
+        file = self.file
+        if number > MAX_MAP_LINES:
+            _fail(file, number, f"more than {MAX_MAP_LINES} lines (a map holds at most "
+                  f"{MAX_SEGMENTS} walls, {MAX_POINTS} points and {MAX_CAIRNS} Cairns)")
         if len(raw) > MAX_LINE_CHARS:
             _fail(file, number, f"longer than {MAX_LINE_CHARS} characters")
         s = raw.strip()
         if not s:
-            continue
-        if s in ("LINES", "DATA") or re.fullmatch(r"[A-Za-z0-9]+_(LINES|DATA)", s):
-            section = s                        # a sensor's own section (-Ex maps): skipped
-            continue
-        if section is None:                    # the header: keywords
-            match = _KEYWORD.fullmatch(s)
-            if not match:
-                _fail(file, number, f"{s[:40]!r} is not a 'Keyword: values' header line")
-            key, rest = match.group(1), match.group(2)
-            if key == "Cairn":
-                if len(cairns) >= MAX_CAIRNS:
-                    _fail(file, number, f"more than {MAX_CAIRNS} Cairn objects")
-                cairns.append(_cairn(rest, file, number))
-            elif key == "Resolution":
-                (resolution,) = _integers(rest.split(), 1, file, number, "resolution")
-                if resolution <= 0:
-                    _fail(file, number, "the resolution must be a positive number of mm")
-            continue
-        if section == "LINES":
-            if len(segments) >= MAX_SEGMENTS:
-                _fail(file, number, f"more than {MAX_SEGMENTS} lines")
-            segments.append(_integers(s.split(), 4, file, number, "line"))
-        elif section == "DATA":
-            if len(points) >= MAX_POINTS:
-                _fail(file, number, f"more than {MAX_POINTS} points")
-            points.append(_integers(s.split(), 2, file, number, "point"))
-    return WorldMap(file, np.array(segments, dtype=float).reshape(-1, 4) / 1000,
-                    np.array(points, dtype=float).reshape(-1, 2) / 1000, tuple(cairns),
-                    resolution / 1000)
+            return
+        if self.section in ("LINES", "DATA"):          # the common rows: in one step
+            match = (_QUAD if self.section == "LINES" else _PAIR).fullmatch(s)
+            if match:
+                self._add(number, match.groups())
+                return
+        if s in ("LINES", "DATA") or _SECTION.fullmatch(s):
+            self.section = s                   # a sensor's own section (-Ex maps): skipped
+        elif self.section is None:             # the header: keywords
+            self._keyword(number, s)
+        elif self.section == "LINES":
+            self._add(number, _integers(s.split(), 4, file, number, "line"))
+        elif self.section == "DATA":
+            self._add(number, _integers(s.split(), 2, file, number, "point"))
+
+    def _add(self, number: int, words) -> None:
+        values = [_coordinate(int(v), self.file, number) for v in words]
+        into, most, what = ((self.points, MAX_POINTS, "points") if self.section == "DATA"
+                            else (self.segments, MAX_SEGMENTS, "lines (walls)"))
+        if len(into) >= most * len(values):
+            _fail(self.file, number, f"more than {most} {what}, more than the emulator "
+                  "carries (docs/emulator-world.md)")
+        into.extend(values)
+
+    def _keyword(self, number: int, s: str) -> None:
+        file = self.file
+        match = _KEYWORD.fullmatch(s)
+        if not match:
+            _fail(file, number, "not a 'Keyword: values' header line, nor LINES or DATA")
+        key, rest = match.group(1), match.group(2)
+        if key == "Cairn":
+            if len(self.cairns) >= MAX_CAIRNS:
+                _fail(file, number, f"more than {MAX_CAIRNS} Cairn objects")
+            self.cairns.append(_cairn(rest, file, number))
+        elif key == "Resolution":
+            (self.resolution,) = _integers(rest.split(), 1, file, number, "resolution")
+            if self.resolution <= 0:
+                _fail(file, number, "the resolution must be a positive number of mm")
+
+    def world_map(self) -> WorldMap:
+        lines = _distinct(np.frombuffer(self.segments, dtype=np.int64).reshape(-1, 4),
+                          walls=True)
+        points = _distinct(np.frombuffer(self.points, dtype=np.int64).reshape(-1, 2))
+        length = float(np.hypot(lines[:, 2] - lines[:, 0], lines[:, 3] - lines[:, 1]).sum())
+        if length > MAX_WALL_LENGTH_MM:
+            raise AppellError(f"{self.file}: the walls are {length / 1e6:.0f} km long in all, "
+                              f"more than the {MAX_WALL_LENGTH_MM // 1_000_000} km the "
+                              "emulator indexes")
+        return WorldMap(self.file, lines / 1000, points / 1000, tuple(self.cairns),
+                        self.resolution / 1000)
+
+
+def _distinct(rows: np.ndarray, walls: bool = False) -> np.ndarray:
+    """The rows without repeats, in the order of their first appearance; for walls, a
+    wall drawn twice (either way round) once and a wall of zero length not at all (it
+    has no side to meet)."""
+    key = rows
+    if walls:
+        swap = (rows[:, 0] > rows[:, 2]) | ((rows[:, 0] == rows[:, 2])
+                                            & (rows[:, 1] > rows[:, 3]))
+        key = np.where(swap[:, None], rows[:, [2, 3, 0, 1]], rows)
+        length = ~np.all(key[:, :2] == key[:, 2:], axis=1)
+        rows, key = rows[length], key[length]
+    if not len(rows):
+        return rows.astype(float)
+    _, first = np.unique(key, axis=0, return_index=True)
+    return rows[np.sort(first)].astype(float)
+
+
+def _read(lines, file: str) -> WorldMap:
+    reader = _Reader(file)
+    first = next(lines, None)
+    reader.header(first[1] if first else "")
+    for number, text in lines:
+        reader.line(number, text)
+    return reader.world_map()
+
+
+def parse_map(text: str, file: str = "<map>") -> WorldMap:
+    """A WorldMap from the text of an ARIA .map file (AppellError naming the line)."""
+    lines = io.StringIO(text, newline=None)          # \n, \r\n or \r: read as \n
+    return _read(((n, line.removesuffix("\n")) for n, line in enumerate(lines, start=1)),
+                 file)
 
 
 def load_map(path) -> WorldMap:
-    """Read an ARIA map: a file (a regular file of at most 64 MiB, UTF-8) or the name of a
-    map shipped with appell (``corridor``, ``office``, ``obstacles``)."""
+    """Read an ARIA map: a file (a regular file of at most 64 MiB, UTF-8, read line by
+    line) or the name of a map shipped with appell (``corridor``, ``office``,
+    ``obstacles``)."""
     path = str(path)
     if path in SHIPPED:
         from importlib import resources
         return parse_map((resources.files("appell.emulator") / "maps" / f"{path}.map")
                          .read_text(encoding="utf-8"), f"{path}.map")
-    data = read_bounded(path, MAX_MAP_BYTES, "map")
-    return parse_map(decode_utf8(data, path), path)
+    from ..files import bounded_lines
+    return _read(bounded_lines(path, MAX_MAP_BYTES, "map", MAX_LINE_CHARS), path)
 
 
 #: The maps shipped in the package, by name.

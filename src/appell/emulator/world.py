@@ -34,6 +34,7 @@ from ..robots.aria import emulator_of, outline_of
 from . import geometry as G
 from .drive import drive_of
 from .firmware import Firmware, Limits, Odometry
+from .grid import Grid
 from .laser import Laser
 from .maps import empty_map
 from .sonar import SonarRing
@@ -101,6 +102,8 @@ class World:
         self.outline = np.array(outline_of(spec))
         self.reach = float(np.hypot(*self.outline.T).max())     # outline's bounding circle
         self.point_radius = self.map.resolution / 2
+        self.grid = Grid(self.map.lines, self.map.points)       # what lies near a place
+        self._sensors_reach = self._sensor_offset()
         self._nearby: list = [None] * count                     # walls near each robot
         self._nearby_until = np.full(count, -1.0)
         self._clearance = [(np.inf, 0.0, 0.0)] * count
@@ -149,6 +152,16 @@ class World:
         x, y, theta = starts[-1]
         k = (i - len(starts) + 1) * 0.8
         return x - k * math.cos(theta), y - k * math.sin(theta), theta
+
+    def _sensor_offset(self) -> float:
+        """m: how far from the robot's pose its outline or a sensor reaches."""
+        e = self.emulator
+        offsets = [self.reach]
+        if e.sonar is not None:
+            offsets += [math.hypot(x, y) for x, y, _ in e.sonar.units]
+        if e.laser is not None:
+            offsets.append(math.hypot(e.laser.x, e.laser.y))
+        return max(offsets)
 
     def _limits(self) -> Limits:
         """The firmware's limits at the start of a session: the robot file's [emulator]."""
@@ -252,9 +265,11 @@ class World:
             r.odometry.advance(forward, lateral, turn)
             if (r.sonar is not None and r.sonar.enabled and r.sonar.next_time <= self.time
                     and (self.sensing is None or r.index in self.sensing)):
+                reach = r.sonar.spec.max_range
                 r.sonar.update(self.time, self.true_pose(r.index),
-                               self.walls_for(r.index, r.sonar.spec.max_range),
-                               self.map.points, self.point_radius)
+                               self.walls_for(r.index, reach),
+                               self.points_for(r.index, reach + self.point_radius),
+                               self.point_radius)
 
     # -- wheel slip --------------------------------------------------------------------
     def _full_of(self, i: int):
@@ -323,17 +338,24 @@ class World:
 
     # -- obstacles ---------------------------------------------------------------------
     def walls_for(self, i: int, reach: float = math.inf) -> np.ndarray:
-        """What robot i's sensors see within ``reach`` (m): the map's walls and the outlines
-        of the other robots that close."""
+        """What robot i's sensors may see within ``reach`` (m) of them: the map's walls near
+        it (from the grid: a superset, the sensors' own tests decide) and the outlines of
+        the other robots that close."""
+        pose = self.x[i, self.pose]
+        walls = self.grid.segments_near(pose[:2], reach + self._sensors_reach)
         if len(self.robots) == 1:
-            return self.map.lines
-        poses = self.x[:, self.pose]
-        gaps = np.hypot(poses[:, 0] - poses[i, 0], poses[:, 1] - poses[i, 1])
-        seen = gaps <= reach + 2 * self.reach
+            return walls
+        gaps = np.hypot(self.x[:, self.pose[0]] - pose[0], self.x[:, self.pose[1]] - pose[1])
+        seen = gaps <= reach + self._sensors_reach + self.reach
         seen[i] = False
         if not seen.any():
-            return self.map.lines
-        return np.concatenate([self.map.lines, self._robot_edges()[seen].reshape(-1, 4)])
+            return walls
+        return np.concatenate([walls, self._robot_edges()[seen].reshape(-1, 4)])
+
+    def points_for(self, i: int, reach: float = math.inf) -> np.ndarray:
+        """The map points that may lie within ``reach`` (m) of robot i's sensors (a superset
+        from the grid)."""
+        return self.grid.points_near(self.x[i, self.pose[:2]], reach + self._sensors_reach)
 
     def _robot_edges(self) -> np.ndarray:
         """Every robot's outline edges now: (N, K, 4), computed once per step."""
@@ -347,11 +369,11 @@ class World:
         that long: the margin covers its travel at top speed)."""
         if self.time > self._nearby_until[i]:
             reach = self.reach + self._margin
-            points = self.map.points
+            points = self.grid.points_near(pose[:2], reach + self.point_radius)
             if len(points):
                 points = points[np.hypot(points[:, 0] - pose[0], points[:, 1] - pose[1])
                                 <= reach + self.point_radius]
-            walls = G.near(self.map.lines, pose[:2], reach)
+            walls = G.near(self.grid.segments_near(pose[:2], reach), pose[:2], reach)
             self._nearby[i] = (walls, points)
             self._nearby_until[i] = self.time + NEAR_FOR
             # how far the nearest of them is: until the robot has moved that far less its
