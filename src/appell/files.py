@@ -302,23 +302,28 @@ def _check_readable(path: str, st: os.stat_result, max_bytes: int, what: str) ->
                           f"of {max_bytes} bytes")
 
 
-def _utf8_line(raw: bytes, path: str, number: int) -> str:
+def _utf8(data: bytes, path: str, first: int) -> str:
+    """``data``, lines ``first``... of a file, as UTF-8 text; a bad byte named by its line
+    and column."""
     try:
-        return raw.decode("utf-8")
+        return data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise AppellError(f"{path}: line {number}, column {exc.start + 1}: not UTF-8 text "
-                          f"(byte 0x{raw[exc.start]:02x})") from None
+        line = first + data.count(b"\n", 0, exc.start)
+        column = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise AppellError(f"{path}: line {line}, column {column}: not UTF-8 text "
+                          f"(byte 0x{data[exc.start]:02x})") from None
 
 
-CHUNK = 1 << 20         # bytes read at a time by bounded_lines
+CHUNK = 1 << 20         # bytes read at a time by bounded_line_blocks
 
 
-def bounded_lines(path: Path | str, max_bytes: int, what: str, max_line: int):
-    """The lines of a regular file of at most ``max_bytes`` as (line number, text without
-    its end), read one at a time: what is kept is the caller's, not the whole text.  The
-    checks of :func:`appell.tables.read_bounded` (never a FIFO or a device, the size bound
-    also if the file grows), UTF-8 (a bad byte named by line and column) and a line of
-    more than ``max_line`` characters refused, all naming the file and the line."""
+def bounded_line_blocks(path: Path | str, max_bytes: int, what: str, max_line: int):
+    """The lines of a regular file of at most ``max_bytes``, a block at a time: pairs (the
+    number of the block's first line, its lines without their ends), about CHUNK bytes
+    each, so that what is kept is the caller's, never the whole text.  The checks of
+    :func:`appell.tables.read_bounded` (never a FIFO or a device, the size bound also if
+    the file grows), UTF-8, and a line of more than ``max_line`` characters refused, each
+    naming the file and the line."""
     path = str(path)
     try:
         st = os.stat(path)
@@ -330,7 +335,7 @@ def bounded_lines(path: Path | str, max_bytes: int, what: str, max_line: int):
     with f:
         _check_readable(path, os.fstat(f.fileno()), max_bytes, what)
         limit = 4 * max_line + 2        # bytes: UTF-8 takes at most 4 a character, and \r\n
-        total, number, rest = 0, 0, b""
+        total, number, rest = 0, 1, b""
         while True:
             try:
                 chunk = f.read(CHUNK)
@@ -341,20 +346,31 @@ def bounded_lines(path: Path | str, max_bytes: int, what: str, max_line: int):
             if total > max_bytes:                        # grew since the stat
                 raise AppellError(f"{path}: the {what} is larger than the limit of "
                                   f"{max_bytes} bytes")
-            lines = (rest + chunk).split(b"\n")
-            if chunk:
-                rest = lines.pop()                      # the start of a line read next
-                if len(rest) > limit:
-                    raise AppellError(f"{path}: line {number + len(lines) + 1}: longer "
-                                      f"than {max_line} characters")
-            elif lines == [b""]:                        # the end came after a line's end
-                lines = []
-            for raw in lines:
-                number += 1
-                text = _utf8_line(raw, path, number).removesuffix("\r")
-                if len(text) > max_line:
-                    raise AppellError(f"{path}: line {number}: longer than {max_line} "
+            data = rest + chunk
+            cut = data.rfind(b"\n") + 1 if chunk else len(data)
+            data, rest = data[:cut], data[cut:]
+            if len(rest) > limit:
+                line = number + data.count(b"\n")
+                raise AppellError(f"{path}: line {line}: longer than {max_line} characters")
+            if data:
+                lines = _utf8(data, path, number).split("\n")
+                if not lines[-1]:
+                    lines.pop()                         # after the last line's end
+                if b"\r" in data:
+                    lines = [line.removesuffix("\r") for line in lines]
+                long = next((k for k, line in enumerate(lines) if len(line) > max_line),
+                            None) if max(map(len, lines)) > max_line else None
+                if long is not None:
+                    raise AppellError(f"{path}: line {number + long}: longer than {max_line} "
                                       "characters")
-                yield number, text
+                yield number, lines
+                number += len(lines)
             if not chunk:
                 return
+
+
+def bounded_lines(path: Path | str, max_bytes: int, what: str, max_line: int):
+    """The lines of the file (see :func:`bounded_line_blocks`) one at a time: pairs (line
+    number, text without its end)."""
+    for first, lines in bounded_line_blocks(path, max_bytes, what, max_line):
+        yield from enumerate(lines, start=first)

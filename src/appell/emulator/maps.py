@@ -23,7 +23,6 @@ import io
 import math
 import re
 import shlex
-from array import array
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,16 +35,15 @@ MAX_SEGMENTS = 1_000_000
 MAX_POINTS = 2_000_000
 MAX_CAIRNS = 100_000
 MAX_COORDINATE_MM = 10_000_000     # 10 km: a building, not a planet
-MAX_WALL_LENGTH_MM = 1_000_000_000  # 1000 km of walls in all (the grid's entries)
+MAX_WALL_LENGTH_MM = 2_000_000_000  # 2000 km of walls in all (the grid's entries)
 #: lines of a file, blank ones included (a file of nothing but line ends is refused early)
 MAX_MAP_LINES = 2 * (MAX_SEGMENTS + MAX_POINTS + MAX_CAIRNS)
+_MOST = {"LINES": MAX_SEGMENTS, "DATA": MAX_POINTS}
+BLOCK_LINES = 1 << 16     # the rows of LINES and DATA are read this many lines at a time
 HEADERS = ("2D-Map", "2D-Map-Ex", "2D-Map-Ex2", "2D-Map-Ex3", "2D-Map-Ex4")
 _INTEGER = re.compile(r"-?[0-9]{1,9}")
 _KEYWORD = re.compile(r"([A-Za-z][A-Za-z0-9_]*):(.*)")
 _SECTION = re.compile(r"[A-Za-z0-9]+_(LINES|DATA)")
-# the common rows, matched whole in one step (anything else goes through _integers)
-_PAIR = re.compile(r"(-?[0-9]{1,9})[ \t]+(-?[0-9]{1,9})")
-_QUAD = re.compile(r"(-?[0-9]{1,9})[ \t]+(-?[0-9]{1,9})[ \t]+(-?[0-9]{1,9})[ \t]+(-?[0-9]{1,9})")
 #: The Cairn types whose pose is a start pose, in order of preference.
 START_TYPES = ("RobotHome", "Dock")
 
@@ -151,23 +149,59 @@ def _cairn(rest: str, file: str, line: int) -> Cairn:
 
 
 class _Reader:
-    """An ARIA map read line by line: the walls and points kept as flat integer arrays
-    (8 bytes a coordinate), not as Python lists."""
+    """An ARIA map read line by line: the walls and points kept as integer arrays (8 bytes
+    a coordinate), not as Python lists.  The rows of LINES and DATA are gathered in blocks
+    and a block of plain rows is checked and converted at once (NumPy); a block with
+    anything else in it is read again line by line, which names the line at fault."""
 
     def __init__(self, file: str):
         self.file = file
-        self.segments = array("q")
-        self.points = array("q")
+        self.rows: dict[str, list[np.ndarray]] = {"LINES": [], "DATA": []}
+        self.count = {"LINES": 0, "DATA": 0}
         self.cairns: list[Cairn] = []
         self.resolution = 20
         self.section = None
+        self._block: list[str] | None = None      # in LINES or DATA: the lines gathered
+        self._first = 0                           # the number of the block's first line
 
     def header(self, text: str) -> None:
         if text.strip() not in HEADERS:       # the line itself is not quoted: it may be
             _fail(self.file, 1, "not an ARIA map: an ARIA map starts with a line '2D-Map' "
                   "(or '2D-Map-Ex' to '2D-Map-Ex4')")          # any file's first line
 
-    def line(self, number: int, raw: str) -> None:
+    def lines(self, first: int, lines: list[str]) -> None:
+        """Lines ``first``, ``first + 1``, ... of the map (the header's line 1 excluded)."""
+        if self._block is not None:         # LINES or DATA: gathered, read in blocks
+            if not self._block:
+                self._first = first
+            self._block.extend(lines)
+            if len(self._block) >= BLOCK_LINES:
+                self.flush()
+            return
+        for k, raw in enumerate(lines):
+            self._one(first + k, raw)
+            if self._block is not None:     # LINES or DATA began: the rest in blocks
+                self.lines(first + k + 1, lines[k + 1:])
+                return
+
+    def flush(self) -> None:
+        """Read the lines gathered: at once if they are plain rows, else one by one."""
+        block, first = self._block, self._first
+        if not block:
+            return
+        self._block = []
+        width = 4 if self.section == "LINES" else 2
+        rows = _plain_rows(block, width)
+        if (rows is not None and self.count[self.section] + len(rows) <= _MOST[self.section]
+                and first + len(block) <= MAX_MAP_LINES
+                and not np.any(np.abs(rows) > MAX_COORDINATE_MM)):
+            self.rows[self.section].append(rows)
+            self.count[self.section] += len(rows)
+            return
+        for k, raw in enumerate(block):
+            self._one(first + k, raw)
+
+    def _one(self, number: int, raw: str) -> None:
         file = self.file
         if number > MAX_MAP_LINES:
             _fail(file, number, f"more than {MAX_MAP_LINES} lines (a map holds at most "
@@ -177,13 +211,9 @@ class _Reader:
         s = raw.strip()
         if not s:
             return
-        if self.section in ("LINES", "DATA"):          # the common rows: in one step
-            match = (_QUAD if self.section == "LINES" else _PAIR).fullmatch(s)
-            if match:
-                self._add(number, match.groups())
-                return
         if s in ("LINES", "DATA") or _SECTION.fullmatch(s):
             self.section = s                   # a sensor's own section (-Ex maps): skipped
+            self._block = [] if s in ("LINES", "DATA") else None
         elif self.section is None:             # the header: keywords
             self._keyword(number, s)
         elif self.section == "LINES":
@@ -191,14 +221,13 @@ class _Reader:
         elif self.section == "DATA":
             self._add(number, _integers(s.split(), 2, file, number, "point"))
 
-    def _add(self, number: int, words) -> None:
-        values = [_coordinate(int(v), self.file, number) for v in words]
-        into, most, what = ((self.points, MAX_POINTS, "points") if self.section == "DATA"
-                            else (self.segments, MAX_SEGMENTS, "lines (walls)"))
-        if len(into) >= most * len(values):
-            _fail(self.file, number, f"more than {most} {what}, more than the emulator "
-                  "carries (docs/emulator-world.md)")
-        into.extend(values)
+    def _add(self, number: int, values: list[int]) -> None:
+        if self.count[self.section] >= _MOST[self.section]:
+            _fail(self.file, number, f"more than {_MOST[self.section]} "
+                  f"{'lines (walls)' if self.section == 'LINES' else 'points'}, more than "
+                  "the emulator carries (docs/emulator-world.md)")
+        self.rows[self.section].append(np.array([values], dtype=np.int64))
+        self.count[self.section] += 1
 
     def _keyword(self, number: int, s: str) -> None:
         file = self.file
@@ -215,10 +244,16 @@ class _Reader:
             if self.resolution <= 0:
                 _fail(file, number, "the resolution must be a positive number of mm")
 
+    def _section(self, name: str, width: int) -> np.ndarray:
+        """A section's rows (R, width), mm."""
+        return np.concatenate([np.zeros((0, width), dtype=np.int64), *self.rows[name]])
+
     def world_map(self) -> WorldMap:
-        lines = _distinct(np.frombuffer(self.segments, dtype=np.int64).reshape(-1, 4),
-                          walls=True)
-        points = _distinct(np.frombuffer(self.points, dtype=np.int64).reshape(-1, 2))
+        if self._block is not None:
+            self.flush()
+        lines = _distinct_walls(self._section("LINES", 4))
+        points = self._section("DATA", 2)
+        points = points[_first_of_each(_packed(points[:, 0], points[:, 1]))]
         length = float(np.hypot(lines[:, 2] - lines[:, 0], lines[:, 3] - lines[:, 1]).sum())
         if length > MAX_WALL_LENGTH_MM:
             raise AppellError(f"{self.file}: the walls are {length / 1e6:.0f} km long in all, "
@@ -228,50 +263,95 @@ class _Reader:
                         self.resolution / 1000)
 
 
-def _distinct(rows: np.ndarray, walls: bool = False) -> np.ndarray:
-    """The rows without repeats, in the order of their first appearance; for walls, a
-    wall drawn twice (either way round) once and a wall of zero length not at all (it
-    has no side to meet)."""
-    key = rows
-    if walls:
-        swap = (rows[:, 0] > rows[:, 2]) | ((rows[:, 0] == rows[:, 2])
-                                            & (rows[:, 1] > rows[:, 3]))
-        key = np.where(swap[:, None], rows[:, [2, 3, 0, 1]], rows)
-        length = ~np.all(key[:, :2] == key[:, 2:], axis=1)
-        rows, key = rows[length], key[length]
-    if not len(rows):
-        return rows.astype(float)
-    _, first = np.unique(key, axis=0, return_index=True)
-    return rows[np.sort(first)].astype(float)
+_PLAIN = b"0123456789- \t\n"
 
 
-def _read(lines, file: str) -> WorldMap:
+def _plain_rows(block: list[str], width: int) -> np.ndarray | None:
+    """The lines as rows of ``width`` integers (R, width) (blank lines skipped), if every
+    line is blank or ``width`` integers -?[0-9]{1,9} apart by spaces or tabs; else None."""
+    try:
+        data = "\n".join(block).encode("ascii") + b"\n"
+    except UnicodeEncodeError:
+        return None
+    if data.translate(None, _PLAIN) or max(map(len, block)) > MAX_LINE_CHARS:
+        return None
+    a = np.frombuffer(data, dtype=np.uint8)
+    gap = (a == 32) | (a == 9) | (a == 10)
+    start = ~gap & np.concatenate([[True], gap[:-1]])
+    end = ~gap & np.append(gap[1:], True)
+    minus = a == 45
+    starts, ends = np.flatnonzero(start), np.flatnonzero(end)
+    digits = ends - starts + 1 - minus[starts]
+    if (np.any(minus & ~start) or np.any(digits < 1) or np.any(digits > 9)):
+        return None
+    per_line = np.bincount(np.cumsum(a == 10)[starts], minlength=len(block) + 1)
+    if np.any((per_line != 0) & (per_line != width)):
+        return None
+    values = np.array(data.split(), dtype=np.int64)
+    return values.reshape(-1, width)
+
+
+def _packed(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """One int64 for a point (x, y) in mm within the coordinate bound."""
+    return (x + _HALF) * (2 * _HALF) + (y + _HALF)
+
+
+_HALF = 1 << 24                                 # above MAX_COORDINATE_MM
+
+
+def _first_of_each(*keys: np.ndarray) -> np.ndarray:
+    """The indices of the rows whose keys have not come before, in order."""
+    if len(keys) == 1:
+        return np.sort(np.unique(keys[0], return_index=True)[1])     # the first of each
+    order = np.lexsort(keys[::-1])             # stable: the first of equal rows first
+    new = np.ones(len(order), dtype=bool)
+    if len(order):
+        new[1:] = np.any([k[order][1:] != k[order][:-1] for k in keys], axis=0)
+    return np.sort(order[new])
+
+
+def _distinct_walls(rows: np.ndarray) -> np.ndarray:
+    """The walls without repeats (a wall drawn twice, either way round, once) and without
+    walls of zero length (they have no side to meet), in the order they came."""
+    a, b = _packed(rows[:, 0], rows[:, 1]), _packed(rows[:, 2], rows[:, 3])
+    long = a != b
+    rows, a, b = rows[long], a[long], b[long]
+    return rows[_first_of_each(np.minimum(a, b), np.maximum(a, b))]
+
+
+def _read(blocks, file: str) -> WorldMap:
+    """The map of ``blocks``: pairs (number of the first line, lines)."""
     reader = _Reader(file)
-    first = next(lines, None)
-    reader.header(first[1] if first else "")
-    for number, text in lines:
-        reader.line(number, text)
+    started = False
+    for first, lines in blocks:
+        if not started and lines:
+            reader.header(lines[0])
+            first, lines, started = first + 1, lines[1:], True
+        reader.lines(first, lines)
+    if not started:
+        reader.header("")
     return reader.world_map()
 
 
 def parse_map(text: str, file: str = "<map>") -> WorldMap:
     """A WorldMap from the text of an ARIA .map file (AppellError naming the line)."""
-    lines = io.StringIO(text, newline=None)          # \n, \r\n or \r: read as \n
-    return _read(((n, line.removesuffix("\n")) for n, line in enumerate(lines, start=1)),
-                 file)
+    lines = io.StringIO(text, newline=None).read().split("\n")   # \r\n and \r read as \n
+    if not lines[-1]:
+        lines.pop()
+    return _read([(1, lines)], file)
 
 
 def load_map(path) -> WorldMap:
-    """Read an ARIA map: a file (a regular file of at most 64 MiB, UTF-8, read line by
-    line) or the name of a map shipped with appell (``corridor``, ``office``,
+    """Read an ARIA map: a file (a regular file of at most 64 MiB, UTF-8, read a block of
+    lines at a time) or the name of a map shipped with appell (``corridor``, ``office``,
     ``obstacles``)."""
     path = str(path)
     if path in SHIPPED:
         from importlib import resources
         return parse_map((resources.files("appell.emulator") / "maps" / f"{path}.map")
                          .read_text(encoding="utf-8"), f"{path}.map")
-    from ..files import bounded_lines
-    return _read(bounded_lines(path, MAX_MAP_BYTES, "map", MAX_LINE_CHARS), path)
+    from ..files import bounded_line_blocks
+    return _read(bounded_line_blocks(path, MAX_MAP_BYTES, "map", MAX_LINE_CHARS), path)
 
 
 #: The maps shipped in the package, by name.
