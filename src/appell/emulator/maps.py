@@ -39,7 +39,7 @@ MAX_WALL_LENGTH_MM = 2_000_000_000  # 2000 km of walls in all (the grid's entrie
 #: lines of a file, blank ones included (a file of nothing but line ends is refused early)
 MAX_MAP_LINES = 2 * (MAX_SEGMENTS + MAX_POINTS + MAX_CAIRNS)
 _MOST = {"LINES": MAX_SEGMENTS, "DATA": MAX_POINTS}
-BLOCK_LINES = 1 << 16     # the rows of LINES and DATA are read this many lines at a time
+BLOCK_LINES = 1 << 14     # the rows of LINES and DATA are read this many lines at a time
 HEADERS = ("2D-Map", "2D-Map-Ex", "2D-Map-Ex2", "2D-Map-Ex3", "2D-Map-Ex4")
 _INTEGER = re.compile(r"-?[0-9]{1,9}")
 _KEYWORD = re.compile(r"([A-Za-z][A-Za-z0-9_]*):(.*)")
@@ -284,11 +284,10 @@ def _plain_rows(block: list[str], width: int) -> np.ndarray | None:
     digits = ends - starts + 1 - minus[starts]
     if (np.any(minus & ~start) or np.any(digits < 1) or np.any(digits > 9)):
         return None
-    per_line = np.bincount(np.cumsum(a == 10)[starts], minlength=len(block) + 1)
+    per_line = np.bincount(np.cumsum(a == 10, dtype=np.int32)[starts], minlength=len(block) + 1)
     if np.any((per_line != 0) & (per_line != width)):
         return None
-    values = np.array(data.split(), dtype=np.int64)
-    return values.reshape(-1, width)
+    return np.fromstring(data, dtype=np.int64, sep=" ").reshape(-1, width)
 
 
 def _packed(x: np.ndarray, y: np.ndarray) -> np.ndarray:
