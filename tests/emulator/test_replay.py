@@ -97,3 +97,79 @@ def test_the_view_serves_the_replay(tmp_path):
     for f in frames:                      # x = t / 10 in this log, at the row's time
         x, t = f["robots"][0]["pose"][0], f["t"]
         assert x == pytest.approx(math.floor(t * 10 + 1e-9) / 100, abs=0.011)
+
+
+# -- strict JSON, refusals, memory ------------------------------------------------------------
+@pytest.mark.parametrize("t", ["-inf", "-1e400", "nan", "1e12"])
+def test_a_time_that_is_not_finite_or_too_far_is_refused_naming_the_line(tmp_path, t):
+    rows = [_row(0.1, 0, 0), _row(t, 0, 0)]
+    with pytest.raises(AppellError) as info:
+        ReplaySource(_log(tmp_path, rows), appell.load_robot("amigobot"), None)
+    assert str(info.value).startswith(f"{tmp_path / 'run.csv'}: line 3, column 't': ")
+
+
+def test_the_frames_are_strict_json_at_the_extremes(tmp_path):
+    """Times at the bound, forces and loads at the ends of the doubles: every frame still
+    encodes without NaN or infinity (the friction use that cannot be computed is null)."""
+    rows = [_row(-1e9, 0, 1e308, T=1e308, T0=1e308, N=1e-308), _row(1e9, 0, -1e308, N=0),
+            _row(0.0, 0, 0.0, T=0, T0=0, N=0)]
+    source = ReplaySource(_log(tmp_path, rows), appell.load_robot("amigobot"), None, 1000.0)
+    for now in (-1e9, -1.0, 0.0, 5e8, 1e9):
+        source.time_now = lambda: now
+        frame = source.frame()
+        json.dumps(frame, allow_nan=False)
+        assert frame["robots"][0]["friction_use"][0] is None or now == 0.0
+    json.dumps(source.describe(), allow_nan=False)
+
+
+def test_a_file_that_is_not_a_log_is_refused_without_quoting_it(tmp_path):
+    path = tmp_path / "passwd"
+    path.write_text("root:x:0:0:root:/root:/bin/bash\ndaemon:x:1:1:daemon:/usr/sbin:/bin/sh\n")
+    with pytest.raises(AppellError) as info:
+        ReplaySource(path, appell.load_robot("amigobot"), None)
+    message = str(info.value).removeprefix(f"{path}: ")
+    assert "missing column(s) t, robot" in message
+    for word in ("root", "bash", "daemon", "sbin"):
+        assert word not in message
+
+
+def test_a_log_above_the_size_limit_is_refused_before_it_is_read(tmp_path):
+    path = tmp_path / "huge.csv"
+    with open(path, "wb") as f:
+        f.truncate((64 << 20) + 1)                       # sparse: nothing written
+    with pytest.raises(AppellError, match=r"huge.csv: the run log has 67108865 bytes, more "
+                                          r"than the limit of 67108864 bytes"):
+        ReplaySource(path, appell.load_robot("amigobot"), None)
+
+
+def test_a_64_mib_log_is_read_in_a_small_multiple_of_what_it_keeps(tmp_path):
+    """About 560 000 rows of 21 columns (94 MB of doubles kept): the whole-text reader with
+    a list of floats per row peaked at 1.8 GB on such a file."""
+    import subprocess
+    import sys
+    import textwrap
+    path = tmp_path / "big.csv"
+    row = _row(0.0, 0, 1.234567).replace("0.0,0,", "", 1)
+    with open(path, "w") as f:
+        f.write(HEADER + "\n")
+        k = 0
+        while f.tell() < (64 << 20) - 200:
+            f.write(f"{k * 0.01:.3f},{k % 2},{row}\n")
+            k += 1
+    code = textwrap.dedent(f"""
+        import resource
+        import appell
+        from appell.emulator.replay import ReplaySource
+        spec = appell.load_robot("amigobot")
+        base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        source = ReplaySource({str(path)!r}, spec, None)
+        kept = sum(r.nbytes for r in source.rows) / 2**20
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        print(sum(len(r) for r in source.rows), kept, peak - base)
+        """)
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=600)
+    assert run.returncode == 0, run.stderr
+    count, kept, grown = run.stdout.split()
+    assert int(count) == k
+    assert float(grown) < 4 * float(kept) + 50, run.stdout       # old: about 18 x

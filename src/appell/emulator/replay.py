@@ -11,16 +11,20 @@ as logged.  Not in the log, so not replayed: the laser scans and the stall flags
 """
 from __future__ import annotations
 
+import csv
 import math
 import time
+import warnings
+from operator import methodcaller
 
 import numpy as np
 
 from ..contact.report import friction_use
 from ..errors import AppellError
-from ..tables import read_table
+from ..tables import MAX_BYTES, MAX_COLUMNS, MAX_LINE, MAX_ROWS, NUMBER
 
 MAX_ROBOTS = 100
+MAX_TIME = 1e9          # s (31 years): a log's times, so that spans and sums stay finite
 POSE = ("x_m", "y_m", "beta_rad")
 ODOMETRY = ("odometry_x_m", "odometry_y_m", "odometry_theta_rad")
 SPEEDS = ("right_m_s", "left_m_s", "cmd_right_m_s", "cmd_left_m_s")
@@ -32,7 +36,10 @@ class ReplaySource:
     def __init__(self, log, spec, world_map, speed: float = 1.0):
         from .maps import empty_map
         self.spec, self.map, self.speed = spec, world_map or empty_map(), float(speed)
-        header = read_table(log, [], "run log", min_rows=0).header
+        if not (math.isfinite(self.speed) and self.speed > 0):
+            raise AppellError(f"the replay's speed must be a positive number, not {speed!r}")
+        log = _Log(log)
+        header = log.header
         wheels = [h[2:-2] for h in header if h.startswith("T_") and h.endswith("_N")]
         torques = list(header[header.index("left_m_s") + 1:header.index("x_m")]) \
             if {"left_m_s", "x_m"} <= set(header) else []
@@ -42,20 +49,22 @@ class ReplaySource:
         columns = ["t", "robot", *POSE, *ODOMETRY, *SPEEDS, *torques,
                    *[f"{k}_{w}_N" for w in wheels for k in ("T", "T0")],
                    *[f"N_{w}_N" for w in wheels], *sonar]
-        table = read_table(log, columns, "run log")
-        robot = table.column("robot")
+        data = log.read(columns)
+        self.file = log.file
+        robot = data[:, 1]
         if np.any(robot != np.round(robot)) or robot.min() < 0 or robot.max() >= MAX_ROBOTS:
-            raise AppellError(f"{table.file}: column 'robot' must hold robot numbers 0 to "
+            raise AppellError(f"{self.file}: column 'robot' must hold robot numbers 0 to "
                               f"{MAX_ROBOTS - 1}")
-        self.file = table.file
         self.count = int(robot.max()) + 1
+        order = np.lexsort((data[:, 0], robot))       # by robot, then time (stable)
+        data = data[order]
+        ends = np.searchsorted(data[:, 1], np.arange(self.count + 1), "left")
         self.rows = []
         for i in range(self.count):
-            mine = table.data[robot == i]
-            if not len(mine):
-                raise AppellError(f"{table.file}: no rows of robot {i} (robots 0 to "
+            if ends[i] == ends[i + 1]:
+                raise AppellError(f"{self.file}: no rows of robot {i} (robots 0 to "
                                   f"{self.count - 1} appear)")
-            self.rows.append(mine[np.argsort(mine[:, 0], kind="stable")])
+            self.rows.append(data[ends[i]:ends[i + 1]])
         self.columns = {c: k for k, c in enumerate(columns)}
         self.t0 = min(r[0, 0] for r in self.rows)
         self.t1 = max(r[-1, 0] for r in self.rows)
@@ -92,8 +101,9 @@ class ReplaySource:
         for rows in self.rows:
             k = max(0, min(len(rows) - 1, int(np.searchsorted(rows[:, 0], t, "right")) - 1))
             row = rows[k]
-            use = friction_use(*(np.array([row[c[f"{k}_{w}_N"]] for w in self.wheels])
-                                 for k in ("T", "T0", "N")), self.mu)
+            with np.errstate(over="ignore"):         # an overflow is an inf: shown as null
+                use = friction_use(*(np.array([row[c[f"{k}_{w}_N"]] for w in self.wheels])
+                                     for k in ("T", "T0", "N")), self.mu)
             robots.append({
                 "pose": [round(float(row[c[n]]), 4) for n in POSE],
                 "odometry": [round(float(row[c[n]]), 4) for n in ODOMETRY],
@@ -106,3 +116,137 @@ class ReplaySource:
                                  for u in use],
             })
         return {"t": round(t, 3), "robots": robots, "replay": True}
+
+
+#: The characters of a block of plain numeric CSV rows.
+_PLAIN = b"0123456789+-.eE \t,\r\n"
+
+
+class _Log:
+    """A run log read as CSV a block of lines at a time (the file is never whole in
+    memory, and the numbers go straight into NumPy arrays, not lists of floats)."""
+
+    def __init__(self, path):
+        from ..files import bounded_line_blocks
+        self.file = str(path)
+        self._blocks = bounded_line_blocks(path, MAX_BYTES, "run log", MAX_LINE)
+        self._pending: tuple[int, list[str]] | None = None
+        self.header = self._header()
+
+    def _header(self) -> tuple[str, ...]:
+        for first, lines in self._blocks:
+            for k, line in enumerate(lines):
+                if first + k == 1:
+                    line = line.removeprefix("\ufeff")    # a byte-order mark: no column
+                fields = self._fields(line, first + k)
+                if any(f.strip() for f in fields):
+                    names = tuple(f.strip() for f in fields)
+                    if len(names) > MAX_COLUMNS:
+                        raise AppellError(f"{self.file}: line {first + k} (header): "
+                                          f"{len(names)} columns, more than {MAX_COLUMNS}")
+                    self.head_line = first + k
+                    self._pending = (first + k + 1, lines[k + 1:])
+                    return names
+        raise AppellError(f"{self.file}: empty file; the run log needs a header line")
+
+    def _fields(self, line: str, number: int) -> list[str]:
+        if "\0" in line:
+            raise AppellError(f"{self.file}: line {number}: a NUL character; the run log "
+                              "must be CSV text")
+        if '"' not in line:
+            return line.split(",")
+        try:
+            return next(csv.reader([line]), [])
+        except csv.Error as exc:
+            raise AppellError(f"{self.file}: line {number}: not CSV ({exc})") from None
+
+    def read(self, columns: list[str]) -> np.ndarray:
+        """The columns ``columns`` of every row (R, C): finite numbers, |t| <= MAX_TIME."""
+        names = self.header
+        missing = [c for c in columns if c not in names]
+        if missing:
+            raise AppellError(             # the file's own names are not quoted: it may
+                f"{self.file}: line {self.head_line} (header): missing column(s) "  # be any
+                f"{', '.join(missing)} (the header has {len(names)} columns; is it a run "
+                "log of `appell emulate --log`?)")                                   # file
+
+        twice = sorted({n for n in columns if names.count(n) > 1})
+        if twice:
+            raise AppellError(f"{self.file}: line {self.head_line} (header): column "
+                              f"{twice[0]!r} appears twice")
+        index = [names.index(c) for c in columns]
+        parts, count = [], 0
+        blocks = [self._pending] if self._pending else []
+        for first, lines in (*blocks, *self._blocks):
+            part = self._block(first, lines, index, columns)
+            count += len(part)
+            if count > MAX_ROWS:
+                raise AppellError(f"{self.file}: more than the limit of {MAX_ROWS} rows")
+            parts.append(part)
+        data = np.concatenate([np.zeros((0, len(columns))), *parts])
+        if not len(data):
+            raise AppellError(f"{self.file}: 0 data rows; the run log needs at least 1")
+        return data
+
+    def _block(self, first: int, lines: list[str], index: list[int], columns) -> np.ndarray:
+        """The rows of lines ``first``... : at once when they are plain numbers, else line
+        by line (which names the line and column at fault)."""
+        fast = _plain_block(lines, len(self.header), index)
+        if fast is not None:
+            return self._in_time(fast, first, None)
+        rows, numbers = [], []
+        for k, line in enumerate(lines):
+            fields = self._fields(line, first + k)
+            if not any(f.strip() for f in fields):
+                continue                                  # a blank line
+            for c, j in zip(columns, index):
+                if j >= len(fields):
+                    raise AppellError(f"{self.file}: line {first + k}: column {c!r} is "
+                                      f"missing (the row has {len(fields)} fields)")
+            rows.append([self._number(fields[j], first + k, c) for c, j in zip(columns, index)])
+            numbers.append(first + k)
+        return self._in_time(np.array(rows, dtype=float).reshape(-1, len(columns)), first,
+                             numbers)
+
+    def _number(self, text: str, line: int, column: str) -> float:
+        s = text.strip()
+        if len(s) <= 64 and NUMBER.fullmatch(s) and math.isfinite(float(s)):
+            return float(s)
+        try:
+            finite = math.isfinite(float(s))
+        except ValueError:
+            finite = True
+        what = "a number" if finite else "a finite number (NaN or infinity)"
+        raise AppellError(f"{self.file}: line {line}, column {column!r}: not {what}")
+
+    def _in_time(self, rows: np.ndarray, first: int, numbers) -> np.ndarray:
+        far = np.flatnonzero(np.abs(rows[:, 0]) > MAX_TIME)
+        if far.size:
+            line = numbers[far[0]] if numbers is not None else first + far[0]   # 1 a line
+            raise AppellError(f"{self.file}: line {line}, column 't': {rows[far[0], 0]:g} s "
+                              f"is beyond the {MAX_TIME:g} s a run log may span")
+        return rows
+
+
+def _plain_block(lines: list[str], width: int, index: list[int]) -> np.ndarray | None:
+    """The columns ``index`` of the lines, if every line is ``width`` finite plain numbers
+    apart by commas (no blank line, no quote); else None."""
+    if not lines:
+        return np.zeros((0, len(index)))
+    try:
+        data = "\n".join(lines).encode("ascii")
+    except UnicodeEncodeError:
+        return None
+    if data.translate(None, _PLAIN):
+        return None
+    commas = np.fromiter(map(methodcaller("count", ","), lines), dtype=np.int64,
+                         count=len(lines))
+    if np.any(commas != width - 1):
+        return None
+    with warnings.catch_warnings():         # a field that is not a number: read short
+        warnings.simplefilter("ignore")
+        values = np.fromstring(data.replace(b"\n", b","), dtype=float, sep=",")
+    if values.size != len(lines) * width:
+        return None
+    rows = values.reshape(len(lines), width)[:, index]
+    return rows if np.all(np.isfinite(rows)) else None
