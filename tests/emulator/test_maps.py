@@ -225,3 +225,13 @@ def test_a_map_of_many_points_is_kept_in_arrays_not_lists(tmp_path):
         """)
     assert out == str(len(points))
     assert peak - base < 100, (base, peak)
+
+
+def test_distances_from_points_to_segments_are_those_of_the_closest_points():
+    rng = np.random.default_rng(2)
+    segments = np.concatenate([rng.uniform(-2, 2, (30, 4)), [[0.5, 0.5, 0.5, 0.5]]])
+    points = rng.uniform(-3, 3, (20, 2))
+    d = G.distances(points, segments)
+    for p, row in zip(points, d):
+        np.testing.assert_allclose(row, np.hypot(*(G.closest_points(p, segments) - p).T),
+                                   rtol=1e-12, atol=1e-15)

@@ -59,13 +59,13 @@ def closest_points(origin, segments) -> np.ndarray:
 
 def distances(points, segments) -> np.ndarray:
     """The distance from each point (P, 2) to each segment (L, 4): (P, L)."""
-    a, e = segments[None, :, :2], segments[None, :, 2:] - segments[None, :, :2]
-    rel = points[:, None, :] - a
-    length2 = np.einsum("...i,...i->...", e, e)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = np.einsum("...i,...i->...", rel, e) / length2
-    s = np.clip(np.nan_to_num(s), 0.0, 1.0)
-    return np.hypot(*np.moveaxis(rel - s[..., None] * e, -1, 0))
+    ax, ay = segments[:, 0], segments[:, 1]
+    ex, ey = segments[:, 2] - ax, segments[:, 3] - ay
+    rx, ry = points[:, :1] - ax, points[:, 1:] - ay
+    length2 = ex * ex + ey * ey
+    # the foot's place along each segment, clipped to it (a zero-length one: its point)
+    s = np.clip((rx * ex + ry * ey) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    return np.hypot(rx - s * ex, ry - s * ey)
 
 
 def near(segments, center, reach: float) -> np.ndarray:
