@@ -1,15 +1,15 @@
 """What a map's size costs the emulator: reading it, building the world, a physics tick.
 
-    python benchmarks/map_scale.py [--walls 0 100000 1000000] [--points 0 2000000]
+    python benchmarks/map_scale.py [--walls 0 10000 100000 990000] [--points 0 1990000]
                                    [--ticks 2000] [--robot pioneer3dx]
 
 For each size, a map file is written to a temporary directory: the walls of the
 shipped ``office`` map around the robot's start, and then N walls (or N points) of
 random place and length (up to 2 m) spread over the 10 km square a map may span,
 far from the robot in the main.  Measured: ``load_map`` (the file read and checked),
-the grid built (``Grid(lines, points)``, what ``World()`` adds for a map), the mean ``World.step()`` with the
-sonar firing (collisions and sonar against the map) over ``--ticks`` ticks with the
-robot driving, and one laser scan of 181 rays (``Laser.scan`` on ``walls_for`` /
+the grid built (``Grid(lines, points)``, what ``World()`` adds for a map), the mean
+``World.step()`` with the sonar firing (collisions and sonar against the map) over
+``--ticks`` ticks with the robot driving, and one laser scan of 181 rays (``Laser.scan`` on ``walls_for`` /
 ``points_for``, as the server asks it after each SIP).  The emulator's physics runs at
 1 kHz, so a tick must stay well below 1 ms.  Peak memory (ru_maxrss) of the process is
 printed too (the model derived once, before; each size in a forked child so the

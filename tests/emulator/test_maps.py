@@ -235,3 +235,37 @@ def test_distances_from_points_to_segments_are_those_of_the_closest_points():
     for p, row in zip(points, d):
         np.testing.assert_allclose(row, np.hypot(*(G.closest_points(p, segments) - p).T),
                                    rtol=1e-12, atol=1e-15)
+
+
+def test_a_big_map_read_in_blocks_is_the_map_read_line_by_line(tmp_path):
+    """Rows apart by other white space than spaces and tabs, blank lines and a section
+    that is skipped take the line-by-line reading inside a block; the map is the same."""
+    rng = np.random.default_rng(4)
+    walls, points = rng.integers(-9999, 9999, (30_000, 4)), rng.integers(-9999, 9999, (50_000, 2))
+    plain = ("2D-Map\nLINES\n" + "".join(f"{a} {b}\t{c}  {d}\n" for a, b, c, d in walls)
+             + "DATA\n" + "".join(f" {x} {y}\n" for x, y in points))
+    odd = plain.replace("\nDATA\n", "\nSICK_DATA\n1 2\n\nDATA\n").replace(
+        f"\n {points[40_000][0]} ", f"\n\n{points[40_000][0]}\u00a0", 1)
+    _, first = np.unique(points, axis=0, return_index=True)
+    distinct = points[np.sort(first)]                 # the first of each, in order
+    assert "\u00a0" in odd and "SICK_DATA" in odd
+    for text in (plain, odd):
+        file = tmp_path / "m.map"
+        file.write_text(text)
+        m = load_map(file)
+        np.testing.assert_array_equal(m.lines, walls / 1000)
+        np.testing.assert_array_equal(m.points, distinct / 1000)
+
+
+def test_a_bad_row_deep_in_a_block_is_named_by_its_line(tmp_path):
+    file = tmp_path / "m.map"
+    rows = [f"{k} {k}" for k in range(60_000)]
+    rows[45_000] = "1 2 3"
+    file.write_text("2D-Map\nDATA\n" + "\n".join(rows) + "\n")
+    with pytest.raises(AppellError, match=r"m.map: line 45003: a point is 2 integers \(mm\), "
+                                          r"got 3 fields"):
+        load_map(file)
+    rows[45_000] = "1 20000000"
+    file.write_text("2D-Map\nDATA\n" + "\n".join(rows) + "\n")
+    with pytest.raises(AppellError, match=r"line 45003: 20000000 mm is beyond the 10 km"):
+        load_map(file)

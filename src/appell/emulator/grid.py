@@ -3,11 +3,11 @@ does not grow with the map.
 
 The plane is cut into square cells of ``CELL`` m.  Every wall is entered in each cell its
 pieces of at most one cell's length touch (a piece's bounding box covers at most 2 x 2
-cells; 3 x 3 with rounding), every point in the one cell it lies in; the entries are kept sorted by cell
-(compressed rows: the cells' keys, where each cell's entries start, the entries).  A
-query for a square around a place looks up only the cells of that square, so what it
-examines depends on how many walls and points lie near the place, not on how many the
-map holds.  Built once per map, in NumPy.
+cells; 3 x 3 with rounding), every point in the one cell it lies in; the entries are
+kept sorted by cell (compressed rows: the cells' keys, where each cell's entries start,
+the entries).  A query for a square around a place looks up only the cells of that
+square, so what it examines depends on how many walls and points lie near the place,
+not on how many the map holds.  Built once per map, in NumPy.
 
 The grid returns candidates: every wall or point that *may* lie within the reach (a
 superset); the callers' exact tests (:func:`appell.emulator.geometry.near`, the

@@ -163,6 +163,7 @@ class _Reader:
         self.section = None
         self._block: list[str] | None = None      # in LINES or DATA: the lines gathered
         self._first = 0                           # the number of the block's first line
+        self._slow: dict[str, list[int]] = {"LINES": [], "DATA": []}   # read one by one
 
     def header(self, text: str) -> None:
         if text.strip() not in HEADERS:       # the line itself is not quoted: it may be
@@ -200,6 +201,11 @@ class _Reader:
             return
         for k, raw in enumerate(block):
             self._one(first + k, raw)
+        for name, width in (("LINES", 4), ("DATA", 2)):
+            if self._slow[name]:
+                self.rows[name].append(np.array(self._slow[name], dtype=np.int64)
+                                       .reshape(-1, width))
+                self._slow[name] = []
 
     def _one(self, number: int, raw: str) -> None:
         file = self.file
@@ -226,7 +232,7 @@ class _Reader:
             _fail(self.file, number, f"more than {_MOST[self.section]} "
                   f"{'lines (walls)' if self.section == 'LINES' else 'points'}, more than "
                   "the emulator carries (docs/emulator-world.md)")
-        self.rows[self.section].append(np.array([values], dtype=np.int64))
+        self._slow[self.section].extend(values)
         self.count[self.section] += 1
 
     def _keyword(self, number: int, s: str) -> None:
@@ -284,7 +290,8 @@ def _plain_rows(block: list[str], width: int) -> np.ndarray | None:
     digits = ends - starts + 1 - minus[starts]
     if (np.any(minus & ~start) or np.any(digits < 1) or np.any(digits > 9)):
         return None
-    per_line = np.bincount(np.cumsum(a == 10, dtype=np.int32)[starts], minlength=len(block) + 1)
+    line_of = np.cumsum(a == 10, dtype=np.int32)
+    per_line = np.bincount(line_of[starts], minlength=len(block) + 1)
     if np.any((per_line != 0) & (per_line != width)):
         return None
     return np.fromstring(data, dtype=np.int64, sep=" ").reshape(-1, width)

@@ -167,8 +167,9 @@ class _Log:
         if missing:
             raise AppellError(             # the file's own names are not quoted: it may
                 f"{self.file}: line {self.head_line} (header): missing column(s) "  # be any
-                f"{', '.join(missing)} (the header has {len(names)} columns; is it a run "
-                "log of `appell emulate --log`?)")                                   # file
+                f"{', '.join(missing)} (the header has {len(names)} column"  # file
+                f"{'s' if len(names) != 1 else ''}; is it a run log of `appell emulate "
+                "--log`?)")
 
         twice = sorted({n for n in columns if names.count(n) > 1})
         if twice:
