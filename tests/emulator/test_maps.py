@@ -269,3 +269,18 @@ def test_a_bad_row_deep_in_a_block_is_named_by_its_line(tmp_path):
     file.write_text("2D-Map\nDATA\n" + "\n".join(rows) + "\n")
     with pytest.raises(AppellError, match=r"line 45003: 20000000 mm is beyond the 10 km"):
         load_map(file)
+
+
+def test_the_bounded_reader_names_a_bad_byte_or_a_long_line_by_its_line(tmp_path):
+    from appell.files import CHUNK
+    file = tmp_path / "m.map"
+    file.write_bytes(b"2D-Map\r\nDATA\r\n1 2\r\n3 \xff4\r\n")
+    with pytest.raises(AppellError,
+                       match=r"m.map: line 4, column 3: not UTF-8 text \(byte 0xff\)"):
+        load_map(file)
+    file.write_bytes(b"2D-Map\r\nDATA\r\n1 2\r\n")                 # CR LF: the same map
+    np.testing.assert_array_equal(load_map(file).points, [[0.001, 0.002]])
+    # a line that runs across the first block of bytes read
+    file.write_bytes(b"2D-Map\nDATA\n" + b"1 2\n" * (CHUNK // 4 - 10) + b" " * 5000 + b"1 2\n")
+    with pytest.raises(AppellError, match=rf"line {CHUNK // 4 - 7}: longer than 4096 characters"):
+        load_map(file)
