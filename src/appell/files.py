@@ -292,3 +292,85 @@ def check_targets(args, kinds: dict[str, tuple[str, ...]]) -> dict[str, Target |
                for attr, extensions in kinds.items()}
     distinct(*targets.values())
     return targets
+
+
+def _check_readable(path: str, st: os.stat_result, max_bytes: int, what: str) -> None:
+    if not stat.S_ISREG(st.st_mode):
+        raise AppellError(f"{path}: the {what} is {kind_of(st.st_mode)}, not a regular file")
+    if st.st_size > max_bytes:
+        raise AppellError(f"{path}: the {what} has {st.st_size} bytes, more than the limit "
+                          f"of {max_bytes} bytes")
+
+
+def _utf8(data: bytes, path: str, first: int) -> str:
+    """``data``, lines ``first``... of a file, as UTF-8 text; a bad byte named by its line
+    and column."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = first + data.count(b"\n", 0, exc.start)
+        column = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise AppellError(f"{path}: line {line}, column {column}: not UTF-8 text "
+                          f"(byte 0x{data[exc.start]:02x})") from None
+
+
+CHUNK = 1 << 20         # bytes read at a time by bounded_line_blocks
+
+
+def bounded_line_blocks(path: Path | str, max_bytes: int, what: str, max_line: int):
+    """The lines of a regular file of at most ``max_bytes``, a block at a time: pairs (the
+    number of the block's first line, its lines without their ends), about CHUNK bytes
+    each, so that what is kept is the caller's, never the whole text.  The checks of
+    :func:`appell.tables.read_bounded` (never a FIFO or a device, the size bound also if
+    the file grows), UTF-8, and a line of more than ``max_line`` characters refused, each
+    naming the file and the line."""
+    path = str(path)
+    try:
+        st = os.stat(path)
+        _check_readable(path, st, max_bytes, what)
+        flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+        f = os.fdopen(os.open(path, flags), "rb")
+    except (OSError, ValueError) as exc:
+        raise AppellError(f"{path}: cannot read the {what}: {exc.strerror or exc}") from None
+    with f:
+        _check_readable(path, os.fstat(f.fileno()), max_bytes, what)
+        limit = 4 * max_line + 2        # bytes: UTF-8 takes at most 4 a character, and \r\n
+        total, number, rest = 0, 1, b""
+        while True:
+            try:
+                chunk = f.read(CHUNK)
+            except OSError as exc:
+                raise AppellError(f"{path}: cannot read the {what}: "
+                                  f"{exc.strerror or exc}") from None
+            total += len(chunk)
+            if total > max_bytes:                        # grew since the stat
+                raise AppellError(f"{path}: the {what} is larger than the limit of "
+                                  f"{max_bytes} bytes")
+            data = rest + chunk
+            cut = data.rfind(b"\n") + 1 if chunk else len(data)
+            data, rest = data[:cut], data[cut:]
+            if len(rest) > limit:
+                line = number + data.count(b"\n")
+                raise AppellError(f"{path}: line {line}: longer than {max_line} characters")
+            if data:
+                lines = _utf8(data, path, number).split("\n")
+                if not lines[-1]:
+                    lines.pop()                         # after the last line's end
+                if b"\r" in data:
+                    lines = [line.removesuffix("\r") for line in lines]
+                long = next((k for k, line in enumerate(lines) if len(line) > max_line),
+                            None) if max(map(len, lines)) > max_line else None
+                if long is not None:
+                    raise AppellError(f"{path}: line {number + long}: longer than {max_line} "
+                                      "characters")
+                yield number, lines
+                number += len(lines)
+            if not chunk:
+                return
+
+
+def bounded_lines(path: Path | str, max_bytes: int, what: str, max_line: int):
+    """The lines of the file (see :func:`bounded_line_blocks`) one at a time: pairs (line
+    number, text without its end)."""
+    for first, lines in bounded_line_blocks(path, max_bytes, what, max_line):
+        yield from enumerate(lines, start=first)

@@ -57,6 +57,17 @@ def closest_points(origin, segments) -> np.ndarray:
     return a + s[:, None] * e
 
 
+def distances(points, segments) -> np.ndarray:
+    """The distance from each point (P, 2) to each segment (L, 4): (P, L)."""
+    ax, ay = segments[:, 0], segments[:, 1]
+    ex, ey = segments[:, 2] - ax, segments[:, 3] - ay
+    rx, ry = points[:, :1] - ax, points[:, 1:] - ay
+    length2 = ex * ex + ey * ey
+    # the foot's place along each segment, clipped to it (a zero-length one: its point)
+    s = np.clip((rx * ex + ry * ey) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    return np.hypot(rx - s * ex, ry - s * ey)
+
+
 def near(segments, center, reach: float) -> np.ndarray:
     """The segments that come within ``reach`` of ``center`` (a cheap bounding-box test
     first, then the exact distance)."""
@@ -133,8 +144,6 @@ def polygon_touches(polygon, segments, circles=None, radius: float = 0.0) -> boo
     if circles is not None and len(circles):
         if np.any(inside(polygon, circles)):
             return True
-        e = edges(polygon)
-        for c in circles:
-            if np.min(np.hypot(*(closest_points(c, e) - c).T)) <= radius:
-                return True
+        if np.any(distances(circles, edges(polygon)) <= radius):
+            return True
     return False
