@@ -199,6 +199,7 @@ def real_time_factor(robots_list, ticks: int, world_map=None, robot: str = "amig
     for n in robots_list:
         for in_world, with_log in settings:
             world = World(robot, n, world_map=load_map(world_map) if in_world else None)
+            world.compiled.threads(1)                     # as the server steps it
             if not in_world:
                 for r in world.robots:
                     if r.sonar is not None:

@@ -63,10 +63,13 @@ def _laser_clients(emu, count, readings):
     return conns
 
 
-def test_the_scans_of_a_period_are_held_to_the_budget_and_served_in_turn(pioneer):
+def test_the_scans_of_a_period_are_held_to_the_budget_and_served_in_turn(pioneer,
+                                                                         monkeypatch):
     emu = pioneer
     conns = _laser_clients(emu, 22, 1000)
-    per_period = S.RAYS_PER_PERIOD // 1000
+    # no map: a 1000-reading scan is 1000 tests (each ray against "nothing hit")
+    monkeypatch.setattr(S, "TESTS_PER_PERIOD", 8 * 1000)
+    per_period = 8
     served = []
     clock = iter(range(1, 100))
     emu.now = lambda: float(next(clock))             # each period one "second" later
@@ -100,3 +103,39 @@ def test_a_refused_world_starts_nothing(tmp_path, monkeypatch):
     with pytest.raises(S.AppellError, match="2 amigobot robots take 1000.00 ms"):
         asyncio.run(emu.start())
     assert emu.servers == [] and list(tmp_path.iterdir()) == []
+
+
+def test_a_scan_cast_in_slices_reads_what_one_cast_reads(monkeypatch):
+    """The sliced cast (the loop let in between slices) against the whole map at once."""
+    import dataclasses
+
+    import numpy as np
+
+    from appell.emulator.laser import nearest_hits
+    from appell.emulator.maps import parse_map
+    rng = np.random.default_rng(3)
+    rows = "\n".join(" ".join(str(int(v)) for v in rng.uniform(-8000, 8000, 4))
+                     for _ in range(3000))
+    dots = "\n".join(" ".join(str(int(v)) for v in rng.uniform(-8000, 8000, 2))
+                     for _ in range(500))
+    world_map = parse_map(f"2D-Map\nLINES\n{rows}\nDATA\n{dots}\n", "random.map")
+    emu = S.Emulator("pioneer3dx", 1, world_map=world_map)
+    laser = emu.world.robots[0].laser
+    laser.spec = dataclasses.replace(laser.spec, noise=0.0)
+    settings = laser.settings()
+    monkeypatch.setattr(S, "SLICE_TESTS", 181 * 50)          # 50 walls a slice
+    yields = []
+    real_sleep = asyncio.sleep
+
+    async def counting_sleep(delay):
+        yields.append(delay)
+        await real_sleep(delay)
+    monkeypatch.setattr(S.asyncio, "sleep", counting_sleep)
+    job = emu._scan_job(0, settings)
+    asyncio.run(emu._scan(job))
+    origin, rays = laser.rays(emu.world.true_pose(0), settings.angles())
+    whole = laser.readings(nearest_hits(origin, rays, world_map.lines, world_map.points,
+                                        emu.world.point_radius))
+    assert emu.latest_scans[0]["ranges"] == np.round(whole, 3).tolist()
+    assert len(job.walls) > 100 and len(yields) >= len(job.walls) // 50
+    assert min(whole) < laser.spec.max_range             # it does see something

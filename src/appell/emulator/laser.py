@@ -47,18 +47,33 @@ class Laser:
 
     def scan(self, pose, angles, walls, points, radius: float) -> np.ndarray:
         """Ranges (m) at the laser's ``angles`` from the robot's pose (x, y, theta)."""
+        origin, rays = self.rays(pose, angles)
+        walls = G.near(walls, origin, self.spec.max_range)
+        return self.readings(nearest_hits(origin, rays, walls, points, radius))
+
+    def rays(self, pose, angles) -> tuple[np.ndarray, np.ndarray]:
+        """The laser's position in the world and its rays' unit directions (R, 2)."""
         x, y, theta = pose
         s = self.spec
         c, si = math.cos(theta), math.sin(theta)
         origin = np.array([x + c * s.x - si * s.y, y + si * s.x + c * s.y])
         a = theta + s.heading + np.asarray(angles)
-        rays = np.column_stack([np.cos(a), np.sin(a)])
-        walls = G.near(walls, origin, s.max_range)
-        hits = [G.ray_segment_hits(origin, rays, walls), np.full((len(rays), 1), np.inf)]
-        if len(points):
-            hits.append(G.ray_circle_hits(origin, rays, points, radius))
-        ranges = np.concatenate(hits, axis=1).min(axis=1)
+        return origin, np.column_stack([np.cos(a), np.sin(a)])
+
+    def readings(self, ranges: np.ndarray) -> np.ndarray:
+        """What the laser reads of the true distances ``ranges`` (inf: no echo): its noise
+        on an echo within range, ``max_range`` where there is none."""
+        s = self.spec
         seen = ranges < s.max_range
+        ranges = np.array(ranges, dtype=float)
         if s.noise > 0:
             ranges[seen] += s.noise * self.rng.standard_normal(int(seen.sum()))
         return np.clip(np.where(seen, ranges, s.max_range), 0.0, s.max_range)
+
+
+def nearest_hits(origin, rays, walls, points, radius: float) -> np.ndarray:
+    """Distance along each ray to the nearest wall or point circle (inf where none)."""
+    hits = [G.ray_segment_hits(origin, rays, walls), np.full((len(rays), 1), np.inf)]
+    if len(points):
+        hits.append(G.ray_circle_hits(origin, rays, points, radius))
+    return np.concatenate(hits, axis=1).min(axis=1)

@@ -19,7 +19,8 @@ import numpy as np
 
 from ..errors import AppellError
 from . import protocol as P
-from .laser import ScanSettings
+from . import geometry as G
+from .laser import ScanSettings, nearest_hits
 from .world import PHYSICS_DT, World
 
 log = logging.getLogger("appell.emulator")
@@ -31,9 +32,28 @@ DEG = math.pi / 180
 #: the share of real time the physics may take (the rest: SIPs, clients, the view); a
 #: world whose step costs more is refused at start-up rather than run late
 PHYSICS_SHARE = 0.6
-#: laser readings ray-cast per SIP period, over every client: past it, the scans wait for
-#: the next period (a client's scans come less often; nobody's SIPs come late)
-RAYS_PER_PERIOD = 8000
+#: ray-obstacle tests of the laser scans per SIP period, over every client (about 30 ms
+#: of NumPy here): past it, the scans wait for the next period (a client's scans come
+#: less often; nobody's SIPs come late); a scan is cast SLICE_TESTS at a time
+TESTS_PER_PERIOD = 1_000_000
+SLICE_TESTS = 100_000
+_NO_WALLS = np.empty((0, 4))
+
+
+@dataclass(frozen=True)
+class _ScanJob:
+    """One laser scan to cast: robot, settings, the laser's origin, its rays, and the
+    walls and points they may hit."""
+    robot: int
+    settings: ScanSettings
+    origin: np.ndarray
+    rays: np.ndarray
+    walls: np.ndarray
+    points: np.ndarray
+
+    @property
+    def tests(self) -> int:
+        return len(self.rays) * (len(self.walls) + len(self.points) + 1)
 
 
 def physics_cost(world, steps: int = 40) -> float:
@@ -453,38 +473,58 @@ class Emulator:
             await self._scans()
 
     async def _scans(self) -> None:
-        """Each laser client's scan after its SIP, at most RAYS_PER_PERIOD readings cast in
-        a period: the clients past that get theirs in a later period, in turn (the
-        first to wait is the first served next time), so no client's SIPs wait for
-        another's scans.  Clients of one robot with the same settings share one scan."""
+        """Each laser client's scan after its SIP, at most TESTS_PER_PERIOD ray-obstacle
+        tests in a period: the clients past that get theirs in a later period, in turn
+        (the longest-waiting first), so no client's SIPs wait for another's scans.
+        Clients of one robot with the same settings share one scan."""
         waiting = sorted((c for c in self.connections if c.open and c.laser is not None
                           and c.laser.on), key=lambda c: c.scan_due)
-        scans, rays = {}, 0
+        scans, tests = {}, 0
         for conn in waiting:
             s = conn.laser
             key = (conn.robot, s.start, s.end, s.increment, s.extended)
             if key not in scans:
-                readings = len(s.angles())
-                if rays and rays + readings > RAYS_PER_PERIOD:
+                job = self._scan_job(conn.robot, s)
+                if tests and tests + job.tests > TESTS_PER_PERIOD:
                     continue                   # its turn comes in a later period
-                rays += readings
-                scans[key] = self._scan(conn.robot, s)
-                await asyncio.sleep(0)         # let the physics and the clients in
+                tests += job.tests
+                scans[key] = await self._scan(job)
             for pkt in scans[key]:
                 self._send(conn, pkt)
             conn.scan_due = self.now()
 
-    def _scan(self, i: int, settings: ScanSettings) -> list[bytes]:
-        """Robot i's laser scan now, as the packets a client gets after its SIP."""
+    def _scan_job(self, i: int, settings: ScanSettings) -> "_ScanJob":
+        """What robot i's scan with ``settings`` would cast, now: rays, what they may hit."""
         w = self.world
         laser = w.robots[i].laser
-        ranges = laser.scan(w.true_pose(i), settings.angles(),
-                            w.walls_for(i, laser.spec.max_range), w.map.points,
-                            w.point_radius)
-        odo = w.robots[i].odometry
-        self.latest_scans[i] = {"start": settings.start, "increment": settings.increment,
-                                "ranges": np.round(ranges, 3).tolist()}
-        return P.laser_packets(ranges, settings.extended, (odo.x, odo.y, odo.theta))
+        reach = laser.spec.max_range
+        origin, rays = laser.rays(w.true_pose(i), settings.angles())
+        walls = G.near(w.walls_for(i, reach), origin, reach)
+        points = w.points_for(i, reach + w.point_radius)
+        return _ScanJob(i, settings, origin, rays, walls, points)
+
+    async def _scan(self, job: "_ScanJob") -> list[bytes]:
+        """The scan's packets, cast in slices of at most SLICE_TESTS ray-obstacle tests with
+        the loop let in between (a dense map near a robot must not hold the SIPs)."""
+        w = self.world
+        laser = w.robots[job.robot].laser
+        rays, radius = job.rays, w.point_radius
+        nearest = np.full(len(rays), np.inf)
+        step = max(1, SLICE_TESTS // max(len(rays), 1))
+        for obstacles, walls in ((job.walls, True), (job.points, False)):
+            for k in range(0, len(obstacles), step):
+                chunk = obstacles[k:k + step]
+                hits = nearest_hits(job.origin, rays, chunk if walls else _NO_WALLS,
+                                    () if walls else chunk, radius)
+                np.minimum(nearest, hits, out=nearest)
+                if len(obstacles) > step:
+                    await asyncio.sleep(0)
+        ranges = laser.readings(nearest)
+        odo = w.robots[job.robot].odometry
+        self.latest_scans[job.robot] = {"start": job.settings.start,
+                                        "increment": job.settings.increment,
+                                        "ranges": np.round(ranges, 3).tolist()}
+        return P.laser_packets(ranges, job.settings.extended, (odo.x, odo.y, odo.theta))
 
     def _sip_state(self, i: int) -> P.SipState:
         w = self.world
