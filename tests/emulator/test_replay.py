@@ -91,7 +91,7 @@ def test_the_view_serves_the_replay(tmp_path):
         return world, frames
 
     world, frames = asyncio.run(look())
-    assert world["replay"].endswith("run.csv") and world["robots"] == 1
+    assert world["replay"] == "run.csv" and world["robots"] == 1      # its name, not its path
     times = [f["t"] for f in frames]
     assert times == sorted(times) and times[-1] > times[0]
     for f in frames:                      # x = t / 10 in this log, at the row's time

@@ -241,3 +241,17 @@ def test_the_gate_caps_connections_and_closes_idle_ones_on_its_clock():
     for t in mine[:3] + other[:2]:
         gate.forget(t)
     assert gate.open == {} and gate.admit(mine[3])
+
+
+def test_world_json_thins_a_big_scan_map_and_names_the_map_by_its_file_name(monkeypatch,
+                                                                            tmp_path):
+    import appell
+    from appell.emulator import view as V
+    from appell.emulator.maps import parse_map
+    dots = "\n".join(f"{k * 10} {k * 7}" for k in range(25))
+    m = parse_map(f"2D-Map\nLINES\n0 0 1000 0\nDATA\n{dots}\n", str(tmp_path / "scan.map"))
+    monkeypatch.setattr(V, "MAX_VIEW_POINTS", 10)
+    d = V.description(appell.load_robot("amigobot"), m, 1, ["wheel_1", "wheel_2"])
+    assert d["points_total"] == 25 and len(d["points"]) == 9        # every third
+    assert d["points"][1] == [0.03, 0.021] and d["lines"] == [[0.0, 0.0, 1.0, 0.0]]
+    assert d["map"] == "scan.map" and str(tmp_path) not in json.dumps(d)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 import time
 import warnings
 from operator import methodcaller
@@ -84,7 +85,7 @@ class ReplaySource:
         from .view import description
         out = description(self.spec, self.map, self.count, self.wheels,
                           sonar=bool(self.sonar), laser=False)
-        out["replay"] = self.file
+        out["replay"] = os.path.basename(self.file)     # not where it lies: any page reads it
         return out
 
     def time_now(self) -> float:

@@ -39,6 +39,7 @@ FRICTION_EVERY = 10
 MAX_VIEWERS = 16             # WebSockets open at once
 VIEWERS_PER_CLIENT = 4       # ... from one address
 MAX_PAYLOAD_BYTES = 1024
+MAX_VIEW_POINTS = 200_000    # map points world.json carries (a big scan map is thinned)
 
 
 def description(spec, world_map, robots: int, wheels, sonar: bool = True,
@@ -51,7 +52,11 @@ def description(spec, world_map, robots: int, wheels, sonar: bool = True,
     return {
         # the map's name, not where it lies on this machine: any page may read this
         "robot": spec.name, "robots": robots, "map": os.path.basename(m.file),
-        "lines": np.round(m.lines, 4).tolist(), "points": np.round(m.points, 4).tolist(),
+        "lines": np.round(m.lines, 4).tolist(),
+        # a dot per point past a few hundred thousand draws nothing more: every k-th
+        "points": np.round(m.points[::-(-len(m.points) // MAX_VIEW_POINTS) or 1],
+                           4).tolist(),
+        "points_total": len(m.points),
         "point_radius": m.resolution / 2,
         "cairns": [{"kind": c.kind, "x": c.x, "y": c.y, "theta": c.theta, "label": c.label,
                     "points": list(c.points)} for c in m.cairns],
