@@ -79,11 +79,17 @@ def test_many_laser_clients_with_their_own_1000_reading_scans():
 
 
 def test_world_json_requested_again_and_again_on_a_big_map(tmp_path):
+    # the issue's map: 10^5 objects (9 MB of world.json) and walls 2 m apart over 1 km^2
     big = tmp_path / "big.map"
     with big.open("w") as f:
-        f.write("2D-Map\nLINES\n")
-        for k in range(50_000):
-            f.write(f"{k % 500 * 40} {k // 500 * 40} {k % 500 * 40 + 30} {k // 500 * 40}\n")
+        f.write("2D-Map\n")
+        f.write('Cairn: RobotHome 1000 1000 0 "" ICON "Home"\n')
+        for k in range(99_999):
+            f.write(f'Cairn: Goal {k % 300 * 3000} {k // 300 * 3000} 0 "" ICON "g{k}"\n')
+        f.write("LINES\n")
+        for k in range(20_000):
+            f.write(f"{k % 500 * 2000} {k // 500 * 2000} {k % 500 * 2000 + 1500} "
+                    f"{k // 500 * 2000}\n")
     emu = A.EmulatorProcess(extra=["--map", str(big), "--view", "--view-port", "0"],
                             quiet=False, startup_timeout=180)
     line = emu.lines.get(timeout=60)
@@ -168,3 +174,53 @@ def test_a_sonar_cycle_beyond_the_physical_is_refused_before_it_starves_anyone(t
     assert done.returncode == 2
     assert "emulator.sonar.cycle" in done.stderr and "outside" in done.stderr
     assert "Traceback" not in done.stderr
+
+
+def test_a_map_of_one_point_twenty_thousand_times():
+    """The issue's 120 KB map: 20 000 copies of the point (200, 0) mm, next to the robot."""
+    import tempfile
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "d.map"
+        path.write_text("2D-Map\nDATA\n" + "200 0\n" * 20_000)
+        emu = A.EmulatorProcess(extra=["--map", str(path)])
+        try:
+            got = _good_sips(emu.client(0))
+            assert got >= HALF, f"{got} SIPs in {WINDOW} s in a map of one repeated point"
+        finally:
+            emu.stop()
+
+
+def test_a_laser_in_a_map_of_a_million_walls(tmp_path):
+    """The issue's Pioneer with a 10^6-wall map (walls 2 m apart over 2 km x 2 km) and a
+    client asking a 1000-reading scan: the good client's SIPs, and the scans still come."""
+    big = tmp_path / "million.map"
+    with big.open("w") as f:
+        f.write("2D-Map\n")
+        f.write('Cairn: RobotHome 1000 1000 0 "" ICON "Home"\n')
+        f.write("LINES\n")
+        for row in range(1000):
+            y = row * 2000
+            f.write("".join(f"{k * 2000} {y} {k * 2000 + 1500} {y}\n" for k in range(1000)))
+    emu = A.EmulatorProcess(robot="pioneer3dx", extra=["--map", str(big)], startup_timeout=180)
+    stop = threading.Event()
+    try:
+        laser = _open(emu)
+        for cid, value in ((36, -180), (37, 180), (38, 36), (35, 2)):
+            laser.sendall(A.frame(cid, A.int_arg(value)))
+        parser, scans = A.FrameParser(), []
+
+        def read():
+            laser.settimeout(0.5)
+            while not stop.is_set():
+                try:
+                    data = laser.recv(1 << 16)
+                except OSError:
+                    continue
+                scans.extend(p for p in parser.feed(data) if p.id == 0x61)
+        threading.Thread(target=read, daemon=True).start()
+        got = _good_sips(emu.client(0))
+        assert got >= HALF, f"{got} SIPs in {WINDOW} s beside a laser in a 10^6-wall map"
+        assert scans, "no laser packets came"
+    finally:
+        stop.set()
+        emu.stop()
