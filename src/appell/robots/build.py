@@ -18,6 +18,7 @@ from ..symbolic.kinematics import (Coordinates, Rotation, Translation, coordinat
 from ..symbolic.system import (APPLIED, INPUT, Body, Force, Hitch, MechanicalSystem,
                                Parameter, RollingContact, Support, Torque, gravity_vector)
 from ..errors import ModelError
+from ..symbolic.budget import what_swelled
 from .spec import RobotSpec, Trailer, Wheel
 from .statics import evaluate, support_loads
 
@@ -266,3 +267,66 @@ def _stand(spec, key, what, parts, carried, supports, g, values, out) -> np.ndar
                       f"at centre of mass ({com[0]:.4g}, {com[1]:.4g}) m")
             for ((_, name, label), n) in zip(supports, N) if name is not None]
     return N
+
+
+def expression_keys(spec: RobotSpec) -> list[tuple[str, sp.Expr]]:
+    """(key, expression) for every expression of the robot file that enters the model."""
+    out = []
+
+    def add(key, value):
+        if isinstance(value, (tuple, list)):
+            for i, v in enumerate(value):
+                add(f"{key}[{i}]", v)
+        elif isinstance(value, sp.Basic):
+            out.append((key, value))
+
+    def wheels(prefix, group):
+        for i, w in enumerate(group):
+            key = f"{prefix}wheel[{i}]"
+            position = "pivot" if w.kind == "castor" else "position"
+            for name in ("radius", "mass", "spin_inertia", "diametral_inertia", "orientation",
+                         "roller_angle", "trail", "fork_mass", "fork_yaw_inertia",
+                         "rolling_resistance", "friction_coefficient"):
+                add(f"{key}.{name}", getattr(w, name, None))
+            add(f"{key}.{position}", w.position)
+            if w.motor is not None:
+                for name, value in vars(w.motor).items():
+                    add(f"{key}.motor.{name}", value)
+
+    ch = spec.chassis
+    add("chassis.mass", ch.mass)
+    add("chassis.yaw_inertia", ch.yaw_inertia)
+    add("chassis.center_of_mass", ch.center_of_mass)
+    add("chassis.center_of_mass_height", ch.center_of_mass_height)
+    wheels("", spec.wheels)
+    for i, t in enumerate(spec.trailers):
+        key = f"trailer[{i}]"
+        for name in ("mass", "yaw_inertia", "center_of_mass", "center_of_mass_height", "hitch"):
+            add(f"{key}.{name}", getattr(t, name))
+        wheels(f"{key}.", t.wheels)
+    for i, load in enumerate(spec.payloads):
+        for name in ("mass", "center_of_mass", "inertia"):
+            add(f"payload[{i}].{name}", getattr(load, name))
+    add("ground.slope", spec.slope)
+    return out
+
+
+def swelling_error(spec: RobotSpec, exc: BaseException) -> RobotFileError:
+    """The one-line refusal of a derivation that outgrew its bounds (exc: a
+    DerivationTooLarge, MemoryError or RecursionError), at the key whose expression holds
+    the most irrational constants (what takes the derivation off its polynomial ring)."""
+    from .expressions import irrational_nesting, irrationals
+    # an angle's constants are those of its sine and cosine: sin(1/10**9) for 1e-9
+    keys = [(k, sp.sin(e) + sp.cos(e) if k.endswith(("orientation", "roller_angle")) else e)
+            for k, e in expression_keys(spec)]
+    score = lambda item: (len(irrationals(item[1])), irrational_nesting(item[1]))
+    key, e = max(keys, key=score)       # the first of the worst
+    how = what_swelled(exc)
+    if not irrationals(e):
+        return RobotFileError(spec.file, "", f"the derivation outgrew its bounds ({how}): "
+                              "the model is too large to derive")
+    shown = ", ".join(sorted(str(a) for a in irrationals(e))[:3])
+    return RobotFileError(spec.file, key, f"the derivation outgrew its bounds ({how}): "
+                          f"the irrational constants of this key ({shown[:60]}) swell in "
+                          "it; give them a name and a value in [parameters], so that the "
+                          "derivation keeps them as symbols")

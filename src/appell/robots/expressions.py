@@ -23,9 +23,12 @@ makes them.
 Bounds, each refused with its own message (:class:`ExpressionError`) before anything
 large is computed: the text length, the bracket nesting (counted before
 :func:`ast.parse`, so the parser's own recursion cannot be exhausted), the tree depth,
-the digits of a literal, the exponent of a power (a number, ``|p| <= 16``), and the size
-of every number the expression makes (estimated before a power or ``exp`` is computed,
-so ``9**9**9**9`` is refused at once instead of computed).
+the digits of a literal, the exponent of a power (a number, ``|p| <= 16``, a fraction
+p/q only with ``q <= 4``, also after SymPy combined the powers), the size of every
+number the expression makes (estimated before a power or ``exp`` is computed, so
+``9**9**9**9`` is refused at once instead of computed), and the count and nesting of
+irrational constants and radicals (``sqrt(2)``, ``sin(sqrt(3))``, ``pi``), which the
+derivation's simplifier cannot hold in its polynomial ring.
 
 :func:`evaluate` gives the value of a built expression with machine floats, never with
 SymPy's arbitrary precision: an expression whose value overflows (``exp(exp(exp(9)))``)
@@ -42,7 +45,10 @@ from typing import Mapping
 
 import sympy as sp
 
-__all__ = ["ExpressionError", "FUNCTIONS", "RESERVED_NAMES", "evaluate", "parse_expression"]
+from ..symbolic.budget import expanded_terms
+
+__all__ = ["ExpressionError", "FUNCTIONS", "RESERVED_NAMES", "check_irrationals", "evaluate",
+           "irrationals", "irrational_nesting", "parse_expression"]
 
 
 class ExpressionError(ValueError):
@@ -58,6 +64,13 @@ MAX_EXPONENT = 16           # |p| of every power x**p
 MAX_EXPONENT_DENOMINATOR = 4   # q of a fractional exponent p/q: 1/2, 1/3, 3/4 (0.7071 is not)
 MAX_TERMS = 64              # terms of the expression multiplied out (the derivation's cost)
 MAX_NUMBER_DIGITS = 400     # digits of every number the expression makes
+# Irrational constants (sqrt(2), sin(sqrt(3)), pi) and radicals of symbols fall outside the
+# simplifier's polynomial ring (appell.symbolic.simplify): each one it meets sends it down
+# the general SymPy route, whose cost grows exponentially with their count and nesting.
+# The built-in robots need at most one, one deep (kiwi3: sqrt(3)); tests/robots/
+# test_derivation_limits.py keeps them below these bounds.
+MAX_IRRATIONALS = 4         # distinct irrational constants and radicals in one expression
+MAX_IRRATIONAL_NESTING = 2  # one inside another: sin(sqrt(2)) is 2, sqrt(3 + sqrt(3 + sqrt(3))) 3
 _MAX_BITS = int(MAX_NUMBER_DIGITS * math.log2(10))
 
 #: Functions of one argument by name, and their SymPy constructors.
@@ -382,35 +395,64 @@ def _check_result(e: sp.Expr, text: str) -> None:
         if p.exp.is_Number and abs(p.exp) > MAX_EXPONENT:
             raise _fail(text, f"it makes a power with exponent {quote(str(p.exp), 40)} "
                         f"(at most {MAX_EXPONENT} in magnitude)")
+        if p.exp.is_Rational and p.exp.q > MAX_EXPONENT_DENOMINATOR:
+            # sqrt(sqrt(sqrt(r))) is r**(1/8): each further sqrt doubles the degree
+            raise _fail(text, f"it makes a power with exponent {p.exp} (a fraction p/q with "
+                        f"q at most {MAX_EXPONENT_DENOMINATOR}): radicals nested this deep "
+                        "make the derivation's simplification explode")
     if _bits(e) > _MAX_BITS:
         raise _fail(text, f"a number in it would have more than {MAX_NUMBER_DIGITS} digits")
-    terms = _expanded_terms(e)
+    terms = expanded_terms(e)
     if terms > MAX_TERMS:
         raise _fail(text, f"multiplied out it has about {terms if terms < 10**9 else 'over 1e9'}"
                     f" terms (at most {MAX_TERMS}): powers of sums this large make the "
                     "derivation's simplification explode")
 
 
-def _expanded_terms(e: sp.Expr) -> int:
-    """How many terms ``e`` has multiplied out (a bound: a power (a + b + ...)**p of t terms
-    has C(t + p - 1, p)); capped at 10**9 so that the count itself stays cheap."""
-    cap = 10**9
-    if e.is_Add:
-        return min(cap, sum(_expanded_terms(a) for a in e.args))
-    if e.is_Mul:
-        total = 1
-        for a in e.args:
-            total = min(cap, total * _expanded_terms(a))
-        return total
+_IRRATIONAL_HINT = ("the derivation's simplifier cannot hold them exactly, and its work grows "
+                    "exponentially with them: give such constants a name and a value in "
+                    "[parameters]")
+
+
+def check_irrationals(e: sp.Expr, text: str) -> None:
+    """The count and nesting of irrational constants and radicals within their bounds
+    (after the value is known finite: an overflow is the clearer message)."""
+    found = irrationals(e)
+    if len(found) > MAX_IRRATIONALS:
+        shown = ", ".join(sorted((str(a) for a in found), key=len)[:3])
+        raise _fail(text, f"it holds {len(found)} distinct irrational constants or radicals "
+                    f"({shown[:60]}, ...; at most {MAX_IRRATIONALS}): {_IRRATIONAL_HINT}")
+    depth = irrational_nesting(e)
+    if depth > MAX_IRRATIONAL_NESTING:
+        raise _fail(text, f"it nests irrational constants or radicals {depth} deep (at most "
+                    f"{MAX_IRRATIONAL_NESTING}, as in sin(sqrt(2))): {_IRRATIONAL_HINT}")
+
+
+def _is_irrational(e: sp.Basic) -> bool:
+    """A constant or radical outside the ring of rationals, symbols and their integer
+    powers: a fractional power, a function of a number, pi."""
     if e.is_Pow:
-        t, p = _expanded_terms(e.base), e.exp
-        if p.is_Integer and t > 1:
-            n = abs(int(p))
-            return min(cap, math.comb(t + n - 1, n))
-        return t
-    if e.args:
-        return min(cap, max(1, sum(_expanded_terms(a) for a in e.args)))
-    return 1
+        return not e.exp.is_Integer
+    if e.is_Function:
+        return not e.free_symbols
+    return e.is_NumberSymbol is True
+
+
+def irrationals(e: sp.Basic) -> set:
+    """The distinct irrational constants and radicals in ``e`` (sqrt(2), sin(sqrt(2)),
+    r**(1/3), pi), nested ones included."""
+    return {n for n in sp.preorder_traversal(e) if _is_irrational(n)}
+
+
+def irrational_nesting(e: sp.Basic) -> int:
+    """How deep irrational constants and radicals sit inside one another (0: none)."""
+    deepest, stack = 0, [(e, 0)]
+    while stack:
+        node, depth = stack.pop()
+        depth += _is_irrational(node)
+        deepest = max(deepest, depth)
+        stack.extend((a, depth) for a in node.args)
+    return deepest
 
 
 # ----------------------------------------------------------------------------

@@ -37,8 +37,8 @@ from ..errors import RobotFileError
 from ..symbolic.system import Parameter
 from ..tables import exists, kind_of
 from .aria import parse_emulator
-from .expressions import MAX_LITERAL_DIGITS, RESERVED_NAMES, ExpressionError, evaluate, \
-    parse_expression, quote
+from .expressions import MAX_LITERAL_DIGITS, RESERVED_NAMES, ExpressionError, \
+    check_irrationals, evaluate, parse_expression, quote
 
 STANDARD_GRAVITY = 9.80665
 
@@ -423,6 +423,10 @@ class _Reader:
             self.fail(key, f"unknown symbol(s) {', '.join(unknown)} in {quote(raw)}: "
                       "define them in [parameters]")
         self.value(e, key)                  # every expression: a finite real value
+        try:
+            check_irrationals(e, raw)
+        except ExpressionError as exc:
+            self.fail(key, str(exc))
         return e
 
     def vector2(self, raw: Any, key: str) -> tuple[sp.Expr, sp.Expr]:
@@ -718,18 +722,19 @@ def _wheel(rd: _Reader, raw: Any, key: str) -> Wheel:
                   angle=rd.identifier(t["angle"], f"{key}.angle"), torque=torque,
                   normal_load=rd.identifier(t["normal_load"], f"{key}.normal_load"),
                   rolling_resistance=rr)
+    angle = lambda k, default=None: _exact_angle(rd, e(k, default), f"{key}.{k}")
     if kind == "fixed":
         return Wheel(position=rd.vector2(t["position"], f"{key}.position"),
-                     orientation=e("orientation", 0), **common)
+                     orientation=angle("orientation", 0), **common)
     if kind == "swedish":
-        gamma = e("roller_angle")
+        gamma = angle("roller_angle")
         value = rd.value(gamma, f"{key}.roller_angle")
         # rollers along the axle (0) would leave the wheel no rolling constraint at all
         if not 1e-3 <= abs(value) <= math.pi / 2 + 1e-12:
             rd.fail(f"{key}.roller_angle", "the rollers' angle to the axle must be within "
                     f"[0.001, pi/2] rad in size (pi/2: omni, pi/4: mecanum), got {value:g}")
         return Wheel(position=rd.vector2(t["position"], f"{key}.position"),
-                     orientation=e("orientation", 0), roller_angle=gamma, **common)
+                     orientation=angle("orientation", 0), roller_angle=gamma, **common)
     fork_mass, fork_inertia = e("fork_mass", 0), e("fork_yaw_inertia", 0)
     rd.nonnegative(fork_mass, f"{key}.fork_mass", "fork mass")
     rd.nonnegative(fork_inertia, f"{key}.fork_yaw_inertia", "fork yaw inertia")
@@ -745,6 +750,21 @@ def _wheel(rd: _Reader, raw: Any, key: str) -> Wheel:
     rd.positive(trail, f"{key}.trail", "castor trail")
     return Wheel(position=rd.vector2(t["pivot"], f"{key}.pivot"), trail=trail,
                  swivel=rd.identifier(t["swivel"], f"{key}.swivel"), **fork, **common)
+
+
+def _exact_angle(rd: _Reader, angle: sp.Expr, key: str) -> sp.Expr:
+    """A wheel's mounting angle: of the parameters, or a number whose sine and cosine
+    are exact (0, pi/6, atan(sqrt(5))).  A number such as 1e-9 or 0.3 would put sin(1e-9)
+    and cos(1e-9) into the model: constants outside the simplifier's ring, on which the
+    derivation runs for minutes (and a tiny angle also escapes the numerical rank test
+    of the constraints, so the derivation does not stop early either)."""
+    if angle.free_symbols or not (sp.sin(angle).has(sp.sin, sp.cos)
+                                  or sp.cos(angle).has(sp.sin, sp.cos)):
+        return angle
+    rd.fail(key, f"the angle {quote(str(angle), 40)} is a number whose sine and cosine are "
+            "not exact, which makes the derivation of the model run for minutes: give it a "
+            "name and a value in [parameters] (orientation = \"theta\") or write a "
+            "multiple of pi such as pi/4")
 
 
 def _trailer(rd: _Reader, raw: Any, key: str) -> Trailer:

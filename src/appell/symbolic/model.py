@@ -20,6 +20,7 @@ import sympy as sp
 
 from ..errors import ModelError
 from .appell import appell_equations
+from .budget import DerivationTooLarge, budget, what_swelled
 from .constraints import constraint_bias, constraint_jacobian, structured_speed_transform
 from .forces import friction_generalized_forces, generalized_forces, reduced_generalized_forces
 from .gibbs import gibbs_function
@@ -139,12 +140,30 @@ def derive(robot, structured: bool = True) -> DynamicModel:
     >>> model = appell.derive(appell.load_robot("amigobot"))
     >>> model.M.shape
     (2, 2)
+
+    A derivation whose expressions outgrow the bounds of :mod:`appell.symbolic.budget`
+    (or memory) stops with one :class:`~appell.errors.RobotFileError` naming the robot
+    file's key whose expression brings the constants that swell (a ModelError for a
+    MechanicalSystem).
     """
     from ..robots import RobotSpec, build_system, load_robot  # robots depend on symbolic
 
     if isinstance(robot, str) or hasattr(robot, "__fspath__"):
         robot = load_robot(robot)
     system = build_system(robot) if isinstance(robot, RobotSpec) else robot
+    try:
+        with budget():
+            return _derive(system, structured)
+    except (DerivationTooLarge, MemoryError, RecursionError) as exc:
+        if isinstance(robot, RobotSpec):
+            from ..robots.build import swelling_error
+            raise swelling_error(robot, exc) from None
+        raise ModelError(f"{system.name}: the derivation outgrew its bounds: "
+                         f"{what_swelled(exc)}") from None
+
+
+def _derive(system: MechanicalSystem, structured: bool) -> DynamicModel:
+    """The stages of :func:`derive`, within the budget of appell.symbolic.budget."""
     timings = {}
     clock = time.perf_counter()
 

@@ -18,7 +18,8 @@ into irreducibles, splitting off at once the factors that are linear in some
 symbol (the common case) and leaving only the rest to SymPy's factorizer; the
 result is the same expression ``sp.factor`` gives.  Results are cached.
 Anything outside this class (floats, radicals, half angles) takes the plain
-SymPy route below, unchanged.
+SymPy route below, unchanged, each expression measured first against the derivation's
+budget (:mod:`appell.symbolic.budget`): that route's cost can explode.
 """
 from __future__ import annotations
 
@@ -31,6 +32,8 @@ from sympy.polys.domains import ZZ
 from sympy.polys.orderings import lex
 from sympy.polys.polyutils import _sort_gens
 from sympy.polys.rings import PolyRing
+
+from .budget import charge
 
 
 def tidy(expr, readable: bool = True):
@@ -74,6 +77,7 @@ def _tidy(expr, readable):
         trig = e.atoms(sp.sin, sp.cos)
     angles = sorted({t.args[0] for t in trig}, key=sp.default_sort_key)
     if not all(a.is_Symbol for a in angles):   # e.g. sin(q/2): not canonical, best effort
+        charge(e)
         return sp.factor_terms(sp.trigsimp(sp.expand(e))).xreplace(opaque)
     try:
         if not all(x.is_commutative for x in symbols):
@@ -421,6 +425,7 @@ def _tidy_expr(e, angles, opaque, readable):
     s = {a: si for a, (si, _) in zip(angles, sc)}
     c = {a: ci for a, (_, ci) in zip(angles, sc)}
     e = e.xreplace({**{sp.sin(a): s[a] for a in angles}, **{sp.cos(a): c[a] for a in angles}})
+    charge(e)
     num, den = sp.fraction(sp.cancel(sp.together(e)))
     gens = [s[a] for a in angles] + [c[a] for a in angles]
     num, den = _reduce(num, gens, s.values()), _reduce(den, gens, s.values())
