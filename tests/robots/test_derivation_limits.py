@@ -161,6 +161,8 @@ def test_the_builtins_use_a_small_part_of_the_budget(usage_of_builtins, name):
     assert usage.peak_nodes * MARGIN <= bd.MAX_NODES, usage
     assert usage.peak_terms * MARGIN <= bd.MAX_TERMS, usage
     assert usage.total_nodes * MARGIN <= bd.MAX_TOTAL_NODES, usage
+    # kiwi3's one sqrt(3): small integers leave no tenfold margin, threefold is kept
+    assert usage.peak_constants * 3 <= bd.MAX_CONSTANTS, usage
 
 
 def test_a_tractor_with_trailers_stays_in_the_ring():

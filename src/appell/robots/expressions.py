@@ -45,7 +45,7 @@ from typing import Mapping
 
 import sympy as sp
 
-from ..symbolic.budget import expanded_terms
+from ..symbolic.budget import expanded_terms, irrationals, is_irrational
 
 __all__ = ["ExpressionError", "FUNCTIONS", "RESERVED_NAMES", "check_irrationals", "evaluate",
            "irrationals", "irrational_nesting", "parse_expression"]
@@ -428,28 +428,12 @@ def check_irrationals(e: sp.Expr, text: str) -> None:
                     f"{MAX_IRRATIONAL_NESTING}, as in sin(sqrt(2))): {_IRRATIONAL_HINT}")
 
 
-def _is_irrational(e: sp.Basic) -> bool:
-    """A constant or radical outside the ring of rationals, symbols and their integer
-    powers: a fractional power, a function of a number, pi."""
-    if e.is_Pow:
-        return not e.exp.is_Integer
-    if e.is_Function:
-        return not e.free_symbols
-    return e.is_NumberSymbol is True
-
-
-def irrationals(e: sp.Basic) -> set:
-    """The distinct irrational constants and radicals in ``e`` (sqrt(2), sin(sqrt(2)),
-    r**(1/3), pi), nested ones included."""
-    return {n for n in sp.preorder_traversal(e) if _is_irrational(n)}
-
-
 def irrational_nesting(e: sp.Basic) -> int:
     """How deep irrational constants and radicals sit inside one another (0: none)."""
     deepest, stack = 0, [(e, 0)]
     while stack:
         node, depth = stack.pop()
-        depth += _is_irrational(node)
+        depth += is_irrational(node)
         deepest = max(deepest, depth)
         stack.extend((a, depth) for a in node.args)
     return deepest

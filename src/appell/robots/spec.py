@@ -727,12 +727,13 @@ def _wheel(rd: _Reader, raw: Any, key: str) -> Wheel:
         return Wheel(position=rd.vector2(t["position"], f"{key}.position"),
                      orientation=angle("orientation", 0), **common)
     if kind == "swedish":
-        gamma = angle("roller_angle")
+        gamma = e("roller_angle")
         value = rd.value(gamma, f"{key}.roller_angle")
         # rollers along the axle (0) would leave the wheel no rolling constraint at all
         if not 1e-3 <= abs(value) <= math.pi / 2 + 1e-12:
             rd.fail(f"{key}.roller_angle", "the rollers' angle to the axle must be within "
                     f"[0.001, pi/2] rad in size (pi/2: omni, pi/4: mecanum), got {value:g}")
+        _exact_angle(rd, gamma, f"{key}.roller_angle")
         return Wheel(position=rd.vector2(t["position"], f"{key}.position"),
                      orientation=angle("orientation", 0), roller_angle=gamma, **common)
     fork_mass, fork_inertia = e("fork_mass", 0), e("fork_yaw_inertia", 0)
@@ -763,8 +764,8 @@ def _exact_angle(rd: _Reader, angle: sp.Expr, key: str) -> sp.Expr:
         return angle
     rd.fail(key, f"the angle {quote(str(angle), 40)} is a number whose sine and cosine are "
             "not exact, which makes the derivation of the model run for minutes: give it a "
-            "name and a value in [parameters] (orientation = \"theta\") or write a "
-            "multiple of pi such as pi/4")
+            f"name and a value in [parameters] ({key.rsplit('.', 1)[-1]} = \"theta\") or "
+            "write a multiple of pi such as pi/4")
 
 
 def _trailer(rd: _Reader, raw: Any, key: str) -> Trailer:

@@ -13,11 +13,18 @@ combinations.  Each expression is measured *before* it is handed to the general 
   itself stays cheap);
 * its size multiplied out, in terms (estimated from the tree, before anything is
   expanded: ``(a + b)**9`` has 10);
+* its distinct irrational constants (``sqrt(2)``, ``sin(1/10**9)``): ``trigsimp`` and
+  ``factor`` over them cost exponentially in their count, on an expression of any size;
 * the sum of the sizes of all the expressions of one derivation that took that route.
 
-The bounds sit far above what the built-in robots need (tests/robots/
-test_derivation_limits.py measures them: kiwi3, the only built-in that takes the
-general route at all, peaks at 674 nodes and 3905 in all, 40 and 400 times below).
+The bounds sit far above what the built-in robots need (measured by
+tests/robots/test_derivation_limits.py, which fails if one comes within a tenth of a
+bound, a third for the constants).  Only kiwi3 (its sqrt(3)) and pioneer3dx take the
+general route at all: kiwi3 peaks at 574 nodes, 74 terms and 1 constant, 3401 nodes in
+all; pioneer3dx at 544 nodes, 46 terms, no constant, 2802 in all.  The bounds are 52,
+405, 6 and 441 times those peaks; a tractor's trailers (up to ten) never leave the ring.
+The hostile files of tests/corpus/robots, with their parse-time refusals stepped
+around, reach a bound within 20 s (BENCHMARKS.md).
 """
 from __future__ import annotations
 
@@ -31,6 +38,7 @@ from ..errors import ModelError
 
 MAX_NODES = 30_000           # nodes of one expression on the general route
 MAX_TERMS = 30_000           # its terms multiplied out
+MAX_CONSTANTS = 6            # its distinct irrational constants and radicals
 MAX_TOTAL_NODES = 1_500_000  # nodes of all the expressions of one derivation on that route
 _CAP = 10**9                 # counts stop growing here: they only need to reach a bound
 
@@ -53,11 +61,13 @@ class Usage:
     bounded: bool = True
     peak_nodes: int = 0
     peak_terms: int = 0
+    peak_constants: int = 0
     total_nodes: int = 0
     expressions: int = 0
 
-    def add(self, n: int, t: int) -> None:
+    def add(self, n: int, t: int, k: int) -> None:
         self.peak_nodes, self.peak_terms = max(self.peak_nodes, n), max(self.peak_terms, t)
+        self.peak_constants = max(self.peak_constants, k)
         self.total_nodes += n
         self.expressions += 1
 
@@ -85,18 +95,37 @@ def charge(e: sp.Basic) -> None:
         return
     bounded = any(u.bounded for u in _active)
     n = nodes(e, MAX_NODES if bounded else _CAP)
-    t = expanded_terms(e) if n <= MAX_NODES or not bounded else 0
+    small = n <= MAX_NODES or not bounded
+    t, k = (expanded_terms(e), len(irrationals(e))) if small else (0, 0)
     for usage in _active:
-        usage.add(n, t)
+        usage.add(n, t, k)
     if not bounded:
         return
     if n > MAX_NODES:
         raise DerivationTooLarge("nodes", n, MAX_NODES, e)
     if t > MAX_TERMS:
         raise DerivationTooLarge("terms multiplied out", t, MAX_TERMS, e)
+    if k > MAX_CONSTANTS:
+        raise DerivationTooLarge("distinct irrational constants", k, MAX_CONSTANTS, e)
     total = max(u.total_nodes for u in _active if u.bounded)
     if total > MAX_TOTAL_NODES:
         raise DerivationTooLarge("nodes in all its expressions", total, MAX_TOTAL_NODES, e)
+
+
+def is_irrational(e: sp.Basic) -> bool:
+    """A constant or radical outside the ring of rationals, symbols and their integer
+    powers: a fractional power, a function of a number, pi."""
+    if e.is_Pow:
+        return not e.exp.is_Integer
+    if e.is_Function:
+        return not e.free_symbols
+    return e.is_NumberSymbol is True
+
+
+def irrationals(e: sp.Basic) -> set:
+    """The distinct irrational constants and radicals in ``e`` (sqrt(2), sin(sqrt(2)),
+    r**(1/3), pi), nested ones included."""
+    return {n for n in sp.preorder_traversal(e) if is_irrational(n)}
 
 
 def what_swelled(exc: BaseException) -> str:
