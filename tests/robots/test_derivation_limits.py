@@ -180,3 +180,48 @@ def test_the_builtins_keys_are_within_the_parse_bounds(name):
     for key, e in expression_keys(spec):
         assert len(ex.irrationals(e)) * 2 <= ex.MAX_IRRATIONALS, key
         assert ex.irrational_nesting(e) * 2 <= ex.MAX_IRRATIONAL_NESTING, key
+
+
+def _amigobot_file(tmp_path, first: str, second: str, extra: str = "") -> Path:
+    from importlib.resources import files
+    text = (files("appell.robots") / "data" / "amigobot.toml").read_text()
+    text = text.replace('position = [0, "-l1"]', f'position = [0, "-l1"]\norientation = {first}')
+    text = text.replace('position = [0, "l1"]', f'position = [0, "l1"]\norientation = {second}')
+    text = text.replace("[parameters]\n", f"[parameters]\n{extra}")
+    path = tmp_path / "robot.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("angle", ['"pi/6"', '"atan(sqrt(5))"', '"-pi/2"', "0"])
+def test_an_angle_with_exact_sine_and_cosine_is_accepted(tmp_path, angle):
+    spec = appell.load_robot(_amigobot_file(tmp_path, angle, angle))
+    assert not sp.sin(spec.wheels[0].orientation).has(sp.sin)
+
+
+def test_an_angle_as_a_parameter_is_accepted(tmp_path):
+    extra = 'theta = { value = 1e-9, unit = "rad", description = "toe", source = "test" }\n'
+    spec = appell.load_robot(_amigobot_file(tmp_path, '"theta"', '"theta"', extra))
+    assert spec.wheels[1].orientation == spec.parameters["theta"].symbol
+
+
+@pytest.mark.parametrize("angle", ["0.3", '"1e-9"', '"pi/7"', '"1 + sqrt(2)"'])
+def test_a_number_angle_with_inexact_sine_is_refused_at_its_key(tmp_path, angle):
+    with pytest.raises(appell.RobotFileError) as info:
+        appell.load_robot(_amigobot_file(tmp_path, "0", angle))
+    assert info.value.key == "wheel[1].orientation"
+    assert 'orientation = "theta"' in info.value.reason
+
+
+def test_the_documented_limits_are_the_code_s():
+    doc = Path(__file__).resolve().parents[2] / "docs" / "robot-file.md"
+    if not doc.exists():
+        pytest.skip("docs/robot-file.md is not next to the tests")
+    text = doc.read_text(encoding="utf-8")
+    for fragment in (f"at most {ex.MAX_IRRATIONALS} distinct in one expression",
+                     f"nested at most {ex.MAX_IRRATIONAL_NESTING} deep",
+                     f"q ≤ {ex.MAX_EXPONENT_DENOMINATOR}",
+                     f"{bd.MAX_NODES} nodes or terms", f"{bd.MAX_CONSTANTS} distinct irrational",
+                     f"{bd.MAX_TOTAL_NODES / 1e6:.1f} million nodes"):
+        assert fragment in text, fragment
+    assert bd.MAX_NODES == bd.MAX_TERMS

@@ -433,3 +433,28 @@ def test_expressions_that_would_make_the_derivation_explode_are_refused(text, fr
                                   "(a+b+c)**3", "sqrt(a**2 + b**2)"])
 def test_ordinary_powers_stay_accepted(text):
     assert isinstance(parse_expression(text, SYMBOLS), sp.Expr)
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ("sqrt(sqrt(sqrt(a)))", "exponent 1/8"),
+    ("a*(sqrt(2) + sqrt(3) + sqrt(5) + sqrt(7) + sqrt(11))", "5 distinct irrational constants"),
+    ("a*sin(sqrt(2))*sin(sqrt(3))*sin(sqrt(5))", "6 distinct irrational constants"),
+    ("a*sqrt(3 + sqrt(3 + sqrt(3)))", "3 deep"),
+    ("a*exp(sin(sqrt(2)))", "3 deep"),
+])
+def test_irrational_constants_past_their_bounds_are_refused(text, fragment):
+    from appell.robots.expressions import check_irrationals
+    with pytest.raises(ExpressionError, match=re.escape(fragment)):
+        check_irrationals(parse_expression(text, SYMBOLS), text)
+        raise AssertionError("not refused")     # sqrt(sqrt(sqrt(a))): refused by the parser
+
+
+@pytest.mark.parametrize("text, count, depth", [
+    ("a*sqrt(3)/2", 1, 1), ("a*sin(sqrt(2))", 2, 2), ("pi*a**2", 1, 1),
+    ("a*(sqrt(2) + sqrt(3) + sqrt(5) + sqrt(7))", 4, 1), ("a**(1/3) + b", 1, 1),
+    ("cos(2*pi/3)*a", 0, 0), ("a + b**2", 0, 0)])
+def test_irrational_constants_within_their_bounds_are_counted(text, count, depth):
+    from appell.robots.expressions import check_irrationals, irrational_nesting, irrationals
+    e = parse_expression(text, SYMBOLS)
+    check_irrationals(e, text)
+    assert (len(irrationals(e)), irrational_nesting(e)) == (count, depth)

@@ -209,8 +209,8 @@ def test_the_emulator_refuses_a_robot_with_trailers():
 
 @pytest.mark.parametrize("edit, key, message", [
     # both wheels turned: their axles are parallel, not one line, and the cart would lock
-    (lambda t: t.replace('angle = "phi1"', 'angle = "phi1"\norientation = 0.3')
-     .replace('angle = "phi2"', 'angle = "phi2"\norientation = 0.3'),
+    (lambda t: t.replace('angle = "phi1"', 'angle = "phi1"\norientation = "pi/6"')
+     .replace('angle = "phi2"', 'angle = "phi2"\norientation = "pi/6"'),
      "trailer[0].wheel", "axles do not lie on one line"),
     (lambda t: t.replace('position = ["-Lt", "-bt"]', 'position = [0, "-bt"]')
      .replace('position = ["-Lt", "bt"]', 'position = [0, "bt"]'),
