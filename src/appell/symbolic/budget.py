@@ -55,9 +55,9 @@ class DerivationTooLarge(ModelError):
 
 @dataclass
 class Usage:
-    """What one block handed to the general route: the largest expression in nodes and
-    in terms multiplied out, and the nodes of all of them; ``bounded``: whether the
-    bounds apply to it (a measurement only, otherwise)."""
+    """What one block handed to the general route: the largest expression in nodes, in
+    terms multiplied out and in distinct irrational constants, and the nodes of all of
+    them; ``bounded``: whether the bounds apply to it (a measurement only, otherwise)."""
     bounded: bool = True
     peak_nodes: int = 0
     peak_terms: int = 0
