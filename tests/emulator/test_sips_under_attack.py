@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import re
+import signal
 import socket
 import subprocess
 import sys
@@ -221,6 +222,8 @@ def test_a_laser_in_a_map_of_a_million_walls(tmp_path):
         got = _good_sips(emu.client(0))
         assert got >= HALF, f"{got} SIPs in {WINDOW} s beside a laser in a 10^6-wall map"
         assert scans, "no laser packets came"
+        emu.proc.send_signal(signal.SIGTERM)           # and it stops when told, at once
+        assert emu.wait(60) == 0
     finally:
         stop.set()
         emu.stop()
