@@ -6,10 +6,12 @@ with it; anything else is rebuilt, never loaded.  A directory that others can wr
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shlex
 import shutil
+import signal
 import stat
 import subprocess
 import warnings
@@ -18,7 +20,8 @@ import numpy as np
 import pytest
 
 import appell
-from appell.numeric import CompilerWarning, codegen, compile_model, compiled
+from appell.numeric import CacheWarning, CompilerWarning, codegen, compile_model, compiled
+from appell.numeric import cache as compile_cache
 
 _cc = shlex.split(os.environ.get("CC") or "cc")
 requires_cc = pytest.mark.skipif(not _cc or shutil.which(_cc[0]) is None,
@@ -143,9 +146,10 @@ def test_a_tampered_library_is_rebuilt_not_loaded(built, model):
     bad = bytearray(good)
     bad[len(bad) // 2] ^= 0xFF                 # one byte changed
     lib.write_bytes(bytes(bad))
-    before = compiled.compiler_invocations
-    cm = compile_model(model, backend="c", cache_dir=cache)
-    assert compiled.compiler_invocations > before          # built again ...
+    before = compile_cache.compiler_invocations
+    with pytest.warns(CacheWarning, match="does not match the checksums"):
+        cm = compile_model(model, backend="c", cache_dir=cache)
+    assert compile_cache.compiler_invocations > before          # built again ...
     assert lib.read_bytes() != bytes(bad)                  # ... replacing the bad file
     assert sha256(lib) == lib.with_name(lib.name + ".sha256").read_text().split()[-1]
     assert np.all(np.isfinite(udot(cm)))
@@ -182,9 +186,14 @@ def test_the_sidecar_is_checked(built, model, damage):
         sidecar.write_text(text.replace(digest, "f" * 64))
     else:
         sidecar.write_bytes(b"\xff\x00 not a sidecar")
-    before = compiled.compiler_invocations
-    cm = compile_model(model, backend="c", cache_dir=cache)
-    assert compiled.compiler_invocations > before
+    before = compile_cache.compiler_invocations
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        cm = compile_model(model, backend="c", cache_dir=cache)
+    said = [str(w.message) for w in caught if w.category is CacheWarning]
+    assert said == ([] if damage == "missing" else [f"appell.numeric: the cached library {lib} "
+                    "does not match the checksums written with it; building it again"])
+    assert compile_cache.compiler_invocations > before
     assert sidecar.read_text() == text                    # written again, as it should be
     assert np.all(np.isfinite(udot(cm)))
 
@@ -196,19 +205,22 @@ def test_a_library_that_is_a_symlink_is_not_followed(built, model, tmp_path):
     shutil.copy(lib, elsewhere)
     lib.unlink()
     lib.symlink_to(elsewhere)
-    before = compiled.compiler_invocations
-    compile_model(model, backend="c", cache_dir=cache)
-    assert compiled.compiler_invocations > before
+    before = compile_cache.compiler_invocations
+    with pytest.warns(CacheWarning, match="is a symbolic link, not a file appell wrote"):
+        compile_model(model, backend="c", cache_dir=cache)
+    assert compile_cache.compiler_invocations > before
     assert not lib.is_symlink() and lib.is_file()
+    assert elsewhere.read_bytes() != b"" and not elsewhere.is_symlink()    # the target kept
 
 
 @requires_cc
 def test_a_library_others_can_write_is_rebuilt(built, model):
     cache, lib = built
     os.chmod(lib, 0o722)
-    before = compiled.compiler_invocations
-    compile_model(model, backend="c", cache_dir=cache)
-    assert compiled.compiler_invocations > before and mode(lib) == 0o700
+    before = compile_cache.compiler_invocations
+    with pytest.warns(CacheWarning, match=r"is writable by group or others \(mode 0722\)"):
+        compile_model(model, backend="c", cache_dir=cache)
+    assert compile_cache.compiler_invocations > before and mode(lib) == 0o700
 
 
 @requires_cc
@@ -217,7 +229,7 @@ def test_a_verified_library_loads_without_the_compiler(built, model, monkeypatch
 
     def no_compiler(cmd):
         raise AssertionError("the compiler ran for a cached, verified library")
-    monkeypatch.setattr(compiled, "_run_compiler", no_compiler)
+    monkeypatch.setattr(compile_cache, "_run_compiler", no_compiler)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         cm = compile_model(model, backend="c", cache_dir=cache)
@@ -233,3 +245,146 @@ def test_two_models_load_their_own_libraries(derived, tmp_path):
     again = compile_model(derived("amigobot"), backend="c", cache_dir=cache)
     assert (a.n, b.n, again.n) == (5, 7, 5)
     np.testing.assert_array_equal(udot(a), udot(again))
+
+
+# ----------------------------------------------------------------------------
+# Entries that are not small regular files, and the compiler's argv
+
+
+@contextlib.contextmanager
+def alarm(seconds: int = 60):
+    """Fail instead of hanging: a blocking open() or read() is interrupted by SIGALRM."""
+    def expired(signum, frame):
+        raise AssertionError(f"blocked for {seconds} s (a FIFO opened, a device read?)")
+    old = signal.signal(signal.SIGALRM, expired)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+@requires_cc
+def test_a_sidecar_linked_to_dev_zero_is_a_miss_not_read(built, model, monkeypatch):
+    cache, lib = built
+    sidecar = lib.with_name(lib.name + ".sha256")
+    text = sidecar.read_text()
+    sidecar.unlink()
+    sidecar.symlink_to("/dev/zero")
+    read = []
+    real_read = os.read
+    monkeypatch.setattr(compile_cache.os, "read",
+                        lambda fd, n: read.append(n) or real_read(fd, n))
+    before = compile_cache.compiler_invocations
+    with alarm(), pytest.warns(CacheWarning, match="sha256 is a symbolic link.*building it "
+                               "again"):
+        cm = compile_model(model, backend="c", cache_dir=cache)
+    assert compile_cache.compiler_invocations > before
+    assert not sidecar.is_symlink() and sidecar.read_text() == text   # the link replaced
+    assert sum(read) <= compile_cache.MAX_LIBRARY + compile_cache.MAX_SIDECAR + 2
+    assert cm.backend == "c" and np.all(np.isfinite(udot(cm)))
+
+
+@requires_cc
+def test_a_huge_sidecar_is_not_read(built, model, monkeypatch):
+    """A sparse file of 64 GiB: only its size is looked at."""
+    cache, lib = built
+    sidecar = lib.with_name(lib.name + ".sha256")
+    try:
+        os.truncate(sidecar, 64 << 30)
+    except OSError as e:
+        pytest.skip(f"no sparse file here ({e})")
+    before = compile_cache.compiler_invocations
+    with alarm(), pytest.warns(CacheWarning, match=r"has 68719476736 bytes, more than a cache "
+                               r"file can \(4096\)"):
+        compile_model(model, backend="c", cache_dir=cache)
+    assert compile_cache.compiler_invocations > before
+    assert sidecar.stat().st_size < compile_cache.MAX_SIDECAR
+
+
+@pytest.mark.parametrize("entry", ["library", "sidecar", "source"])
+@requires_cc
+def test_a_fifo_in_the_cache_is_refused_never_opened_or_replaced(built, model, monkeypatch,
+                                                                  entry):
+    cache, lib = built
+    path = {"library": lib, "sidecar": lib.with_name(lib.name + ".sha256"),
+            "source": lib.with_suffix(".c")}[entry]
+    path.unlink()
+    os.mkfifo(path, 0o600)
+    before = compile_cache.compiler_invocations
+    with alarm():                   # by construction no open(); the alarm guards a hang
+        with pytest.raises(appell.AppellError, match=f"{path.name} is a FIFO, not a regular "
+                           "file; appell neither reads nor replaces it"):
+            compile_model(model, backend="c", cache_dir=cache)
+        monkeypatch.setattr(compiled, "_warned", set())
+        with pytest.warns(CompilerWarning, match="is a FIFO.*falling back"):
+            cm = compile_model(model, cache_dir=cache)
+    assert cm.backend == "numpy"
+    assert stat.S_ISFIFO(os.lstat(path).st_mode)                # still there, untouched
+    assert compile_cache.compiler_invocations == before
+
+
+@requires_cc
+def test_a_library_that_verifies_but_does_not_load_is_rebuilt(built, model):
+    """Corrupt bytes with a sidecar that matches them: dlopen fails, a miss with a warning."""
+    cache, lib = built
+    garbage = b"\x7fELF" + bytes(range(256)) * 64
+    lib.write_bytes(garbage)
+    source = codegen.c_source(model)
+    lib.with_name(lib.name + ".sha256").write_text(
+        f"appell-cache 1\nsource {hashlib.sha256(source.encode()).hexdigest()}\n"
+        f"library {hashlib.sha256(garbage).hexdigest()}\n")
+    before = compile_cache.compiler_invocations
+    with pytest.warns(CacheWarning, match="cannot be loaded.*building it again"):
+        cm = compile_model(model, backend="c", cache_dir=cache)
+    assert compile_cache.compiler_invocations > before and lib.read_bytes() != garbage
+    assert cm.backend == "c" and np.all(np.isfinite(udot(cm)))
+
+
+@requires_cc
+def test_a_library_without_appells_functions_is_rebuilt(built, model, tmp_path):
+    """A real shared library with a matching sidecar but none of the generated functions
+    (what a compiler that never saw the source makes): a miss, not an AttributeError."""
+    cache, lib = built
+    empty = tmp_path / "empty.c"
+    empty.write_text("int appell_unrelated(void) { return 1; }\n")
+    subprocess.run([*_cc, "-shared", "-fPIC", "-o", str(lib), str(empty)], check=True)
+    os.chmod(lib, 0o700)
+    source = codegen.c_source(model)
+    lib.with_name(lib.name + ".sha256").write_text(
+        f"appell-cache 1\nsource {hashlib.sha256(source.encode()).hexdigest()}\n"
+        f"library {sha256(lib)}\n")
+    with pytest.warns(CacheWarning, match="cannot be loaded.*undefined symbol"):
+        cm = compile_model(model, backend="c", cache_dir=cache)
+    assert cm.backend == "c" and np.all(np.isfinite(udot(cm)))
+
+
+@requires_cc
+def test_a_dash_cache_directory_reaches_the_compiler_as_absolute_paths(model, tmp_path,
+                                                                        monkeypatch):
+    """APPELL_CACHE_DIR=-Bx would be gcc's -B option (where it finds its own programs)."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("APPELL_CACHE_DIR", "-Bx")
+    argvs = []
+    real = compile_cache._run_compiler
+    monkeypatch.setattr(compile_cache, "_run_compiler", lambda cmd: argvs.append(cmd) or real(cmd))
+    cm = compile_model(model, backend="c")
+    assert argvs
+    own = {*compile_cache.CFLAGS, *compile_cache.OPENMP, *compile_cache.LIBS, "-o"}
+    for cmd in argvs:
+        words = cmd[len(_cc):]
+        paths = [w for w in words if w not in own]
+        assert len(paths) == 2 and all(os.path.isabs(p) for p in paths), cmd
+        assert words[words.index("-o") + 1] in paths
+    assert cm.library_path.parent == tmp_path / "-Bx"
+    assert cm.backend == "c" and np.all(np.isfinite(udot(cm)))
+
+
+def test_the_cache_directory_is_absolute(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("APPELL_CACHE_DIR", "-Bx")
+    assert compile_cache.cache_directory() == tmp_path / "-Bx"
+    assert compile_cache.cache_directory("rel/../-o") == tmp_path / "-o"
+    monkeypatch.delenv("APPELL_CACHE_DIR")
+    assert compile_cache.cache_directory().is_absolute()

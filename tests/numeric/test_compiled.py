@@ -19,6 +19,7 @@ from appell.numeric import (
     compile_model,
     compiled,
 )
+from appell.numeric import cache as compile_cache
 
 ROBOTS = ["amigobot", "amigobot_castor"]
 STATES = 50
@@ -261,10 +262,10 @@ def test_with_parameters_follows_the_symbolic_model(models, derived, name, backe
     if backend not in models[name]:
         pytest.skip("no C compiler on this machine")
     cm, model = models[name][backend], derived(name)
-    before = compiled.compiler_invocations
+    before = compile_cache.compiler_invocations
     changes = {"m3": 2.5 * model.parameters["m3"].value, "l2": 0.07, "N1": 3.0}
     heavier = cm.with_parameters(**changes)
-    assert compiled.compiler_invocations == before
+    assert compile_cache.compiler_invocations == before
     assert isinstance(heavier, CompiledModel) and heavier.backend == cm.backend
     assert heavier.parameters["m3"] == changes["m3"]
     assert cm.parameters["m3"] == model.parameters["m3"].value       # the original is unchanged
@@ -305,15 +306,15 @@ def test_second_compile_uses_the_cache(derived, tmp_path, monkeypatch):
     assert path.parent == tmp_path and path.exists() and path.with_suffix(".c").exists()
     assert path.name.startswith("appell_amigobot_")
     mtime = path.stat().st_mtime_ns
-    count = compiled.compiler_invocations
+    count = compile_cache.compiler_invocations
 
     def no_compiler(cmd):
         raise AssertionError("the compiler ran for a cached model")
-    monkeypatch.setattr(compiled, "_run_compiler", no_compiler)
+    monkeypatch.setattr(compile_cache, "_run_compiler", no_compiler)
     monkeypatch.setenv("CC", "/nonexistent/cc")       # a cached library needs no compiler
     second = compile_model(model, backend="c", cache_dir=tmp_path)
     assert second.backend == "c" and second.library_path == path
-    assert path.stat().st_mtime_ns == mtime and compiled.compiler_invocations == count
+    assert path.stat().st_mtime_ns == mtime and compile_cache.compiler_invocations == count
     q, u, tau = np.ones(5), np.ones(2), np.ones(2)
     close(second.forward_dynamics(q, u, tau)[1], first.forward_dynamics(q, u, tau)[1])
 

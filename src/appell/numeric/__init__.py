@@ -10,7 +10,7 @@ A :class:`CompiledModel` is constant (names, parameter values, functions);
 a :class:`Data` holds the buffers results are written into, Pinocchio-style.
 """
 from .codegen import Layout, c_source, numpy_source
-from .compiled import CompiledModel, CompilerWarning, Data, compile_model
+from .compiled import CacheWarning, CompiledModel, CompilerWarning, Data, compile_model
 
-__all__ = ["CompiledModel", "CompilerWarning", "Data", "Layout", "c_source",
+__all__ = ["CacheWarning", "CompiledModel", "CompilerWarning", "Data", "Layout", "c_source",
            "compile_model", "numpy_source"]

@@ -11,44 +11,19 @@ them), so that repeated calls with the same ``data`` allocate no output
 arrays.  Results returned with a ``data`` are its buffers, overwritten by the
 next call; without one, fresh arrays are returned.
 
-The C library is built once per distinct C source: ``cc`` (or ``$CC``) with
-``-O2 -shared -fPIC -std=c99 -fopenmp ... -lm`` (without ``-fopenmp`` where the
-compiler refuses it; OpenMP only spreads the rows of ``rk4_batch`` over the cores) into ``<cache>/appell_<robot>_<sha256>.so``,
-where ``<cache>`` is ``cache_dir``, else ``$APPELL_CACHE_DIR``, else
-``~/.cache/appell``, and ``<sha256>`` hashes the C source; later calls (and
-later processes) load the cached file without running the compiler.  It is
-loaded with cffi in ABI mode (``ffi.dlopen``): no Python headers needed.
-With no working compiler, ``backend="auto"`` warns once (:class:`CompilerWarning`)
-and uses the generated Python; ``backend="c"`` raises :class:`~appell.AppellError`.
-
-The cache holds code that this process will run, so it is guarded:
-
-* The directory is created with mode 0700.  An existing directory is used only if it
-  is owned by the user and not writable by group or others; otherwise appell refuses
-  to load from it or build in it, and the model falls back to the generated Python
-  (``backend="auto"``: a :class:`CompilerWarning` saying why) or raises
-  (``backend="c"``).  Choose another directory with ``cache_dir`` or
-  ``$APPELL_CACHE_DIR``.
-* Each library is written (atomically: a temporary file, then a rename) with mode 0700,
-  its source with 0600, and a sidecar ``<library>.sha256`` (0600) recording the SHA-256
-  of the source and of the library's bytes.  Before loading, the library is opened,
-  checked to be a regular file owned by the user and not writable by others, its bytes
-  hashed and compared with the sidecar, and the source hash with the current source;
-  the very file that was hashed is what ``dlopen`` opens (``/proc/self/fd`` where it
-  exists).  Any mismatch (a changed byte, a missing or altered sidecar) means the
-  library is built again, never loaded.
+The C library is built once per distinct C source and cached
+(:mod:`appell.numeric.cache`: a private directory, ``cache_dir``, else
+``$APPELL_CACHE_DIR``, else ``~/.cache/appell``; every entry checked against the
+checksums written with it before it is loaded); later calls (and later processes) load
+the cached file without running the compiler.  It is loaded with cffi in ABI mode
+(``ffi.dlopen``): no Python headers needed.  With no working compiler (or a cache it
+refuses), ``backend="auto"`` warns once (:class:`CompilerWarning`) and uses the generated
+Python; ``backend="c"`` raises :class:`~appell.AppellError`.
 """
 from __future__ import annotations
 
 import hashlib
 import linecache
-import os
-import re
-import shlex
-import shutil
-import stat
-import subprocess
-import sys
 import warnings
 from pathlib import Path
 from typing import NamedTuple
@@ -57,39 +32,22 @@ import numpy as np
 
 from ..errors import AppellError
 from . import codegen
+from .cache import CacheWarning, NoCompiler, cache_directory, load_library
 
-__all__ = ["CompiledModel", "CompilerWarning", "Data", "cache_directory", "compile_model"]
+__all__ = ["CacheWarning", "CompiledModel", "CompilerWarning", "Data", "cache_directory",
+           "compile_model"]
 
-CFLAGS = ("-O2", "-shared", "-fPIC", "-std=c99")
-OPENMP = ("-fopenmp",)     # tried first: rk4_batch then uses every core (OMP_NUM_THREADS)
-LIBS = ("-lm",)
 BACKENDS = ("auto", "c", "numpy")
-_SUFFIX = ".dll" if sys.platform == "win32" else (".dylib" if sys.platform == "darwin" else ".so")
-
-compiler_invocations = 0        # how many times this process ran the C compiler
 _warned: set[str] = set()       # fallback warnings already given
 _ffi_instance = None
-_loaded: dict = {}              # (st_dev, st_ino) -> library loaded through /proc/self/fd
 
 
 class CompilerWarning(RuntimeWarning):
     """No usable C compiler: the (much slower) generated Python is used instead."""
 
 
-class _NoCompiler(Exception):
-    """The C backend cannot be had; the message says why."""
-
-
 # ----------------------------------------------------------------------------
 # Building and loading the C library
-
-
-def cache_directory(cache_dir=None) -> Path:
-    """Where compiled libraries live: ``cache_dir``, ``$APPELL_CACHE_DIR`` or ``~/.cache/appell``."""
-    if cache_dir is not None:
-        return Path(cache_dir)
-    env = os.environ.get("APPELL_CACHE_DIR")
-    return Path(env) if env else Path.home() / ".cache" / "appell"
 
 
 def _ffi():
@@ -98,211 +56,22 @@ def _ffi():
         try:
             import cffi
         except ImportError as e:  # pragma: no cover - cffi is a dependency
-            raise _NoCompiler(f"cffi is not installed ({e})") from None
+            raise NoCompiler(f"cffi is not installed ({e})") from None
         ffi = cffi.FFI()
         ffi.cdef(codegen.c_declarations())
         _ffi_instance = ffi
     return _ffi_instance
 
 
-def _compiler() -> list[str]:
-    argv = shlex.split(os.environ.get("CC") or "cc")
-    if not argv or shutil.which(argv[0]) is None:
-        name = argv[0] if argv else ""
-        raise _NoCompiler(f"no C compiler found (CC={name!r} is not an executable "
-                          "program; install one, e.g. gcc, or set CC)")
-    return argv
-
-
-def _run_compiler(cmd: list[str]) -> subprocess.CompletedProcess:
-    global compiler_invocations
-    compiler_invocations += 1
-    return subprocess.run(cmd, check=False, capture_output=True, text=True,
-                          timeout=900)
-
-
-def _private_directory(path: Path) -> Path:
-    """The cache directory, made with mode 0700 if it is new.
-
-    An existing one must be a directory owned by this user and not writable by group or
-    others: whoever can write there can replace a library this process will load.
-    """
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        try:
-            os.mkdir(path, 0o700)
-            os.chmod(path, 0o700)          # exactly 0700, whatever the umask
-        except FileExistsError:
-            pass
-        info = os.stat(path)
-    except OSError as e:
-        raise _NoCompiler(f"cannot create the cache directory {path} ({e})") from None
-    problem = _unsafe(info, "directory")
-    if problem:
-        raise _NoCompiler(f"the cache directory {path} {problem}; appell does not load or "
-                          "build compiled code there (use a private directory: cache_dir or "
-                          "APPELL_CACHE_DIR)")
-    return path
-
-
-def _unsafe(info: os.stat_result, kind: str) -> str | None:
-    """Why a cache entry (directory or file) cannot be trusted, or None."""
-    if kind == "directory" and not stat.S_ISDIR(info.st_mode):
-        return "is not a directory"
-    if kind == "file" and not stat.S_ISREG(info.st_mode):
-        return "is not a regular file"
-    if hasattr(os, "geteuid") and info.st_uid != os.geteuid():
-        return f"is owned by another user (uid {info.st_uid})"
-    if os.name != "nt" and info.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
-        return f"is writable by group or others (mode {stat.S_IMODE(info.st_mode):04o})"
-    return None
-
-
-def _sha256(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
-
-
-def _sidecar(lib_path: Path) -> Path:
-    return lib_path.with_name(lib_path.name + ".sha256")
-
-
-def _sidecar_text(source: str, library: bytes) -> str:
-    return f"appell-cache 1\nsource {_sha256(source.encode())}\nlibrary {_sha256(library)}\n"
-
-
-def _write_private(path: Path, data: bytes, mode: int) -> None:
-    """Write a new file with ``mode`` (never through an existing file or link)."""
-    try:
-        path.unlink()
-    except FileNotFoundError:
-        pass
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0),
-                 mode)
-    with os.fdopen(fd, "wb") as f:
-        f.write(data)
-    os.chmod(path, mode)
-
-
-def _open_verified(lib_path: Path, source: str) -> int | None:
-    """A descriptor of the cached library if its bytes and source are what appell wrote
-    (the sidecar's SHA-256 of both), else None.  The caller closes it."""
-    try:
-        recorded = _sidecar(lib_path).read_text(encoding="ascii")
-        fd = os.open(lib_path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
-    except (OSError, UnicodeDecodeError):
-        return None
-    try:
-        if _unsafe(os.fstat(fd), "file"):
-            raise OSError("not trusted")
-        with os.fdopen(os.dup(fd), "rb") as f:
-            library = f.read()
-        if recorded != _sidecar_text(source, library):
-            raise OSError("checksum mismatch")
-    except OSError:
-        os.close(fd)
-        return None
-    return fd
-
-
-def _dlopen(ffi, fd: int, lib_path: Path):
-    """dlopen the very file behind ``fd`` (the one that was hashed) where the OS allows.
-
-    Takes ``fd``.  The dynamic loader knows a library by the name it was opened with
-    (``/proc/self/fd/N``), so the descriptor of each library loaded that way stays open
-    for the life of the process: no other library can get its number.  A file already
-    loaded (same device and inode) is not opened again.
-    """
-    info = os.fstat(fd)
-    key = (info.st_dev, info.st_ino)
-    if key in _loaded:
-        os.close(fd)
-        return _loaded[key]
-    proc = f"/proc/self/fd/{fd}"
-    if not os.path.exists(proc):          # no /proc: the path, checked just before
-        try:
-            return ffi.dlopen(str(lib_path))
-        finally:
-            os.close(fd)
-    try:
-        lib = ffi.dlopen(proc)
-    except OSError:
-        os.close(fd)
-        raise
-    _loaded[key] = lib
-    return lib
-
-
-def _build(source: str, lib_path: Path) -> None:
-    """Compile ``source`` into ``lib_path`` (atomically: a temporary file, then a rename),
-    mode 0700, with its sidecar of checksums."""
-    cc = _compiler()
-    try:
-        stem = f"{lib_path.stem}.{os.getpid()}.tmp"
-        c_tmp = lib_path.with_name(stem + ".c")
-        so_tmp = lib_path.with_name(stem + _SUFFIX)
-        sum_tmp = lib_path.with_name(stem + ".sha256")
-        _write_private(c_tmp, source.encode(), 0o600)
-    except OSError as e:
-        raise _NoCompiler(f"cannot write to the cache directory {lib_path.parent} ({e})") from None
-    cmd = [*cc, *CFLAGS, *OPENMP, "-o", str(so_tmp), str(c_tmp), *LIBS]
-    try:
-        try:
-            proc = _run_compiler(cmd)
-            if proc.returncode != 0:                  # no OpenMP here: one thread
-                cmd = [*cc, *CFLAGS, "-o", str(so_tmp), str(c_tmp), *LIBS]
-                proc = _run_compiler(cmd)
-        except (OSError, subprocess.SubprocessError) as e:
-            raise _NoCompiler(f"the C compiler could not be run ({shlex.join(cmd)}: {e})") from None
-        if proc.returncode != 0 or not so_tmp.exists():
-            detail = "\n".join((proc.stderr or proc.stdout or "").strip().splitlines()[-8:])
-            raise _NoCompiler(f"the C compiler failed (exit {proc.returncode}: "
-                              f"{shlex.join(cmd)}){': ' + detail if detail else ''}")
-        try:
-            os.chmod(so_tmp, 0o700)
-            library = so_tmp.read_bytes()
-            _write_private(sum_tmp, _sidecar_text(source, library).encode(), 0o600)
-            os.replace(c_tmp, lib_path.with_suffix(".c"))
-            os.replace(so_tmp, lib_path)
-            os.replace(sum_tmp, _sidecar(lib_path))
-        except OSError as e:
-            raise _NoCompiler(f"cannot write to the cache directory {lib_path.parent} "
-                              f"({e})") from None
-    finally:
-        for leftover in (c_tmp, so_tmp, sum_tmp):
-            try:
-                leftover.unlink()
-            except FileNotFoundError:
-                pass
-
-
-def _library_path(source: str, name: str, cache_dir) -> Path:
-    digest = hashlib.sha256(source.encode()).hexdigest()
-    slug = re.sub(r"[^A-Za-z0-9_]+", "_", name)[:40] or "model"
-    return cache_directory(cache_dir) / f"appell_{slug}_{digest}{_SUFFIX}"
-
-
 def _load_c(model, cache_dir) -> _CFunctions:
     source = codegen.c_source(model)
     lay = codegen.layout(model)
-    ffi = _ffi()
-    path = _library_path(source, lay.name, cache_dir)
-    _private_directory(path.parent)
-    fd = _open_verified(path, source)
-    if fd is None:                        # not built, or not what appell wrote: build it
-        _build(source, path)
-        fd = _open_verified(path, source)
-        if fd is None:
-            raise _NoCompiler(f"the compiled library {path} does not match the checksums "
-                              "written with it")
-    try:
-        lib = _dlopen(ffi, fd, path)
-    except OSError as e:
-        raise _NoCompiler(f"the compiled library {path} cannot be loaded ({e})") from None
-    dims = ffi.new("int[4]")
+    lib, path = load_library(_ffi(), source, lay.name, cache_dir)
+    dims = _ffi().new("int[4]")
     lib.appell_dims(dims)
     if tuple(dims) != (lay.n, lay.m, lay.k, lay.n_parameters):
-        raise _NoCompiler(f"the compiled library {path} does not match the model")
-    return _CFunctions(ffi, lib, path, source)
+        raise NoCompiler(f"the compiled library {path} does not match the model")
+    return _CFunctions(_ffi(), lib, path, source)
 
 
 def _load_python(model) -> _PyFunctions:
@@ -903,7 +672,7 @@ def compile_model(model, backend: str = "auto", cache_dir=None) -> CompiledModel
     if backend in ("auto", "c"):
         try:
             functions = _load_c(model, cache_dir)
-        except _NoCompiler as e:
+        except NoCompiler as e:
             if backend == "c":
                 raise AppellError(f"backend='c' is not available: {e}") from None
             _warn_once(str(e))
