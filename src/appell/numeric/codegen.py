@@ -87,7 +87,7 @@ from ..errors import AppellError
 from ..escaping import comment_text
 from ..symbolic.coulomb import coulomb_terms
 
-__all__ = ["Layout", "c_declarations", "c_source", "layout", "numpy_source"]
+__all__ = ["Layout", "c_declarations", "c_expression", "c_source", "layout", "numpy_source"]
 
 GENERATOR_VERSION = 7
 SINGULAR_PIVOT = 1e-14
@@ -264,7 +264,18 @@ class _PythonPrinter(PythonCodePrinter):
 
 
 class _CPrinter(C99CodePrinter):
-    """C99; small integer powers as products (pow() costs a libm call each time)."""
+    """C99; small integer powers as products (pow() costs a libm call each time).
+
+    Constants (pi, E, ...) print as the double nearest their value: strict C99 has no
+    M_PI, and with ``math_macros`` off no pi/4 or sqrt(2) becomes M_PI_4 or M_SQRT2.
+    Python's ``repr`` of a float reads back as the same double, in C as in Python.
+    """
+
+    def __init__(self, settings=None):
+        super().__init__({**(settings or {}), "math_macros": {}})
+
+    def _print_NumberSymbol(self, expr):
+        return repr(float(expr))
 
     def _print_Pow(self, expr):
         base, exp = expr.args
@@ -287,6 +298,12 @@ def _python_printer():
 
 def _c_printer():
     return _CPrinter({"strict": True})
+
+
+def c_expression(expr) -> str:
+    """One expression as the generated C prints it (the robot-file grammar's constants
+    and functions included)."""
+    return _c_printer().doprint(sp.sympify(expr, strict=True))
 
 
 def _block(printer, assignments, statement, temp, intermediates=(), declare=None
