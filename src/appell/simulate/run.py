@@ -97,14 +97,37 @@ def torque_input(torques, input_names) -> Controller:
     return lambda t, q, u: const
 
 
-def _table(path: Path, names) -> Controller:
+class CommandTable:
+    """A table of commands (torques, voltages or currents) sampled at times ``t``,
+    interpolated linearly and held at the ends: ``table(t, q, u)``.
+
+    One lookup costs a binary search and one row's arithmetic, whatever the length of
+    the table (np.interp per column would copy each strided column at every call).
+    ``lookups`` counts the calls.
+    """
+
+    def __init__(self, t, values):
+        self.t = np.ascontiguousarray(t, dtype=float)
+        self.values = np.ascontiguousarray(values, dtype=float).reshape(len(self.t), -1)
+        self.lookups = 0
+
+    def __call__(self, t, q=None, u=None) -> np.ndarray:
+        self.lookups += 1
+        tt = self.t
+        i = int(np.searchsorted(tt, t, side="right"))
+        if i == 0:
+            return self.values[0].copy()
+        if i == len(tt):
+            return self.values[-1].copy()
+        w = (t - tt[i - 1]) / (tt[i] - tt[i - 1])
+        return self.values[i - 1] + w * (self.values[i] - self.values[i - 1])
+
+
+def _table(path: Path, names) -> CommandTable:
     from ..tables import check_increasing, read_table
     table = read_table(path, ["t", *names], "torque table")
     check_increasing(table, "t")
-    t_tab = table.column("t")
-    values = np.column_stack([table.column(c) for c in names])
-    return lambda t, q, u: np.array([np.interp(t, t_tab, values[:, j])
-                                     for j in range(values.shape[1])])
+    return CommandTable(table.column("t"), np.column_stack([table.column(c) for c in names]))
 
 
 def simulate(compiled, q0, u0, torques, duration: float, *, method: str = "DOP853",
@@ -150,6 +173,7 @@ def simulate(compiled, q0, u0, torques, duration: float, *, method: str = "DOP85
 
     friction = _friction_mode(compiled, friction)
 
+    @_last_evaluation
     def electrical(t, x):
         q, u = x[:n], x[n:n + m]
         return motor.derivatives(tau_of(t, q, u), compiled.qdot(q, u), x[n + m:])
@@ -199,6 +223,20 @@ def simulate(compiled, q0, u0, torques, duration: float, *, method: str = "DOP85
                               f"{sol.message}")
         t, X = sol.t, sol.y.T
     return _result(compiled, t, X, tau_of, motor, electrical)
+
+
+def _last_evaluation(f):
+    """f(t, x), computed once for the same (t, x) in a row: the stick-slip machine asks for
+    the torques and then for the extra states of one evaluation, and both come from one
+    command lookup and one pass through the motor law."""
+    last: list = [None, None, None]
+
+    def remembered(t, x):
+        key = np.asarray(x, dtype=float).tobytes()
+        if last[0] != t or last[1] != key:
+            last[:] = t, key, f(t, x)
+        return last[2]
+    return remembered
 
 
 def _friction_mode(compiled, friction):
