@@ -19,7 +19,7 @@ Power, per motor: V i = R i^2 + d/dt(L i^2 / 2) + k_e n w i, and with k_e = k_t
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 import sympy as sp
@@ -83,8 +83,18 @@ def motors_of(spec, values: dict | None = None) -> tuple[DCMotor, ...]:
                  for w in driven for m in [w.motor])
 
 
+def stacked(motors) -> DCMotor:
+    """The motors as one DCMotor whose numbers are arrays (one entry per motor): every
+    function of this module then evaluates all of them at once."""
+    names = [f.name for f in fields(DCMotor)]
+    return DCMotor(*(tuple(getattr(m, n) for m in motors) if n in ("input", "wheel")
+                     else np.array([getattr(m, n) for m in motors], dtype=float)
+                     for n in names))
+
+
 def _clip(x, limit):
-    return np.clip(x, -limit, limit) if math.isfinite(limit) else x
+    """x held to +-limit (an infinite limit holds nothing; limit may be one per motor)."""
+    return np.clip(x, -np.asarray(limit), limit)
 
 
 def wheel_torque(motor: DCMotor, current):
@@ -119,7 +129,7 @@ def terminal_voltage(motor: DCMotor, command, current, wheel_speed):
     where the current has reached +-max_current, no more than holds it there (a
     current-limiting driver: di/dt = 0 at the limit)."""
     v = _clip(np.asarray(command, dtype=float), motor.max_voltage)
-    if math.isfinite(motor.max_current):
+    if np.any(np.isfinite(motor.max_current)):
         hold = armature_voltage(motor, current, 0.0, wheel_speed)
         over = np.abs(current) >= motor.max_current
         outward = np.sign(current) * (v - hold) > 0

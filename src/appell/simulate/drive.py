@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..actuators.dc_motor import (DRIVES, armature_voltage, current_rate, gear_loss,
-                                  limited_current, quasi_static_current, terminal_voltage,
-                                  wheel_torque)
+from ..actuators.dc_motor import (DRIVES, DCMotor, armature_voltage, current_rate,
+                                  gear_loss, limited_current, quasi_static_current, stacked,
+                                  terminal_voltage, wheel_torque)
 from ..errors import AppellError
 
 #: The energies a MotorDrive integrates, J.
@@ -32,6 +32,7 @@ class MotorDrive:
     motors: tuple
     wheel_index: np.ndarray        # each motor's wheel coordinate in q
     stateful: np.ndarray           # bool per motor: its current is a state
+    stack: DCMotor                 # the motors' numbers as arrays (dc_motor.stacked)
 
     @property
     def states(self) -> int:
@@ -39,26 +40,25 @@ class MotorDrive:
         return int(self.stateful.sum()) + len(ENERGIES)
 
     def derivatives(self, command, qdot, currents_state):
-        """(tau, current, voltage, d/dt of the extra states) for one evaluation."""
+        """(tau, current, voltage, d/dt of the extra states) for one evaluation, every
+        motor at once (``stack``: the motors' numbers as arrays)."""
+        motor, on = self.stack, self.stateful
         w = qdot[self.wheel_index]
-        cur = np.empty(len(self.motors))
-        volt = np.empty(len(self.motors))
-        di = []
-        j = 0
-        for k, (motor, c) in enumerate(zip(self.motors, command)):
-            if self.stateful[k]:
-                cur[k] = currents_state[j]
-                volt[k] = terminal_voltage(motor, c, cur[k], w[k])
-                di.append(current_rate(motor, volt[k], cur[k], w[k]))
-                j += 1
-            else:               # current given, or L = 0 (L di/dt aside under current drive)
-                cur[k] = (limited_current(motor, c) if self.drive == "current"
-                          else quasi_static_current(motor, c, w[k]))
-                volt[k] = armature_voltage(motor, cur[k], 0.0, w[k])
-        tau = np.array([wheel_torque(m, i) for m, i in zip(self.motors, cur)])
+        c = np.asarray(command, dtype=float)
+        cur = np.zeros(len(self.motors))
+        cur[on] = currents_state[:int(on.sum())]
+        if self.drive == "current":
+            given = limited_current(motor, c)
+        else:                   # L = 0: the current follows the voltage at once
+            given = quasi_static_current(motor, c, w)
+        cur = np.where(on, cur, given)
+        volt = np.where(on, terminal_voltage(motor, c, cur, w),
+                        armature_voltage(motor, cur, 0.0, w))
+        with np.errstate(divide="ignore", invalid="ignore"):     # L = 0 where not a state
+            di = current_rate(motor, volt, cur, w)[on]
+        tau = wheel_torque(motor, cur)
         power = [volt @ cur if self.drive == "voltage" else 0.0,   # not known: L di/dt
-                 sum(m.resistance * i * i for m, i in zip(self.motors, cur)),
-                 sum(gear_loss(m, i, wk) for m, i, wk in zip(self.motors, cur, w)),
+                 motor.resistance @ (cur * cur), float(np.sum(gear_loss(motor, cur, w))),
                  tau @ w]
         return tau, cur, volt, np.concatenate([di, power])
 
@@ -77,4 +77,4 @@ def motor_drive(compiled, drive: str, motors) -> MotorDrive | None:
                           f"{', '.join(names) or 'none'}")
     index = np.array([compiled.coordinate_names.index(m.wheel) for m in motors])
     stateful = np.array([drive == "voltage" and m.inductance > 0 for m in motors])
-    return MotorDrive(drive, motors, index, stateful)
+    return MotorDrive(drive, motors, index, stateful, stacked(motors))
