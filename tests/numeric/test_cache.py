@@ -166,7 +166,8 @@ def test_a_swapped_library_never_runs(built, model, tmp_path, monkeypatch):
                     f'{{ FILE *f = fopen("{marker}", "w"); if (f) fclose(f); }}\n')
     subprocess.run([*_cc, "-shared", "-fPIC", "-o", str(lib), str(evil)], check=True)
     os.chmod(lib, 0o700)
-    cm = compile_model(model, backend="c", cache_dir=cache)
+    with pytest.warns(CacheWarning, match="does not match the checksums"):
+        cm = compile_model(model, backend="c", cache_dir=cache)
     assert not marker.exists()
     assert cm.backend == "c" and np.all(np.isfinite(udot(cm)))
 
