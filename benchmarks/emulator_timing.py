@@ -186,12 +186,14 @@ def sip_timing(robots: int, seconds: float, log=None, world_map=None,
     return "\n".join(lines), p99
 
 
-def real_time_factor(robots_list, ticks: int, world_map=None, robot: str = "amigobot") -> str:
+def real_time_factor(robots_list, ticks: int, world_map=None, robot: str = "amigobot",
+                     threads: int = 1) -> str:
     from appell.emulator.maps import load_map
     from appell.emulator.runlog import RunLog
     from appell.emulator.world import PHYSICS_DT, World
     lines = [f"Model real-time factor, unthrottled ({ticks} ticks of {PHYSICS_DT * 1000:g} ms "
-             f"each, `World({robot!r}, n).step()` in a tight loop)", "",
+             f"each, `World({robot!r}, n).step()` in a tight loop, {threads} thread(s) "
+             "for the compiled model)", "",
              "| robots | world | run log | wall per tick (us) | simulated s per wall s | "
              "robot-seconds per wall s |", "|---|---|---|---|---|---|"]
     flushes = []
@@ -199,7 +201,7 @@ def real_time_factor(robots_list, ticks: int, world_map=None, robot: str = "amig
     for n in robots_list:
         for in_world, with_log in settings:
             world = World(robot, n, world_map=load_map(world_map) if in_world else None)
-            world.compiled.threads(1)                     # as the server steps it
+            world.compiled.threads(threads)               # the server steps with 1
             if not in_world:
                 for r in world.robots:
                     if r.sonar is not None:
@@ -257,6 +259,9 @@ def main(argv=None) -> int:
     ap.add_argument("--map", help="run the emulator in this map (a shipped name or a file)")
     ap.add_argument("--view", action="store_true", help="serve the live view, and watch it")
     ap.add_argument("--robot", default="amigobot", help="the robot (default amigobot)")
+    ap.add_argument("--threads", type=int, default=1,
+                    help="threads of the compiled model for the unthrottled ticks (the "
+                         "server uses 1)")
     args = ap.parse_args(argv)
     load = os.getloadavg()
     print(f"# appell emulator timing\n\n{os.cpu_count()} CPUs, load average "
@@ -267,7 +272,8 @@ def main(argv=None) -> int:
             table, _ = sip_timing(args.robots, args.seconds, log, args.map, args.view,
                                   args.robot)
         print(table + "\n")
-    print(real_time_factor(sorted({1, args.robots}), args.ticks, args.map, args.robot))
+    print(real_time_factor(sorted({1, args.robots}), args.ticks, args.map, args.robot,
+                           args.threads))
     return 0
 
 
