@@ -39,8 +39,10 @@ def test_vel_300_for_two_seconds_goes_600_mm_minus_the_ramp(world):
     fw.set_velocity(0.3)
     run(world, 2.0)
     x, y, beta = world.true_pose(0)
-    # 1 s of ramp at 0.3 m/s^2 covers 0.15 m, then 1 s at 0.3 m/s: 0.45 m (PID lag: mm)
-    assert x == pytest.approx(0.45, abs=0.005) and abs(y) < 1e-9 and abs(beta) < 1e-9
+    # 1 s of ramp at 0.3 m/s^2 covers 0.15 m, then 1 s at 0.3 m/s: 0.45 m, less the
+    # wheel loops' lag behind their set points (25 ms at 0.3 m/s: 7.5 mm)
+    lag = fw.gains.lag
+    assert x == pytest.approx(0.45 - lag * 0.3, abs=1e-3) and abs(y) < 1e-9 and abs(beta) < 1e-9
     right, left = world.side_speeds(0)
     assert right == pytest.approx(0.3, abs=1e-3) and left == pytest.approx(0.3, abs=1e-3)
 

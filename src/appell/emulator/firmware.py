@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass, field
 
 from .drive import Drive
+from .tuning import Gains
 
 WATCHDOG = 2.0          # s without a command -> stop
 #: Near a position goal the speed is at most GOAL_GAIN x the distance to it (1/s): the
@@ -56,26 +57,45 @@ class Limits:
 
 @dataclass
 class PID:
-    """Wheel-speed PID with the integral clamped so that it cannot wind up past saturation."""
-    kp: float
-    ki: float
-    kd: float
+    """A wheel's speed loop: PI on a filtered set point, saturated at +-limit.
+
+    The set point r is first filtered by F(s) = (b kp s + ki) / (kp s + ki), then
+    tau = kp e + ki integral(e) dt with e = F r - w.  From r to w this is the loop
+    tau = kp (b r - w) + ki integral(r - w) dt, whose gains and weight b make it follow
+    the firmware's trapezoids without overshoot (:mod:`appell.emulator.tuning`); filtered,
+    the integral holds only what the wheel needs against its loads (rolling resistance,
+    a slope), never a share of the set point, so it can be bounded by the motor.
+
+    Anti-windup: the integral grows only while the output is inside the limit (it may
+    always shrink), and never past what alone would saturate it, so a wheel held against
+    a wall does not store more effort than the motor has.  ``release`` empties it."""
+    gains: Gains
     limit: float
     integral: float = 0.0
-    last_error: float = 0.0
+    filtered: float = 0.0                  # F r
+    last_setpoint: float = 0.0
 
-    def __call__(self, error: float, dt: float) -> tuple[float, bool]:
-        derivative = (error - self.last_error) / dt
-        self.last_error = error
+    def __call__(self, setpoint: float, measured: float, dt: float) -> tuple[float, bool]:
+        """(torque, saturated) for one step of dt."""
+        kp, ki, b = self.gains.kp, self.gains.ki, self.gains.weight
+        # kp d(F r)/dt + ki F r = b kp dr/dt + ki r
+        self.filtered += (b * (setpoint - self.last_setpoint)
+                          + ki / kp * (setpoint - self.filtered) * dt)
+        self.last_setpoint = setpoint
+        error = self.filtered - measured
         trial = self.integral + error * dt
-        out = self.kp * error + self.ki * trial + self.kd * derivative
-        if abs(out) <= self.limit:
-            self.integral = trial           # integrate only while not saturated
-        saturated = abs(out) > self.limit
+        out = kp * error + ki * trial
+        saturated = abs(out) >= self.limit
+        if not saturated or abs(trial) < abs(self.integral):
+            self.integral = trial
+        bound = self.limit / ki
+        self.integral = max(-bound, min(bound, self.integral))
+        out = kp * error + ki * self.integral
         return max(-self.limit, min(self.limit, out)), saturated
 
-    def reset(self) -> None:
-        self.integral = self.last_error = 0.0
+    def release(self) -> None:
+        """No effort stored (the firmware calls it at rest, its set points zero)."""
+        self.integral = self.filtered = self.last_setpoint = 0.0
 
 
 def ramp(current: float, target: float, accel: float, decel: float, dt: float) -> float:
@@ -136,7 +156,7 @@ class Firmware:
     drive: Drive
     torque_limit: float
     limits: Limits
-    gains: tuple[float, float, float] = (0.3, 3.0, 0.0)   # N m/(rad/s), N m/rad, N m s^2/rad
+    gains: Gains                    # each driven wheel's loop (appell.emulator.tuning)
     motors_enabled: bool = True
     estop: bool = False
     wheels: bool = False            # VEL2 drives the wheels, both channels idle
@@ -146,11 +166,14 @@ class Firmware:
     heading: float = 0.0            # rad, odometric, continuous
     last_command: float = 0.0
     watchdog_tripped: bool = False
+    #: the client has gone: decelerate to rest, then the motors let go (no effort held)
+    unattended: bool = False
+    #: the world undid the last step (the robot is against a wall or another robot)
+    blocked: bool = False
 
     def __post_init__(self):
-        kp, ki, kd = self.gains
         k = len(self.drive.wheel_coordinates)
-        self.pids = [PID(kp, ki, kd, self.torque_limit) for _ in range(k)]
+        self.pids = [PID(self.gains, self.torque_limit) for _ in range(k)]
         self.stall = [False] * k                # each driven wheel's
         self._stall_time = [0.0] * k
         self.rates = [0.0] * k                  # the driven wheels' rate set points, rad/s
@@ -245,6 +268,12 @@ class Firmware:
         self.lateral.stop()
         self._heading_goal = None
 
+    def end_session(self) -> None:
+        """The client closed the connection (CLOSE, or its socket went): STOP, and once at
+        rest the motors hold no effort until the next session."""
+        self.stop()
+        self.unattended = True
+
     def emergency_stop(self) -> None:
         """ESTOP: set points to zero at once; the PID brakes as hard as the motors allow."""
         self.halt()
@@ -264,8 +293,7 @@ class Firmware:
         self.motors_enabled = bool(on)
         if not on:
             self.halt()
-            for p in self.pids:
-                p.reset()
+            self.release()
 
     def set_limits(self, **values: float) -> None:
         lim = self.limits
@@ -283,15 +311,15 @@ class Firmware:
 
     # -- the firmware loop -----------------------------------------------------------
     def step(self, now: float, dt: float, wheel_speeds, heading: float | None = None,
-             forward: float | None = None) -> list[float]:
+             body=None) -> list[float]:
         """Advance the profiles by dt and return the motor torques (N m, the inputs' order).
 
         ``wheel_speeds``: the driven wheels' measured angular speeds, rad/s;
-        ``heading``: the odometric heading (rad), which HEAD turns to; ``forward``: the
-        forward speed those wheel speeds give (m/s), if the caller has it already.
+        ``heading``: the odometric heading (rad), which HEAD turns to; ``body``: the
+        chassis velocity (v, v_lat, w) those wheel speeds give, if the caller has it.
         """
-        if forward is None:
-            forward = self.drive.body_velocity(wheel_speeds)[0]
+        forward, _, turning = body if body is not None else self.drive.body_velocity(
+            wheel_speeds)
         self.travelled += forward * dt
         if heading is not None:
             self.heading = heading
@@ -309,24 +337,44 @@ class Firmware:
                                                lim.decel, dt)
             v, w = self.drive.from_sides(*self.wheel_setpoints)
         else:
-            v = self.translation.step(dt, self.travelled, lim.max_velocity, lim.accel,
-                                      lim.decel)
-            w = self.rotation.step(dt, self.heading, lim.max_rot_velocity, lim.rot_accel,
-                                   lim.rot_decel)
+            # a goal is planned from where the robot will be: the wheels' loops follow
+            # their set points `lag` seconds behind (the same for every mode)
+            lag = self.gains.lag
+            v = self.translation.step(dt, self.travelled + lag * forward, lim.max_velocity,
+                                      lim.accel, lim.decel)
+            w = self.rotation.step(dt, self.heading + lag * turning, lim.max_rot_velocity,
+                                   lim.rot_accel, lim.rot_decel)
             self.wheel_setpoints = self._channel_setpoints()
         lateral = (self.lateral.step(dt, 0.0, lim.max_lat_velocity, lim.lat_accel,
                                      lim.lat_decel) if self.drive.holonomic else 0.0)
         self.rates = self.drive.wheel_rates((v, lateral, w))
+        blocked, self.blocked = self.blocked, False
+        if not self.moving and (self.unattended or blocked):
+            # at rest with nobody to drive it, or still pushing against what stopped it:
+            # the motors let go rather than push forever (a robot held on a slope, not
+            # blocked, keeps its effort)
+            self.release()
+            return [0.0] * len(self.pids)
         torques = []
         for j in range(len(self.pids)):
-            error = self.rates[j] - wheel_speeds[j]
-            tau, saturated = self.pids[j](error, dt)
+            tau, saturated = self.pids[j](self.rates[j], wheel_speeds[j], dt)
             # stalled: pushing at the limit while the wheel hardly turns, for 0.2 s
             stuck = saturated and abs(wheel_speeds[j]) < 0.5
             self._stall_time[j] = self._stall_time[j] + dt if stuck else 0.0
             self.stall[j] = self._stall_time[j] > 0.2
             torques.append(tau)
         return torques
+
+    def tune(self, gains: Gains) -> None:
+        """New gains for every wheel loop (a payload changed the robot's inertia)."""
+        self.gains = gains
+        for p in self.pids:
+            p.gains = gains
+
+    def release(self) -> None:
+        """The motors let go: every wheel loop's stored effort is emptied."""
+        for p in self.pids:
+            p.release()
 
     def _channel_setpoints(self) -> list:
         return list(self.drive.sides(self.translation.value, self.rotation.value))

@@ -250,6 +250,8 @@ class Emulator:
             pass
         finally:
             self.connections.remove(conn)
+            if conn.open and not any(c.open and c.robot == robot for c in self.connections):
+                self.world.robots[robot].firmware.end_session()      # gone without a CLOSE
             self._clients.discard(asyncio.current_task())
             writer.close()
             log.info("robot %d: client %s gone (%d bad checksums, %d garbage bytes)", robot,
@@ -301,7 +303,7 @@ class Emulator:
         if cid == C.CLOSE:
             conn.stage = 0
             conn.parser.strict = True
-            fw.stop()
+            fw.end_session()
             log.info("robot %d: %s closed the connection", i, conn.peer)
             return
         if cid == C.CONFIG:

@@ -38,6 +38,7 @@ from .grid import Grid
 from .laser import Laser
 from .maps import empty_map
 from .sonar import SonarRing
+from .tuning import Gains, mode_inertias, wheel_gains
 
 PHYSICS_DT = 1e-3        # s: the model is integrated at 1 kHz
 EMPTY_SPACING = 10.0     # m between the robots of a world without a map
@@ -116,7 +117,8 @@ class World:
         #: the robots whose sensors run (the server: those with an open connection); all if None
         self.sensing: set[int] | None = None
         sonar, laser = self.emulator.sonar, self.emulator.laser
-        self.robots = [RobotState(i, Firmware(self.drive, torque, self._limits()),
+        gains = self._gains(cm)
+        self.robots = [RobotState(i, Firmware(self.drive, torque, self._limits(), gains),
                                   Odometry(),
                                   SonarRing(sonar, seed=seed * 1000 + i,
                                             phase=sonar.cycle * i / count) if sonar else None,
@@ -172,6 +174,10 @@ class World:
                       top_rot_velocity=e.top_turn_rate, max_lat_velocity=e.max_lateral_speed,
                       lat_accel=e.lateral_acceleration, lat_decel=e.lateral_deceleration)
 
+    def _gains(self, compiled) -> Gains:
+        """The wheel loops' gains for this model's modes (appell.emulator.tuning)."""
+        return wheel_gains(*mode_inertias(compiled, self.wheels), PHYSICS_DT)
+
     @property
     def half_track(self) -> float:
         """m: the SIP's wheel speeds are v +- w half_track (a differential drive's own)."""
@@ -200,6 +206,7 @@ class World:
         names = self.compiled.parameter_names
         for name, value in values.items():
             self.params[i, names.index(name)] = value
+        self.robots[i].firmware.tune(self._gains(self.plant(i)))   # a heavier robot
         return values
 
     def plant(self, i: int):
@@ -242,9 +249,9 @@ class World:
         # every robot's wheel speeds and forward speed at once: the per-robot Python is
         # what limits the real-time factor of a world of many robots
         rates = self._all_wheel_speeds()
-        forward = (rates @ self.drive.to_body[0]).tolist()
-        for r, w, v in zip(self.robots, rates.tolist(), forward):
-            self.tau[r.index] = r.firmware.step(self.time, dt, w, r.odometry.theta, v)
+        body = (rates @ self.drive.to_body.T).tolist()
+        for r, w, b in zip(self.robots, rates.tolist(), body):
+            self.tau[r.index] = r.firmware.step(self.time, dt, w, r.odometry.theta, b)
         before = self.x.copy()
         self.compiled.rk4_stick_slip_batch(self.x, self.modes, self.tau, dt, 1, self.params,
                                            self.status)
@@ -257,6 +264,7 @@ class World:
             self.modes[i] = 2
             self._roll_again(i)
             self.robots[i].collisions += 1
+            self.robots[i].firmware.blocked = True
             self._edges_at = None                   # it is back where it was
         angles = self.x[:, self.wheels]
         moved = ((angles - self._encoders) @ self.drive.to_body.T).tolist()
@@ -434,7 +442,8 @@ class World:
         """A client opened the connection: the firmware's defaults and odometry (0, 0, 0),
         as MobileSim starts every connection; the robot stays where it is."""
         robot = self.robots[i]
-        robot.firmware = Firmware(self.drive, robot.firmware.torque_limit, self._limits())
+        robot.firmware = Firmware(self.drive, robot.firmware.torque_limit, self._limits(),
+                                  robot.firmware.gains)
         robot.firmware.last_command = self.time
         robot.odometry = Odometry()
         self._encoders[i] = self.x[i, self.wheels]
