@@ -37,11 +37,11 @@ from .firmware import Firmware, Limits, Odometry
 from .grid import Grid
 from .laser import Laser
 from .maps import empty_map
+from .placement import start_poses
 from .sonar import SonarRing
 from .tuning import Gains, mode_inertias, wheel_gains
 
 PHYSICS_DT = 1e-3        # s: the model is integrated at 1 kHz
-EMPTY_SPACING = 10.0     # m between the robots of a world without a map
 NEAR_FOR = 0.1           # s for which the walls near a robot and the close pairs are cached
 SLIP_CHECK = 10          # ticks between friction-cone checks of a rolling robot
 NEAR_CONE = 0.8          # friction use above which it is checked every tick
@@ -108,6 +108,7 @@ class World:
         self._nearby: list = [None] * count                     # walls near each robot
         self._nearby_until = np.full(count, -1.0)
         self._clearance = [(np.inf, 0.0, 0.0)] * count
+        self._clear_at = np.full((count, 3), np.nan)      # poses last found clear
         self._edges_at, self._edges = None, None
         self._walled = bool(len(self.map.lines) or len(self.map.points))
         # the caches look this much further than the outline: two robots closing at their
@@ -139,21 +140,16 @@ class World:
                                   for p in self._full_model.parameter_names]
             self._u_index = [self.model.system.coords.qd.index(u) for u in self.model.u]
             self._full_rows: dict = {}
+        self._starts = start_poses(self.map, self.grid, self.outline, count)
+        self.overlapping = np.zeros(count, dtype=bool)   # placed overlapping something
         for i in range(count):
             self.set_pose(i, *self.start_pose(i))
 
     def start_pose(self, i: int) -> tuple[float, float, float]:
-        """The map's i-th start (RobotHome, Dock); more robots than starts queue up behind
-        the last one, 0.8 m apart.  Without walls the robots stand 10 m apart on the y axis,
-        out of each other's way and sonar."""
-        if not (len(self.map.lines) or len(self.map.points) or self.map.cairns):
-            return 0.0, -EMPTY_SPACING * i, 0.0
-        starts = self.map.starts()
-        if i < len(starts):
-            return starts[i]
-        x, y, theta = starts[-1]
-        k = (i - len(starts) + 1) * 0.8
-        return x - k * math.cos(theta), y - k * math.sin(theta), theta
+        """Robot i's start: the map's i-th RobotHome (or Dock), or a free pose near the
+        last one (:mod:`appell.emulator.placement`); without a map the robots stand 10 m
+        apart on the y axis, out of each other's way and sonar."""
+        return self._starts[i]
 
     def _sensor_offset(self) -> float:
         """m: how far from the robot's pose its outline or a sensor reaches."""
@@ -258,7 +254,10 @@ class World:
         if self.wheel_slip:
             self._slip(dt, before)
         self.time += dt
-        for i in self._touching():
+        touching = self._touching()
+        for i in touching:
+            if self.overlapping[i] and self._gap(i, self.x[i]) > self._gap(i, before[i]):
+                continue                            # placed in a wall: getting out of it
             self.x[i] = before[i]
             self.x[i, self.compiled.n:] = 0.0
             self.modes[i] = 2
@@ -266,6 +265,10 @@ class World:
             self.robots[i].collisions += 1
             self.robots[i].firmware.blocked = True
             self._edges_at = None                   # it is back where it was
+        if self.overlapping.any():                  # rare: only after a jump
+            clear = np.ones(len(self.robots), dtype=bool)
+            clear[touching] = False
+            self.overlapping[clear] = False
         angles = self.x[:, self.wheels]
         moved = ((angles - self._encoders) @ self.drive.to_body.T).tolist()
         self._encoders = angles
@@ -401,12 +404,16 @@ class World:
         return gap - math.hypot(pose[0] - x0, pose[1] - y0) > self.reach
 
     def _touching(self) -> list[int]:
-        """The robots whose outline touches a wall, a map point or another robot now."""
+        """The robots whose outline touches a wall, a map point or another robot now.
+
+        A robot that has not moved since it was last found clear is clear (robots at rest
+        cost nothing), and so is a pair whose bounding circles are apart."""
         poses = self.x[:, self.pose]
+        still = np.all(poses == self._clear_at, axis=1)
         out = set()
         for i, pose in enumerate(poses if self._walled else ()):
             walls, points = self._near_obstacles(i, pose)
-            if not self._clear(i, pose) and G.polygon_touches(
+            if not (still[i] or self._clear(i, pose)) and G.polygon_touches(
                     G.placed(self.outline, pose), walls, points, self.point_radius):
                 out.add(i)
         if len(poses) > 1 and self.time > self._pairs_until:
@@ -414,11 +421,32 @@ class World:
             gaps = np.hypot(*(poses[:, None, :2] - poses[None, :, :2]).transpose(2, 0, 1))
             self._pairs = np.argwhere(np.triu(gaps <= 2 * self.reach + self._margin, 1))
             self._pairs_until = self.time + NEAR_FOR
-        if len(poses) > 1:
-            for i, j in self._pairs:
-                if G.polygon_touches(G.placed(self.outline, poses[i]), self._robot_edges()[j]):
-                    out.update((int(i), int(j)))
+        for i, j in self._pairs if len(poses) > 1 else ():
+            if still[i] and still[j]:
+                continue
+            if math.hypot(poses[i, 0] - poses[j, 0], poses[i, 1] - poses[j, 1]) > 2 * self.reach:
+                continue
+            if G.polygon_touches(G.placed(self.outline, poses[i]), self._robot_edges()[j]):
+                out.update((int(i), int(j)))
+        self._clear_at = poses.copy()
+        for i in out:
+            self._clear_at[i] = np.nan            # undone: look again after its next step
         return sorted(out)
+
+    def _gap(self, i: int, state) -> float:
+        """m from robot i's centre, in ``state``, to the nearest wall, map point or other
+        robot's centre: a step that makes it larger moves out of an overlap."""
+        pose = state[self.pose]
+        walls, points = self._near_obstacles(i, pose)
+        gaps = [math.inf]
+        if len(walls):
+            gaps.append(np.hypot(*(G.closest_points(pose[:2], walls) - pose[:2]).T).min())
+        if len(points):
+            gaps.append(np.hypot(*(points - pose[:2]).T).min())
+        others = np.delete(self.x[:, self.pose[:2]], i, axis=0)
+        if len(others):
+            gaps.append(np.hypot(*(others - pose[:2]).T).min())
+        return float(min(gaps))
 
     def true_pose(self, i: int) -> tuple[float, float, float]:
         x, y, b = self.x[i, self.pose]
@@ -437,6 +465,8 @@ class World:
         robot.firmware.halt()
         robot.firmware.heading = theta
         self._nearby_until[i] = self._pairs_until = -1.0      # it jumped: look again
+        self._clear_at[i] = np.nan
+        self.overlapping[i] = True              # until a step finds it clear
 
     def new_session(self, i: int) -> None:
         """A client opened the connection: the firmware's defaults and odometry (0, 0, 0),
