@@ -109,6 +109,12 @@ def _parser() -> argparse.ArgumentParser:
                    "http://127.0.0.1:VIEW_PORT/ (map, robots, sonar, laser, friction use)")
     e.add_argument("--view-port", type=integer(0, 65535), default=8180,
                    help="port of the live view (default 8180; 0: any free port)")
+    from .robots.aria import SONAR_MODELS       # light: no SymPy
+    e.add_argument("--sonar", metavar="MODEL", choices=SONAR_MODELS,
+                   help="how the sonar hears instead of the robot file's model: echo "
+                   "(default: mirror-like and, weaker, diffuse echoes of oblique walls), "
+                   "beam (mirror-like only: smooth walls), axis (MobileSim's: the nearest "
+                   "obstacle on each transducer's axis)")
     e.add_argument("--wheel-slip", action="store_true", help="let the wheels slide where "
                    "their friction force would leave the friction cone (Coulomb, load "
                    "transfer; logged as it starts and ends): the odometry then drifts from "
@@ -396,7 +402,7 @@ def _emulate(args) -> int:
             await serve(args.robot, args.robots, args.host, args.port, log, args.duration,
                         ready, log_every=args.log_every, world_map=world_map, seed=args.seed,
                         view=("127.0.0.1", args.view_port) if args.view else None,
-                        wheel_slip=args.wheel_slip)
+                        wheel_slip=args.wheel_slip, sonar_model=args.sonar)
         finally:
             stopper.uninstall()
     try:

@@ -6,7 +6,7 @@ then on rings around it, each pose checked before it is taken:
 
 - the robot's outline touches no wall and no map point;
 - its bounding circle keeps clear of every robot placed before it;
-- its centre lies within the map's bounds, and can be seen from the start it queues at
+- its centre lies within the map's bounds (its walls', points' and starts'), and can be seen from the start it queues at
   (no wall between them), so that a robot is never placed outside the building or in
   another room behind a wall.
 
@@ -41,6 +41,9 @@ def start_poses(world_map, grid, outline, count: int) -> list[tuple[float, float
     starts = world_map.starts()
     x_lo, y_lo, x_hi, y_hi = world_map.bounds() if walled else (-math.inf,) * 2 + (
         math.inf,) * 2
+    # the map's own starts are within it, wherever its author put them
+    x_lo, x_hi = min([x_lo] + [p[0] for p in starts]), max([x_hi] + [p[0] for p in starts])
+    y_lo, y_hi = min([y_lo] + [p[1] for p in starts]), max([y_hi] + [p[1] for p in starts])
     radius = world_map.resolution / 2
     placed: list[tuple[float, float, float]] = []
 

@@ -108,9 +108,10 @@ class Emulator:
 
     def __init__(self, robot="amigobot", count: int = 1, host: str = "127.0.0.1",
                  port: int = 8101, log_path=None, name: str = "appell", log_every: int = 10,
-                 world_map=None, seed: int = 0, view=None, wheel_slip: bool = False):
+                 world_map=None, seed: int = 0, view=None, wheel_slip: bool = False,
+                 sonar_model: str | None = None):
         self.world = World(robot, count, world_map=world_map, seed=seed,
-                           wheel_slip=wheel_slip)
+                           wheel_slip=wheel_slip, sonar_model=sonar_model)
         # one 1 ms step at a time: waking OpenMP's threads for it costs more than it saves
         # (100 robots: 4 ms a step with two threads on a busy machine, 0.8 ms with one)
         self.world.compiled.threads(1)
@@ -192,6 +193,10 @@ class Emulator:
         return [s.sockets[0].getsockname()[1] for s in self.servers]
 
     async def stop(self, keep_log: bool = True) -> None:
+        for r in self.world.robots:
+            if r.contacts:
+                log.info("robot %d: %d contacts with walls or robots (%d physics steps "
+                         "undone)", r.index, r.contacts, r.collisions)
         if self.view is not None:
             await self.view.stop()
         for server in self.servers:
@@ -556,15 +561,18 @@ _INT_COMMANDS = _LASER_COMMANDS | {
 
 async def serve(robot="amigobot", count=1, host="127.0.0.1", port=8101, log_path=None,
                 duration: float | None = None, ready=None, log_every: int = 10,
-                world_map=None, seed: int = 0, view=None, wheel_slip: bool = False) -> Emulator:
+                world_map=None, seed: int = 0, view=None, wheel_slip: bool = False,
+                sonar_model: str | None = None) -> Emulator:
     """Run the emulator until cancelled (or for ``duration`` s); ``ready(emulator)`` is
     called once it listens.  ``log_every``: ms between the run log's rows per robot;
-    ``wheel_slip``: the wheels may slide (:class:`~appell.emulator.world.World`)."""
+    ``wheel_slip``: the wheels may slide; ``sonar_model``: instead of the robot file's
+    (:class:`~appell.emulator.world.World`)."""
     import sys
     # the log thread holds the GIL for at most 1 ms at a time (default 5 ms): SIPs stay on time
     sys.setswitchinterval(0.001)
     emu = Emulator(robot, count, host, port, log_path, log_every=log_every,
-                   world_map=world_map, seed=seed, view=view, wheel_slip=wheel_slip)
+                   world_map=world_map, seed=seed, view=view, wheel_slip=wheel_slip,
+                   sonar_model=sonar_model)
     await emu.start()
     try:
         if ready is not None:

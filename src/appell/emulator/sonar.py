@@ -2,17 +2,27 @@
 
 Like the robot's firmware, the ring fires one transducer every ``cycle`` s in the
 robot file's order; each reading waits for the next SIP, which carries every reading
-taken since the last (number, range).  Two models of a reading:
+taken since the last (number, range).  Three models of a reading:
 
+* ``echo`` (appell's, the default): the nearest echo strong enough to be heard.  The
+  cone of ``beam_width`` is cast as rays; a ray meeting a wall within ``specular_angle``
+  of its normal, or the wall's point nearest the transducer lying in the cone (the wave
+  meets it head-on there), returns a mirror-like echo, heard from anywhere in range.  A
+  wall met more obliquely, at incidence phi, returns only a diffuse echo: real walls are
+  rough at the 7 mm wavelength of a 50 kHz sonar, and scatter the sound with intensity
+  falling as cos(phi) (Lambert), ``diffuse`` times a mirror's.  With the spreading loss
+  1/r^2 and the receiver's threshold set by a head-on wall at ``max_range``, such an echo
+  is heard out to max_range sqrt(diffuse cos(phi)): 0.9 m for a wall met at 46 degrees
+  (the front transducer of a robot closing on a wall at 14 degrees), 0.3 m at 85.
+  This is what lets ARIA's wander, written on real robots, see a wall it approaches
+  obliquely.
+* ``beam``: the same cone, mirror-like echoes only (``diffuse`` = 0): the specular
+  failure of ultrasonic sensors on smooth walls (a robot facing a wall at a shallow
+  angle sees nothing), a stricter world than most buildings.
 * ``axis`` (MobileSim's): the nearest obstacle on the transducer's axis, whatever the
-  angle at which the axis meets it;
-* ``beam`` (appell's): the nearest echo within the cone of ``beam_width``.  A wall
-  echoes from its point nearest the transducer when that point lies in the cone (the
-  wave meets it head-on there); elsewhere a ray of the cone echoes only where it meets
-  the wall within ``specular_angle`` of the wall's normal: a smooth wall seen more
-  obliquely reflects the sound away, the specular failure of real ultrasonic sensors
-  (a robot facing a wall at a shallow angle sees nothing).  Obstacle points are small
-  cylinders, which always echo toward the transducer.
+  angle at which the axis meets it.
+
+Obstacle points are small cylinders, which always echo toward the transducer.
 
 Readings are clamped to [min_range, max_range]; no echo reads max_range (as
 MobileSim).  Noise: Gaussian with standard deviation ``noise``, from a generator
@@ -85,14 +95,17 @@ class SonarRing:
         walls = G.near(walls, origin, spec.max_range)
         if len(points):
             points = points[np.hypot(*(points - origin).T) <= spec.max_range + radius]
-        exact = (axis_range if spec.model == "axis" else beam_range)(
-            origin, axis, walls, points, radius, spec, self.offsets)
+        if spec.model == "axis":
+            exact = axis_range(origin, axis, walls, points, radius)
+        else:
+            exact = cone_range(origin, axis, walls, points, radius, spec, self.offsets,
+                               spec.diffuse if spec.model == "echo" else 0.0)
         if exact < spec.max_range and spec.noise > 0:
             exact += spec.noise * self.rng.standard_normal()
         return float(min(max(exact, spec.min_range), spec.max_range))
 
 
-def axis_range(origin, axis, walls, points, radius, spec, offsets=None) -> float:
+def axis_range(origin, axis, walls, points, radius) -> float:
     """MobileSim's model: the nearest obstacle on the axis (inf if none)."""
     d = np.array([[math.cos(axis), math.sin(axis)]])
     hits = np.concatenate([G.ray_segment_hits(origin, d, walls).ravel(),
@@ -100,8 +113,10 @@ def axis_range(origin, axis, walls, points, radius, spec, offsets=None) -> float
     return float(hits.min())
 
 
-def beam_range(origin, axis, walls, points, radius, spec, offsets) -> float:
-    """The nearest echo within the cone (inf if none): see the module docstring."""
+def cone_range(origin, axis, walls, points, radius, spec, offsets,
+               diffuse: float = 0.0) -> float:
+    """The nearest echo heard within the cone (inf if none), the echo model with this
+    diffuse reflectivity (0: the beam model): see the module docstring."""
     half = spec.beam_width / 2
     best = np.inf
     if len(walls):
@@ -118,7 +133,9 @@ def beam_range(origin, axis, walls, points, radius, spec, offsets) -> float:
         e = walls[:, 2:] - walls[:, :2]
         normal = np.column_stack([-e[:, 1], e[:, 0]]) / np.hypot(*e.T)[:, None]
         incidence = np.abs(rays @ normal.T)                          # cos of the angle
-        t = np.where(incidence >= math.cos(spec.specular_angle), t, np.inf)
+        mirror = incidence >= math.cos(spec.specular_angle)
+        heard = spec.max_range * np.sqrt(diffuse * incidence)        # a diffuse echo's
+        t = np.where(mirror | (t <= heard), t, np.inf)
         best = min(best, float(t.min()) if t.size else np.inf)
     if len(points):
         rel = points - origin

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import AppellError
-from ..robots.aria import emulator_of, outline_of
+from ..robots.aria import emulator_of, outline_of, with_sonar_model
 from . import geometry as G
 from .drive import drive_of
 from .firmware import Firmware, Limits, Odometry
@@ -58,13 +58,15 @@ class RobotState:
     sonar: SonarRing | None = None
     laser: Laser | None = None
     collisions: int = 0                   # physics steps undone against an obstacle
+    contacts: int = 0                     # times it came up against one (runs of those)
 
 
 class World:
     """N robots of one model. ``x`` rows are (q, u) in the model's order."""
 
     def __init__(self, spec_name_or_path="amigobot", count: int = 1, *, compiled=None,
-                 model=None, world_map=None, seed: int = 0, wheel_slip: bool = False):
+                 model=None, world_map=None, seed: int = 0, wheel_slip: bool = False,
+                 sonar_model: str | None = None):
         from .. import derive, load_robot
         from ..numeric import compile_model
         from ..robots.spec import with_payload
@@ -77,6 +79,8 @@ class World:
             spec = with_payload(spec)
         self.spec = spec
         self.emulator = emulator_of(spec)
+        if sonar_model is not None:
+            self.emulator = with_sonar_model(self.emulator, sonar_model, spec.name)
         self.model = model or derive(spec)
         cm = compiled or compile_model(self.model)
         if cm.parameters.get("sign_smoothing_speed", 0.0) != 0.0:   # the exact law, always
@@ -142,6 +146,7 @@ class World:
             self._full_rows: dict = {}
         self._starts = start_poses(self.map, self.grid, self.outline, count)
         self.overlapping = np.zeros(count, dtype=bool)   # placed overlapping something
+        self._undone: set[int] = set()                   # the robots the last step undid
         for i in range(count):
             self.set_pose(i, *self.start_pose(i))
 
@@ -255,9 +260,13 @@ class World:
             self._slip(dt, before)
         self.time += dt
         touching = self._touching()
+        undone = set()
         for i in touching:
             if self.overlapping[i] and self._gap(i, self.x[i]) > self._gap(i, before[i]):
                 continue                            # placed in a wall: getting out of it
+            undone.add(i)
+            if i not in self._undone:
+                self.robots[i].contacts += 1
             self.x[i] = before[i]
             self.x[i, self.compiled.n:] = 0.0
             self.modes[i] = 2
@@ -265,6 +274,7 @@ class World:
             self.robots[i].collisions += 1
             self.robots[i].firmware.blocked = True
             self._edges_at = None                   # it is back where it was
+        self._undone = undone
         if self.overlapping.any():                  # rare: only after a jump
             clear = np.ones(len(self.robots), dtype=bool)
             clear[touching] = False

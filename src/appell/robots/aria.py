@@ -14,10 +14,13 @@ MobileSim's AmigoBot profile within the robot file's [limits].
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from dataclasses import dataclass
 from typing import Any
+
+from ..errors import AppellError
 
 #: type, subtype and serial: what ARIA may put in a file name (params/<subtype>.p)
 WORD_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,31}")
@@ -51,6 +54,7 @@ RANGES = {
     "sonar.max_range": (0.05, 100.0, "m"), "sonar.min_range": (1e-3, 10.0, "m"),
     "sonar.beam_width": (1e-3, math.pi, "rad"), "sonar.specular_angle": (1e-3, math.pi / 2, "rad"),
     "sonar.cycle": (1e-3, 1.0, "s"), "sonar.noise": (0.0, 1.0, "m"),
+    "sonar.diffuse": (0.0, 1.0, ""),
     "laser.max_range": (0.1, 100.0, "m"), "laser.noise": (0.0, 1.0, "m"),
     "laser.increment": (math.radians(0.01), math.pi, "rad"),
     "laser.x": (-10.0, 10.0, "m"), "laser.y": (-10.0, 10.0, "m"),
@@ -75,9 +79,10 @@ LATERAL = {"max_speed": "max_lateral_speed", "acceleration": "lateral_accelerati
            "deceleration": "lateral_deceleration", "top_speed": "top_lateral_speed"}
 
 
-#: The sonar models: MobileSim's (the nearest obstacle along each transducer's axis) and
-#: appell's beam (the nearest echo within the cone, within the specular limit).
-SONAR_MODELS = ("beam", "axis")
+#: The sonar models (appell.emulator.sonar): appell's echo (the default: the cone's
+#: mirror-like echoes and, weaker, the diffuse ones of oblique walls), the strict beam (the
+#: mirror-like echoes only) and MobileSim's axis (the nearest obstacle on the axis).
+SONAR_MODELS = ("echo", "beam", "axis")
 MAX_SONAR_UNITS = 32
 MAX_OUTLINE_VERTICES = 64
 
@@ -93,7 +98,22 @@ class SonarSpec:
     specular_angle: float = math.radians(20)    # rad: a smooth wall seen more obliquely
     cycle: float = 0.04                         # s per transducer (the firmware's 40 ms)
     noise: float = 0.001                        # m: standard deviation of a reading
-    model: str = "beam"
+    #: the echo model's diffuse reflectivity: an oblique wall at incidence phi echoes with
+    #: diffuse cos(phi) of a head-on wall's strength (0: a mirror, the beam model)
+    diffuse: float = 0.05
+    model: str = "echo"
+
+
+def with_sonar_model(emulator, model: str, robot: str = "the robot"):
+    """``emulator`` (an EmulatorSpec) with its sonar read by ``model`` instead (a
+    ``--sonar`` option); an AppellError for a robot without sonar or an unknown model."""
+    if model not in SONAR_MODELS:
+        raise AppellError(f"--sonar {model[:40]!r}: not a sonar model (one of "
+                          f"{', '.join(SONAR_MODELS)})")
+    if emulator.sonar is None:
+        raise AppellError(f"--sonar {model}: {robot} has no sonar ([emulator.sonar])")
+    return dataclasses.replace(emulator, sonar=dataclasses.replace(emulator.sonar,
+                                                                   model=model))
 
 
 @dataclass(frozen=True)
@@ -305,7 +325,8 @@ def _outline(rd, raw: Any) -> tuple[tuple[float, float], ...]:
 
 def _sonar(rd, raw: Any) -> SonarSpec:
     key = "emulator.sonar"
-    fields = ("max_range", "min_range", "beam_width", "specular_angle", "cycle", "noise")
+    fields = ("max_range", "min_range", "beam_width", "specular_angle", "cycle", "noise",
+              "diffuse")
     rd.table(raw, key, {"units"}, {"model", *fields})
     units = tuple((float(x), float(y), float(h)) for x, y, h in
                   _point_list(rd, raw["units"], f"{key}.units", 3, MAX_SONAR_UNITS))
@@ -313,9 +334,10 @@ def _sonar(rd, raw: Any) -> SonarSpec:
     for name in fields:
         if name in raw:
             e = rd.expr(raw[name], f"{key}.{name}")
-            values[name] = _within(rd, (rd.nonnegative if name == "noise" else rd.positive)(
+            values[name] = _within(rd, (rd.nonnegative if name in ("noise", "diffuse")
+                                        else rd.positive)(
                 e, f"{key}.{name}", name.replace("_", " ")), f"{key}.{name}", f"sonar.{name}")
-    model = rd.string(raw.get("model", "beam"), f"{key}.model")
+    model = rd.string(raw.get("model", SonarSpec.model), f"{key}.model")
     if model not in SONAR_MODELS:
         rd.fail(f"{key}.model", f"{model[:40]!r} is not a sonar model ({', '.join(SONAR_MODELS)})")
     spec = SonarSpec(units, model=model, **values)
