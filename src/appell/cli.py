@@ -322,7 +322,7 @@ def _derive(args) -> int:
 
 def _verify(args) -> int:
     from .verify.report import verify_robot
-    report = verify_robot(robot_spec(args), numeric=args.numeric)
+    report = verify_robot(robot_spec(args), numeric=args.numeric, source=args.robot)
     sys.stdout.write(report.text())
     return 0 if report.ok else 1
 

@@ -8,6 +8,7 @@ import sympy as sp
 
 from ..robots.spec import RobotSpec
 from ..symbolic.model import DynamicModel, derive
+from . import file_checks as fc
 from .compare import model_equal
 from .lagrange import forward_dynamics_agree, lagrange_reduced
 
@@ -52,7 +53,11 @@ def _vanishes(model: DynamicModel, A, numeric: bool = False) -> bool:
 
 
 def verify_model(model: DynamicModel, spec: RobotSpec | None = None, *,
-                 numeric: bool = False) -> Report:
+                 numeric: bool = False, document: dict | None = None) -> Report:
+    """Every check of ``model``; with ``spec`` also mobility, Kane's derivation and the
+    statics, and with ``document`` (the robot file's TOML, :mod:`.file_checks`) the checks
+    that read the file again instead of trusting the spec (issue 23: both derivations
+    shared the spec's reading and so the same dropped figure)."""
     report = Report(model.name)
     numeric = numeric or bool(model.intermediates)
     equal = lambda a, b: model_equal(model, a, b, numeric)
@@ -85,8 +90,19 @@ def verify_model(model: DynamicModel, spec: RobotSpec | None = None, *,
         from .kane import kane_comparison
         run("SymPy KanesMethod: M and forcing",
             lambda: kane_comparison(model, spec, method="numeric" if numeric else "symbolic"))
+        run("normal loads carry every body's weight and moment",
+            lambda: fc.statics_balance(model.system, document))
+    if document is not None:
+        run("every file parameter reaches the model",
+            lambda: fc.parameter_coverage(model.system, document))
+        run("1/2 u^T M u = the file's bodies' kinetic energy",
+            lambda: fc.kinetic_energy_agrees(model, document))
     return report
 
 
-def verify_robot(spec: RobotSpec, *, numeric: bool = False) -> Report:
-    return verify_model(derive(spec), spec, numeric=numeric)
+def verify_robot(spec: RobotSpec, *, numeric: bool = False, source=None) -> Report:
+    """All checks of a robot; its file (``source``, by default the one it was loaded from)
+    is read again for :mod:`.file_checks` when the spec is what that file reads."""
+    from .file_checks import document_of
+    return verify_model(derive(spec), spec, numeric=numeric,
+                        document=document_of(spec, source))
