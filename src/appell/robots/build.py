@@ -40,7 +40,8 @@ def chassis_chain(spec: RobotSpec, coords: Coordinates):
 
 
 def wheel_parts(spec: RobotSpec, wheel: Wheel, coords: Coordinates, base):
-    """Bodies, contact and loads of one wheel; the fork too for a castor.
+    """Bodies, contact and loads of one wheel; the fork too for a castor or steered wheel
+    (:func:`has_fork`).
 
     A fixed or castor wheel's contact point has no material velocity along the
     mounting x (rolling) and y (lateral): two constraints, two friction forces T, T0.
@@ -57,7 +58,7 @@ def wheel_parts(spec: RobotSpec, wheel: Wheel, coords: Coordinates, base):
         mount = (*base, Translation((px, py, r)), Rotation("z", _sym(coords, wheel.swivel)))
         trail = (Translation((-wheel.trail, 0, 0)),)
         bodies = []
-        if evaluate(wheel.fork_mass, spec.values()) > 0:
+        if has_fork(wheel):
             bodies.append(Body(f"fork_{wheel.name}", (*mount, Translation((-wheel.trail / 2, 0, 0))),
                                wheel.fork_mass, sp.diag(0, 0, wheel.fork_yaw_inertia)))
     hub = (*mount, *trail)
@@ -92,6 +93,17 @@ def wheel_parts(spec: RobotSpec, wheel: Wheel, coords: Coordinates, base):
                             reaction="chassis"))
     support = Support(contact.name, contact.point, N, contact.name, wheel.friction_coefficient)
     return bodies, contact, loads, support
+
+
+def has_fork(wheel: Wheel) -> bool:
+    """Whether a castor or steered wheel's fork is a body: when the file gives it a mass
+    or a yaw inertia that is not the number 0.
+
+    Not "a mass > 0": a steering knuckle given only its yaw inertia (the car) has one the
+    steering feels (its moment about the steering axis), whose mass is counted in the
+    chassis; and a figure written as a parameter keeps its body even at the value 0, so
+    that a run-time change of the parameter (``with_parameters``, ``--vary``) reaches it."""
+    return wheel.swivel is not None and (wheel.fork_mass != 0 or wheel.fork_yaw_inertia != 0)
 
 
 def rotor_body(wheel: Wheel, hub, angle: sp.Symbol) -> Body:
@@ -218,7 +230,7 @@ def normal_load_parameters(spec: RobotSpec) -> list[Parameter]:
         px, py = w.position
         contact = (px - w.trail, py) if w.kind == "castor" else (px, py)
         parts.append((w.mass, contact))          # the wheel's centre is above its contact
-        if w.kind == "castor":
+        if w.swivel is not None:               # castor or steered: its fork too
             parts.append((w.fork_mass, (px - w.trail / 2, py)))
         supports.append((contact, w.normal_load, f"wheel {w.name}"))
     supports += [(c.position, c.normal_load, f"passive castor {c.name}")

@@ -133,7 +133,7 @@ class _Model:
             F.orient_axis(B, B.z, self.q[w.swivel])
             centre = mount_point.locatenew(f"C_{w.name}", -w.trail * F.x)
             centre.v2pt_theory(mount_point, N, F)
-            if _value(w.fork_mass, self.spec) > 0:
+            if w.fork_mass != 0 or w.fork_yaw_inertia != 0:   # as build.has_fork
                 G = mount_point.locatenew(f"G_{w.name}", -w.trail / 2 * F.x)
                 G.v2pt_theory(mount_point, N, F)
                 self.bodies.append(RigidBody(f"fork_{w.name}", G, F, w.fork_mass,
@@ -167,10 +167,6 @@ class _Model:
             T = sp.Symbol(w.steering_torque, real=True)
             self.loads.append((W, T * F.z))
             self.loads.append((B, -T * F.z))
-
-
-def _value(expr, spec: RobotSpec) -> float:
-    return float(sp.sympify(expr, strict=True).subs(spec.values()))
 
 
 def _independent_rows(rows: sp.Matrix, dep_cols: list[int], values: dict, coords,
