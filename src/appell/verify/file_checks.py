@@ -43,31 +43,33 @@ NAMES = {"name", "type", "angle", "normal_load", "torque", "steering", "swivel",
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
-def robot_document(spec, source=None) -> dict:
-    """The robot file's TOML document, read again from ``source`` (a path or a built-in
-    name; default the file the spec was loaded from)."""
-    from ..robots.spec import _read, builtin_robots
-    from ..tables import exists
-    label = str(source if source is not None else spec.file)
-    stem = label[:-5] if label.endswith(".toml") else label
-    if source is None and not exists(label) and stem in builtin_robots():
-        label = stem                        # a built-in's label is "<name>.toml"
-    text, _ = _read(label)
+def robot_document(source) -> dict:
+    """The TOML document of a robot file (a path) or a built-in (its name), read with
+    tomllib; a RobotFileError when there is none."""
+    from ..robots.spec import _read
+    text, _ = _read(source)
     return tomllib.loads(text)
 
 
 def document_of(spec, source=None) -> dict | None:
-    """:func:`robot_document`, or None when the spec is not what its file reads (made or
-    changed in Python after loading: :func:`dataclasses.replace`, ``with_payload``) or
-    there is no file to read: then the file checks have nothing to compare with."""
+    """The document of the file ``spec`` was loaded from (``source``, a path or built-in
+    name, or else its label: a built-in's is "<name>.toml"), or None when the spec is not
+    what that file reads (made or changed in Python after loading: dataclasses.replace,
+    ``with_payload``) or there is no file: the file checks have nothing to compare with."""
     from ..errors import RobotFileError
-    from ..robots.spec import parse_robot
-    try:
-        doc = robot_document(spec, source)
-        same = parse_robot(doc, spec.file) == spec
-    except (RobotFileError, tomllib.TOMLDecodeError, OSError):
-        return None
-    return doc if same else None
+    from ..robots.spec import builtin_robots, parse_robot
+    label = str(spec.file)
+    stem = label[:-5] if label.endswith(".toml") else label
+    candidates = [source] if source is not None else [label] + (
+        [stem] if stem in builtin_robots() else [])
+    for candidate in candidates:
+        try:
+            doc = robot_document(candidate)
+            if parse_robot(doc, spec.file) == spec:
+                return doc
+        except (RobotFileError, tomllib.TOMLDecodeError):
+            continue
+    return None
 
 
 def _strings(node, key=""):
