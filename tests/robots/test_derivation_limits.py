@@ -140,8 +140,10 @@ _ROBOTS = appell.builtin_robots()
 
 @pytest.fixture(scope="module")
 def usage_of_builtins():
+    from appell.symbolic.simplify import clear_caches
     out = {}
     for name in _ROBOTS:
+        clear_caches()             # measured cold: a derivation earlier in the run is cached
         with bd.budget(bounded=False) as usage:
             appell.derive(appell.load_robot(name))
         out[name] = usage
