@@ -32,6 +32,8 @@ DEG = math.pi / 180
 #: the share of real time the physics may take (the rest: SIPs, clients, the view); a
 #: world whose step costs more is refused at start-up rather than run late
 PHYSICS_SHARE = 0.6
+#: s of wall time the physics may step before it lets the event loop in
+PHYSICS_SLICE = 0.002
 #: ray-obstacle tests of the laser scans per SIP period, over every client (about 30 ms
 #: of NumPy here): past it, the scans wait for the next period (a client's scans come
 #: less often; nobody's SIPs come late); a scan is cast SLICE_TESTS at a time
@@ -438,10 +440,16 @@ class Emulator:
             # the sonar fires for robots a client listens to (readings nobody gets are waste)
             w.sensing = (None if self.watched
                          else {conn.robot for conn in self.connections if conn.open})
+            # in slices of PHYSICS_SLICE of wall time, the loop let in between: a SIP due
+            # while the world catches up goes out on time
+            until = time.monotonic() + PHYSICS_SLICE
             for _ in range(int(behind / PHYSICS_DT)):
                 w.step(PHYSICS_DT)
                 if self.logger is not None:
                     self.logger.tick()
+                if time.monotonic() > until:
+                    await asyncio.sleep(0)
+                    until = time.monotonic() + PHYSICS_SLICE
             if w.wheel_slip:
                 self._tell_slips()
             await asyncio.sleep(0.002)

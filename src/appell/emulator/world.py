@@ -144,6 +144,7 @@ class World:
                                   for p in self._full_model.parameter_names]
             self._u_index = [self.model.system.coords.qd.index(u) for u in self.model.u]
             self._full_rows: dict = {}
+        self._impulses: dict = {}                     # each sliding robot's last impulses
         self._starts = start_poses(self.map, self.grid, self.outline, count)
         self.overlapping = np.zeros(count, dtype=bool)   # placed overlapping something
         self._undone: set[int] = set()                   # the robots the last step undid
@@ -339,9 +340,10 @@ class World:
         from ..simulate.wheel_slip import moreau_step
         n = self.compiled.n
         step = moreau_step(self._full_of(i), self.full[i, :n], self.full[i, n:], self.tau[i],
-                           dt, qdd=self.full_qdd[i])
+                           dt, qdd=self.full_qdd[i], impulse=self._impulses.get(i))
         self.full[i] = np.concatenate([step.q, step.qd])
         self.full_qdd[i] = step.qdd
+        self._impulses[i] = step.impulse
         self.x[i, :n], self.x[i, n:] = step.q, step.qd[self._u_index]
         return step
 
@@ -350,6 +352,7 @@ class World:
         if not self.sliding[i]:
             return
         self.sliding[i] = False
+        self._impulses.pop(i, None)
         self.modes[i] = 2
         self._next_check[i] = 0
         for interval in reversed(self.slip_intervals):

@@ -253,18 +253,39 @@ def least_use_split(A_R, b, capacity) -> tuple[np.ndarray, float]:
 def least_use_along(pairs, z, cap) -> tuple[float, float]:
     """(t, use): the t minimizing max_w |pairs_w + t z_w| / cap_w, exactly (the minimum of
     this convex, piecewise function is at one wheel's own minimum or where two wheels'
-    uses are equal: a quadratic), and that use."""
+    uses are equal: a quadratic), and that use.  In plain floats: a robot has a few
+    wheels, and the emulator asks this every sweep of every sliding tick."""
+    P, Z, caps = np.asarray(pairs, float).tolist(), np.asarray(z, float).tolist(), \
+        np.asarray(cap, float).tolist()
+    aa = [p0 * p0 + p1 * p1 for p0, p1 in P]
+    ab = [p0 * z0 + p1 * z1 for (p0, p1), (z0, z1) in zip(P, Z)]
+    bb = [z0 * z0 + z1 * z1 for z0, z1 in Z]
+    c2 = [c * c for c in caps]
+    candidates = [0.0] + [-ab[i] / bb[i] for i in range(len(Z)) if bb[i] > 1e-300]
+    for i, j in combinations(range(len(Z)), 2):
+        candidates += _real_roots(bb[i] * c2[j] - bb[j] * c2[i],
+                                  2 * (ab[i] * c2[j] - ab[j] * c2[i]),
+                                  aa[i] * c2[j] - aa[j] * c2[i])
+
     def worst(t):
-        return float(np.max(np.linalg.norm(pairs + t * z, axis=1) / cap))
-    aa, ab, bb = (pairs * pairs).sum(1), (pairs * z).sum(1), (z * z).sum(1)
-    candidates = [0.0] + [-ab[i] / bb[i] for i in range(len(z)) if bb[i] > 1e-300]
-    for i, j in combinations(range(len(z)), 2):
-        ci, cj = cap[i] ** 2, cap[j] ** 2
-        roots = np.roots([bb[i] * cj - bb[j] * ci, 2 * (ab[i] * cj - ab[j] * ci),
-                          aa[i] * cj - aa[j] * ci])
-        candidates += [float(r.real) for r in np.atleast_1d(roots) if abs(r.imag) < 1e-12]
+        return max(math.hypot(p0 + t * z0, p1 + t * z1) / c
+                   for (p0, p1), (z0, z1), c in zip(P, Z, caps))
     t = min(candidates, key=worst)
     return t, worst(t)
+
+
+def _real_roots(a: float, b: float, c: float) -> list[float]:
+    """The real roots of a t^2 + b t + c (a linear or constant one's, where a or b is 0),
+    as np.roots finds them: the quadratic formula in its cancellation-free form."""
+    a, b, c = float(a), float(b), float(c)
+    if a == 0.0:
+        return [-c / b] if b != 0.0 else []
+    disc = b * b - 4 * a * c
+    if disc < 0:
+        # np.roots keeps a double root whose imaginary part is rounding (< 1e-12)
+        return [-b / (2 * a)] if math.sqrt(-disc) / (2 * abs(a)) < 1e-12 else []
+    q = -0.5 * (b + math.copysign(math.sqrt(disc), b))
+    return [q / a, c / q] if q != 0.0 else [0.0, 0.0]
 
 
 def project(fm: FullModel, q, qd, tau, modes, held=()) -> tuple[np.ndarray, float]:
@@ -318,7 +339,7 @@ class Step:
 
 
 def moreau_step(fm: FullModel, q, qd, tau, dt: float, held=(), qdd=None,
-                sweeps: int = 200) -> Step:
+                sweeps: int = 200, impulse=None) -> Step:
     """One fixed step of the same contact law by Moreau's time-stepping: velocities
     implicit in the friction impulses, positions by the new velocities (symplectic
     Euler).  Each wheel's impulse P_w either keeps its contact still (A_w^T q-dot = 0,
@@ -326,7 +347,8 @@ def moreau_step(fm: FullModel, q, qd, tau, dt: float, held=(), qdd=None,
     exactly per wheel (the local problem's secular equation) and by Gauss-Seidel
     between wheels; ``held`` coordinates (brakes) keep q-dot_i = 0.  N is from the
     accelerations: ``qdd``, the last step's (else the step is solved twice, from
-    q-ddot = 0 and from its result).
+    q-ddot = 0 and from its result).  ``impulse`` (W, 2), the last step's, starts the
+    Gauss-Seidel sweeps near their end (the same fixed point: a start, not an answer).
 
     No events: the fixed-rate loop of the emulator uses it where a wheel nears its
     cone.  First order in dt (the stopping distance of locked wheels is short by about
@@ -345,6 +367,8 @@ def moreau_step(fm: FullModel, q, qd, tau, dt: float, held=(), qdd=None,
     passes = 2 if qdd is None else 1      # a guess of q-ddot (the last step's) needs one
     qdd = np.zeros(n) if qdd is None else np.asarray(qdd, float)
     P = np.zeros(C.shape[1])
+    if impulse is not None:
+        P[:2 * W] = np.asarray(impulse, float).ravel()
     for _ in range(passes):
         normal = N0 + N1 @ qdd
         cap = fm.mu * np.maximum(normal[fm.wheel_support], 0.0) * dt
