@@ -162,3 +162,18 @@ def test_inverse_says_when_a_path_is_beyond_the_robots_limits(tmp_path):
     gentle = appell("inverse", "--trajectory", "line", "--speed", "0.3", "--duration", "2",
                     cwd=tmp_path)
     assert gentle.returncode == 0 and "beyond" not in gentle.stdout
+
+
+@pytest.mark.parametrize("robot", ["amigobot", "tricycle"])
+def test_a_built_in_circle_runs_with_the_default_step(tmp_path, robot):
+    """The circle lasts 2 pi r / v = 15.708 s, not a whole number of --dt 0.01 steps:
+    the run ends on the last whole step before the path's end, and says so."""
+    result = appell("inverse", robot, "--trajectory", "circle", "--output", "c.csv",
+                    cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    table = np.loadtxt(tmp_path / "c.csv", delimiter=",", skiprows=1)
+    assert table[-1, 0] == pytest.approx(15.70) and len(table) == 1571
+    assert "the path lasts 15.708 s: sampled to its last whole --dt step" in result.stdout
+    # an explicit --duration must still be a whole number of steps
+    assert_clean_error(appell("inverse", robot, "--trajectory", "circle", "--duration",
+                              "1.005", "--dt", "0.01", cwd=tmp_path), "--duration", "--dt")

@@ -432,14 +432,19 @@ def _planar_or_wheels(name, options, ends, spec):
 def run_inverse(args) -> str:
     from .cli import robot_spec
     from .inverse import inverse_path, inverse_wheels
-    from .options import whole_steps
+    from .options import steps_within, whole_steps
     targets = _targets(args)
     spec = robot_spec(args)
     kind, traj, words = _trajectory(args, spec)
     if kind == "path":
-        duration = args.duration if args.duration is not None else traj.duration
-        steps = whole_steps(duration, args.dt, "--duration" if args.duration else
-                            "the path's duration", "--dt")
+        if args.duration is not None:      # asked for: exactly that long
+            steps = whole_steps(args.duration, args.dt, "--duration", "--dt")
+        else:                              # the path's own: up to its last whole step
+            if args.dt > traj.duration:
+                raise AppellError(f"--dt {args.dt:g} is longer than the path's duration "
+                                  f"{traj.duration:g} s")
+            steps = steps_within(traj.duration, args.dt)
+        duration = steps * args.dt
         samples = steps + 1
     else:
         samples = len(traj[0])
@@ -455,6 +460,9 @@ def run_inverse(args) -> str:
         motion = inverse_wheels(compiled, t, angles)
     head = [f"appell inverse {compiled.name}: {words}, {motion.t[-1]:g} s sampled every "
             f"{args.dt:g} s ({compiled.backend} backend)"]
+    if kind == "path" and args.duration is None and duration < traj.duration - 1e-9:
+        head.append(f"  the path lasts {traj.duration:.6g} s: sampled to its last whole "
+                    f"--dt step ({duration:g} s; --duration sets another)")
     if kind == "path":
         head += limit_lines(spec, traj, motion)
     from .robots.spec import jackknife_notes

@@ -143,6 +143,13 @@ def whole_steps(duration: float, step: float, duration_option: str, step_option:
     return steps
 
 
+def steps_within(duration: float, step: float) -> int:
+    """The whole steps of ``step`` that fit in ``duration`` (a path's own length, which
+    need not be a multiple of the step): the run ends on the last whole step at or before
+    the path's end, never past it (to 1e-9, so 10 s at 0.01 s is 1000 steps)."""
+    return max(1, math.floor(duration / step * (1 + 1e-12) + 1e-9))
+
+
 def check_samples(samples: float, what: str, advice: str, limit: int = MAX_SAMPLES) -> None:
     """At most ``limit`` (:data:`MAX_SAMPLES`) recorded samples."""
     if samples > limit:

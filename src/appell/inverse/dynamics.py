@@ -121,7 +121,8 @@ def _torques(compiled, q, u, udot) -> np.ndarray:
 def _time_grid(duration: float, dt: float) -> np.ndarray:
     if not (duration > 0 and dt > 0):
         raise AppellError(f"duration and dt must be positive, got {duration:g} and {dt:g}")
-    steps = max(1, int(round(duration / dt)))
+    from ..options import steps_within
+    steps = steps_within(duration, dt)
     return np.linspace(0.0, steps * dt, steps + 1)
 
 
