@@ -1,9 +1,10 @@
 """The README's and docs' code blocks, executed: the documentation cannot drift from the code.
 
 Each document's blocks run in order in one fresh working directory, so a file that one
-block writes (``amigobot.json``) is there for the next.  The directory starts with the
-files the documents assume a user has: ``robots/my_robot.toml`` and ``robots/my.toml``
-(the minimal robot of docs/robot-file.md, taken from that document) and ``waypoints.csv``.
+block writes (``amigobot.json``) is there for the next.  The directory starts with what a
+clone has beside the documents: the ``examples/`` folder (the minimal robot of
+docs/robot-file.md, a waypoint table), and nothing else, so a command that names a file the
+repository does not ship fails here as it would for a newcomer.
 
 * ``sh`` blocks: every line that starts with ``appell`` runs through ``appell.cli.main``
   and must exit 0 with no traceback or warning; a ``> FILE`` redirection is honoured.
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import re
 import shlex
+import shutil
 from pathlib import Path
 
 import pytest
@@ -43,11 +45,7 @@ def _minimal_robot() -> str:
 
 
 def _setup(directory: Path) -> None:
-    (directory / "robots").mkdir()
-    for name in ("my_robot.toml", "my.toml"):
-        (directory / "robots" / name).write_text(_minimal_robot(), encoding="utf-8")
-    rows = ["t,x,y"] + [f"{2.0 * i},{0.4 * i},{0.1 * (i % 3)}" for i in range(8)]
-    (directory / "waypoints.csv").write_text("\n".join(rows) + "\n", encoding="utf-8")
+    shutil.copytree(ROOT / "examples", directory / "examples")
 
 
 def shell_commands(text: str) -> list[str]:
@@ -114,3 +112,43 @@ def test_the_readme_commands_are_all_found():
     assert any(c.startswith("appell emulate") and c.endswith("--duration 1 --port 0")
                for c in lines)
     assert not any(re.search(r"--samples (?!2\b)\d", c) for c in lines)
+
+
+def test_the_minimal_example_is_the_shipped_one():
+    assert (ROOT / "examples" / "mini.toml").read_text(encoding="utf-8") == _minimal_robot()
+
+
+#: The options whose value is a file a command writes.
+_WRITES = {"--output", "-o", "--plot", "--contacts", "--animate", "--log", "--aria-params", ">"}
+
+
+def _file_arguments(line: str) -> tuple[list[str], list[str]]:
+    """(read, written): the file names of one command line (.toml, .csv, .map, ...)."""
+    words = shlex.split(line)
+    read, written = [], []
+    for k, word in enumerate(words[1:], 1):
+        if words[k - 1] in _WRITES:
+            written.append(word)
+        elif re.search(r"\.(toml|csv|map)$", word) and not word.startswith("-"):
+            read.append(word)
+    return read, written
+
+
+@pytest.mark.parametrize("document", DOCUMENTS)
+def test_every_file_a_command_reads_is_shipped_or_written_before(document):
+    """A newcomer runs the commands from the clone's top: a file they read is in the
+    repository or an earlier command wrote it, and no two commands write one file (a
+    simulation's run.csv is not then overwritten by an emulator log and replayed)."""
+    written: dict[str, str] = {}
+    for lang, text in blocks(document):
+        if lang != "sh":
+            continue
+        for line in shell_commands(text):
+            read, outputs = _file_arguments(line)
+            for name in read:
+                assert name in written or (ROOT / name).is_file(), \
+                    f"{document}: {line!r} reads {name}, which is neither shipped nor written"
+            for name in outputs:
+                assert name not in written, \
+                    f"{document}: {name} is written by {written[name]!r} and by {line!r}"
+                written[name] = line
