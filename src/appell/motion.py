@@ -83,17 +83,6 @@ def parse_initial(text: str, compiled) -> tuple[np.ndarray, np.ndarray]:
     return q0, u0
 
 
-def energy_lines(compiled, motion) -> list[str]:
-    """Drive work = kinetic energy change + dissipated energy, from the samples."""
-    kinetic = [0.5 * u @ compiled.mass_matrix(q) @ u for q, u in
-               zip(motion.q[[0, -1]], motion.u[[0, -1]])]
-    power = [compiled.inputs(q, tau) @ u for q, u, tau in zip(motion.q, motion.u, motion.tau)]
-    work = simpson(power, x=motion.t) if len(motion.t) > 2 else 0.0
-    change = kinetic[1] - kinetic[0]
-    return [f"energy: drive work {work:.6g} J = kinetic energy change {change:.6g} J "
-            f"+ dissipated {work - change:.6g} J (rolling resistance)"]
-
-
 def motor_lines(motors, motion) -> list[str]:
     """Currents, voltages and the power balance of a run driven through its motors."""
     lines = []
@@ -138,10 +127,11 @@ def stick_lines(motion) -> list[str]:
 def pose_lines(compiled, motion) -> list[str]:
     names = compiled.pose_names or compiled.coordinate_names[:3]
     idx = [compiled.coordinate_names.index(n) for n in names]
-    final = ", ".join(f"{n} = {motion.q[-1, i]:.6g}" for n, i in zip(names, idx))
+    from .formatting import number
+    final = ", ".join(f"{n} = {number(motion.q[-1, i])}" for n, i in zip(names, idx))
     xy = motion.q[:, idx[:2]]
     length = float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1)))
-    return [f"final pose: {final} (m, rad); path length {length:.4g} m"]
+    return [f"final pose: {final} (m, rad); path length {number(length, 1.0, 4)} m"]
 
 
 def check_finite(motion, what: str) -> None:
@@ -157,16 +147,20 @@ def check_finite(motion, what: str) -> None:
 def _finish(args, targets, model, compiled, motion, head: list[str], reference=None,
             motors=()) -> str:
     from .contact import contact_forces, slip_report
+    from .energy import energy_lines
+    from .formatting import number, scale_of
     from .plotting import plot_motion
     check_finite(motion, head[0].split(":")[0])
     lines = list(head)
     lines += pose_lines(compiled, motion)
+    largest = scale_of(motion.tau)
     for j, name in enumerate(motion.input_names):
         tau = motion.tau[:, j]
-        lines.append(f"torque {name}: {tau.min():.4g} to {tau.max():.4g} N m, "
-                     f"RMS {np.sqrt(np.mean(tau ** 2)):.4g} N m")
+        n = lambda x: number(x, largest, 4)
+        lines.append(f"torque {name}: {n(tau.min())} to {n(tau.max())} N m, "
+                     f"RMS {n(np.sqrt(np.mean(tau ** 2)))} N m")
     lines += motor_lines(motors, motion) if motion.current is not None else \
-        energy_lines(compiled, motion)
+        energy_lines(model, compiled, motion)
     lines += stick_lines(motion)
     forces = contact_forces(model, compiled, motion, load_transfer=not args.no_load_transfer)
     lines.append(slip_report(forces).rstrip())

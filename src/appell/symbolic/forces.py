@@ -65,3 +65,21 @@ def _sum(system, loads) -> sp.Matrix:
         P, f = load_partials(system, load)
         Pi += P.T * f
     return canonical(Pi)
+
+
+def potential_energy(system: MechanicalSystem) -> tuple[sp.Expr, tuple[str, ...]]:
+    """(V(q), names): the potential of the applied forces that have one, and their names.
+
+    A force whose vector is constant (no coordinate, speed or input in it: gravity, on
+    level ground or a slope) is conservative, V = -f . r of its point; torques and the
+    other forces (rolling resistance) are not, and are left out.  Whatever V leaves out
+    is what an energy balance books as dissipated.
+    """
+    moving = set(system.coords.q) | set(system.coords.qd) | set(system.inputs)
+    V, names = sp.Integer(0), []
+    for load in system.loads:
+        if isinstance(load, Force) and load.role != "input" and \
+                not (load.vector.free_symbols & moving):
+            V -= load.vector.dot(load.point)
+            names.append(load.name)
+    return V, tuple(names)
