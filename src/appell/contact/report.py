@@ -17,6 +17,7 @@ import numpy as np
 
 from ..errors import AppellError
 from ..files import write_csv
+from ..formatting import number
 from .friction import FrictionEquations, determined, indeterminate_combinations
 from .loads import NormalLoads
 
@@ -185,14 +186,15 @@ def slip_report(forces: ContactForces) -> str:
                      "(add friction_coefficient to the wheels).")
         return "\n".join(lines) + "\n"
     use = forces.friction_use
+    force = lambda x: number(x, np.nanmax(normal), 4)      # noise beside the loads: 0
     for j, wheel in enumerate(forces.wheels):
         if np.isnan(forces.mu[j]):
             lines.append(f"  {wheel}: no friction coefficient, not checked")
             continue
         k = int(np.nanargmax(use[:, j]))
         lines.append(f"  {wheel}: mu = {forces.mu[j]:g}, largest |T|/(mu N) = {use[k, j]:.3f} "
-                     f"at t = {forces.t[k]:.3f} s (T = {forces.longitudinal[k, j]:.4g} N, "
-                     f"T0 = {forces.lateral[k, j]:.4g} N)")
+                     f"at t = {forces.t[k]:.3f} s (T = {force(forces.longitudinal[k, j])} N, "
+                     f"T0 = {force(forces.lateral[k, j])} N)")
     events = slip_events(forces)
     if not events:
         lines.append("No slip: every wheel stays inside its friction cone; the model's "

@@ -35,11 +35,10 @@ TINY = 1e-9         # magnitudes below it are written as 0
 
 
 def number(value) -> str:
-    """``value`` as the log writes it: 6 significant digits, tiny magnitudes as 0."""
-    value = float(value)
-    if abs(value) < TINY:
-        return "0"
-    return f"{value:.6g}"
+    """``value`` as the log writes it: 6 significant digits, tiny magnitudes as 0
+    (:func:`appell.formatting.number` at the scale where ``TINY`` is its noise)."""
+    from ..formatting import NOISE, number as shown
+    return shown(value, TINY / NOISE, 6)
 
 
 class RunLog:
