@@ -140,14 +140,14 @@ def test_simulate_batch_matches_single_runs(tmp_path):
     lines = (tmp_path / "b.csv").read_text().splitlines()
     header = lines[0].split(",")
     assert header[:3] == ["robot", "x_A", "y_A"]
-    assert header[-8:] == ["m1", "m3", "Iz1", "Ix1", "Iz3", "N1", "N2", "N3"]
+    assert header[-10:] == ["l2", "m1", "m3", "Iz1", "Ix1", "Iz3", "h3", "N1", "N2", "N3"]
     row = dict(zip(header, lines[7].split(",")))
     assert row["robot"] == "6" and row["failed"] == "0"
     import appell as api
     from appell.numeric import compile_model
     from appell.simulate import simulate
     cm = compile_model(api.derive("amigobot")).with_parameters(
-        **{n: float(row[n]) for n in header[-8:]})
+        **{n: float(row[n]) for n in header[-10:]})
     one = simulate(cm, np.zeros(5), np.zeros(2), [0.05, 0.04], 1.0, method="rk4", dt=0.001)
     assert float(row["x_A"]) == pytest.approx(one.q[-1, 0], rel=1e-13)
     masses = np.array([float(line.split(",")[header.index("m3")]) for line in lines[1:]])

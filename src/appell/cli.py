@@ -191,7 +191,9 @@ def _motion_parsers(sub) -> None:
                    help="simulate N robots at once (RK4 steps of --dt, constant torques); "
                    "--output gets each robot's final state and parameters")
     s.add_argument("--vary", type=fraction, default=0.0, metavar="FRACTION",
-                   help="with --batch: draw each mass and inertia within +-FRACTION")
+                   help="with --batch: draw each inertial parameter (masses, inertias, "
+                   "centre-of-mass offsets that are not kinematic) within +-FRACTION")
+    _draw(s, "--vary")
     _seed(s)
     i = sub.add_parser("inverse", help="inverse dynamics: the torques a prescribed motion needs")
     _motion_options(i, "motion t, q, u and the torques")
@@ -236,14 +238,22 @@ def path_options(args) -> dict[str, float | str]:
     return {k: v for k, v in given.items() if v is not None}
 
 
+def _draw(p, spread: str) -> None:
+    p.add_argument("--draw", metavar="NAMES",
+                   help=f"the parameters {spread} draws, comma-separated (default: the "
+                   "inertial ones; a wheel radius or track changes the kinematics)")
+
+
 def _control_options(p) -> None:
     _robot(p)
     p.add_argument("--trajectory", default="figure8",
                    help="figure8 (default), circle, line, or a CSV of timed waypoints t,x,y")
     _path_options(p, "--path-period")
     p.add_argument("--mismatch", type=fraction, default=0.0, metavar="F",
-                   help="draw each mass and inertia of the simulated plant within +-F "
+                   help="draw each inertial parameter of the simulated plant (masses, "
+                   "inertias, centre-of-mass offsets that are not kinematic) within +-F "
                    "(e.g. 0.2); the controller keeps the nominal model")
+    _draw(p, "--mismatch")
     _seed(p)
     p.add_argument("--period", type=TIME, default=0.01,
                    help="control sample period in s, zero-order hold (default 0.01)")

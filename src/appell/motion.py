@@ -332,8 +332,10 @@ def _simulate_batch(args, targets, model, compiled, torques, q0, u0, steps: int)
     import time
 
     from .files import Outputs, csv_text
-    from .simulate import draw_parameters, inertial_parameters, simulate_batch
-    varied = inertial_parameters(model) if args.vary else ()
+    from .simulate import chosen_parameters, draw_parameters, simulate_batch
+    if args.draw is not None and not args.vary:
+        raise AppellError("--draw names what --vary draws: give --vary too")
+    varied = chosen_parameters(model, args.draw) if args.vary else ()
     P = draw_parameters(compiled, varied, args.vary, args.batch, args.seed, model=model)
     clock = time.perf_counter()
     runs = simulate_batch(compiled, q0, u0, torques, args.duration, args.dt, parameters=P,

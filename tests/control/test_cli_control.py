@@ -26,7 +26,7 @@ def test_track_waypoints_with_pd_prints_the_metrics_as_json(tmp_path):
     metrics = json.loads(result.stdout)
     assert KEYS <= set(metrics) and metrics["controller"] == "pd"
     assert 0 < metrics["rms_position_error_m"] < 0.01 and metrics["slip_events"] == 0
-    assert set(metrics["plant_parameters"]) == {"m1", "m3", "Iz1", "Ix1", "Iz3"}
+    assert set(metrics["plant_parameters"]) == {"l2", "m1", "m3", "Iz1", "Ix1", "Iz3", "h3"}
     header = (tmp_path / "run.csv").read_text().splitlines()[0].split(",")
     assert header[:3] == ["t", "x_A", "y_A"] and header[-1] == "position_error"
 

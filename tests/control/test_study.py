@@ -20,7 +20,7 @@ from appell.errors import AppellError
 SHORT = {"robot": "amigobot", "trajectory": "figure8", "samples": 4, "mismatch": 0.3,
          "seed": 0, "duration": 6.0, "check_slip": False, "progress": False}
 CONTROLLERS = ("computed-torque", "adaptive")
-PLANT = ("m1", "m3", "Iz1", "Ix1", "Iz3")
+PLANT = ("l2", "m1", "m3", "Iz1", "Ix1", "Iz3", "h3")
 
 
 def bits(v):
@@ -246,8 +246,8 @@ def test_csv_round_trip(tmp_path, single):
         reader = csv.reader(f)
         header = next(reader)
         table = list(reader)
-    assert header[:10] == ["sample", "controller", "gains", "adapt", "seed", *PLANT]
-    assert header[10] == "rms_position_error_m" and header[-1] == "error"
+    assert header[:12] == ["sample", "controller", "gains", "adapt", "seed", *PLANT]
+    assert header[12] == "rms_position_error_m" and header[-1] == "error"
     assert {"peak_torque_Nm", "energy_J", "slip_events", "saturated_fraction"} <= set(header)
     assert header == res.columns and len(table) == len(res.rows)
     for line, row in zip(table, res.rows):
@@ -262,7 +262,7 @@ def test_csv_round_trip(tmp_path, single):
             for k in ("rms_position_error_m", "energy_J", *PLANT):
                 assert float(cells[k]) == row[k]                    # exact
     single.to_csv(path)
-    assert path.read_text().splitlines()[0].split(",")[:9] == ["sample", "controller", "gains",
+    assert path.read_text().splitlines()[0].split(",")[:11] == ["sample", "controller", "gains",
                                                                "seed", *PLANT]
 
 

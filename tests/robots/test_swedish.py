@@ -179,3 +179,42 @@ def test_tracking_a_turning_holonomic_path(derived):
     beta = motion.q[:, motion.q_names.index("beta")]
     late = exp.reference.t > 6.0
     np.testing.assert_allclose(beta[late], 0.2 + 0.25 * exp.reference.t[late], atol=2e-3)
+
+
+def test_a_swedish_file_without_independent_speeds_is_told_which_to_choose(tmp_path):
+    """mecanum4 without robot.independent_speeds: four wheel angles for three freedoms.
+    The message names the key and a choice that works, and that choice derives."""
+    import re
+
+    from importlib.resources import files
+
+    from test_cli import appell as run, assert_clean_error
+    base = (files("appell.robots") / "data" / "mecanum4.toml").read_text()
+    assert 'independent_speeds = ["x_A", "y_A", "beta"]\n' in base
+    path = tmp_path / "robot.toml"
+    path.write_text(base.replace('independent_speeds = ["x_A", "y_A", "beta"]\n', ""))
+    result = run("derive", str(path), cwd=tmp_path)
+    assert_clean_error(result, "3 degree(s) of freedom", "4 independent speed(s)",
+                       'set robot.independent_speeds = ["x_A", "y_A", "beta"]', "Swedish")
+    chosen = re.search(r"independent_speeds = (\[[^]]*\])", result.stderr).group(1)
+    path.write_text(base.replace('independent_speeds = ["x_A", "y_A", "beta"]',
+                                 f"independent_speeds = {chosen}"))
+    assert run("derive", str(path), cwd=tmp_path).returncode == 0
+
+
+def test_the_suggested_speeds_fit_a_differential_drive_too(tmp_path):
+    """One speed for two freedoms: the suggestion is a choice of the pose that derives."""
+    import re
+
+    from importlib.resources import files
+
+    from test_cli import appell as run
+    base = (files("appell.robots") / "data" / "amigobot.toml").read_text()
+    path = tmp_path / "robot.toml"
+    path.write_text(base.replace("[robot]\n", '[robot]\nindependent_speeds = ["alpha1"]\n', 1))
+    result = run("derive", str(path), cwd=tmp_path)
+    assert result.returncode == 2 and "Swedish" not in result.stderr
+    chosen = re.search(r"independent_speeds = (\[[^]]*\])", result.stderr).group(1)
+    assert chosen == '["x_A", "beta"]'
+    path.write_text(base.replace("[robot]\n", f"[robot]\nindependent_speeds = {chosen}\n", 1))
+    assert run("derive", str(path), cwd=tmp_path).returncode == 0

@@ -159,7 +159,7 @@ def test_drawn_parameters_carry_their_own_normal_loads(amigobot):
     from appell.simulate import draw_parameters, inertial_parameters
     cm = compile_model(amigobot)
     names = inertial_parameters(amigobot)
-    assert names == ("m1", "m3", "Iz1", "Ix1", "Iz3")
+    assert names == ("l2", "m1", "m3", "Iz1", "Ix1", "Iz3", "h3")
     P = draw_parameters(cm, names, 0.3, 5, seed=2, model=amigobot)
     idx = {n: i for i, n in enumerate(cm.parameter_names)}
     g = cm.parameters["g"]
@@ -192,3 +192,30 @@ def test_drawn_robots_are_physical_and_the_others_unchanged(derived):
                                   plain[~bad][:, list(col.values())])
     again = draw_parameters(compiled, names, 0.5, 500, seed=3, model=model)
     np.testing.assert_array_equal(again, checked)                  # reproducible
+
+
+def test_a_draw_leaves_the_kinematics_alone(tmp_path):
+    """A robot file whose wheels' inertia is mw*r**2/2: --vary and --mismatch draw mw, not r
+    (a plant with another wheel radius has other kinematics), unless --draw asks for r."""
+    from pathlib import Path
+
+    from appell.simulate import chosen_parameters, inertial_parameters
+    from test_cli import appell as run, assert_clean_error
+    mini = str(Path(__file__).resolve().parents[2] / "examples" / "mini.toml")
+    model = appell.derive(appell.load_robot(mini))
+    assert model.parameters["r"].symbol in model.system.bodies[1].inertia.free_symbols
+    assert inertial_parameters(model) == ("mw", "mb", "Ib")
+    assert chosen_parameters(model, "r,mw") == ("r", "mw")
+    out = run("simulate", mini, "--torques", "0.01,0.01", "--batch", "4", "--vary", "0.2",
+              "--duration", "0.1", "-o", "b.csv", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "each of mw, mb, Ib drawn within +-0.2" in out.stdout
+    header = (tmp_path / "b.csv").read_text().splitlines()[0].split(",")
+    assert "r" not in header and {"mw", "mb", "Ib"} <= set(header)
+    out = run("simulate", mini, "--torques", "0.01,0.01", "--batch", "4", "--vary", "0.2",
+              "--draw", "r", "--duration", "0.1", cwd=tmp_path)
+    assert out.returncode == 0 and "each of r drawn" in out.stdout
+    assert_clean_error(run("simulate", mini, "--torques", "0,0", "--batch", "2", "--vary",
+                           "0.1", "--draw", "rr", cwd=tmp_path), "--draw", "rr", "mw")
+    assert_clean_error(run("simulate", mini, "--torques", "0,0", "--batch", "2", "--vary",
+                           "0.1", "--draw", "NR", cwd=tmp_path), "--draw", "NR", "normal load")

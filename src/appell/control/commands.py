@@ -33,6 +33,12 @@ def _check(args):
                               "shorten --duration")
 
 
+def _draw(args):
+    if args.draw is not None and not args.mismatch:
+        raise AppellError("--draw names what --mismatch draws: give --mismatch too")
+    return args.draw
+
+
 def run_track(args) -> str:
     from ..files import CSV, GIF, PLOT, Outputs, check_targets, csv_text
     from .loop import Sensing
@@ -48,7 +54,7 @@ def run_track(args) -> str:
     exp = tracking_experiment(args.robot, args.trajectory, args.controller,
                               mismatch=args.mismatch, seed=args.seed, period=args.period,
                               duration=args.duration, gains=gains_from(args), sensing=sensing,
-                              path_options=path_options(args))
+                              path_options=path_options(args), draw=_draw(args))
     with Outputs() as outputs:          # every file, or none: after the whole run
         if targets["output"]:
             import numpy as np
@@ -95,7 +101,8 @@ def run_study(args) -> str:
                        mismatch=args.mismatch, seed=args.seed, gains_grid=grid,
                        scheduler=args.scheduler, check_slip=not args.no_slip_check,
                        duration=args.duration, period=args.period,
-                       path_options=path_options(args))
+                       path_options=path_options(args),
+                       options={"draw": _draw(args)} if args.draw is not None else None)
     lines = [result.summary().rstrip()]
     with Outputs() as outputs:
         outputs.add(targets["output"], result.to_csv)

@@ -54,7 +54,7 @@ from .controllers import CONTROLLERS, Gains
 #: The columns every row starts with, before the gains, plant parameters and metrics.
 BASE_COLUMNS = ("sample", "controller", "gains", "seed")
 #: Keyword arguments of tracking_experiment a study may pass through ``options``.
-EXPERIMENT_OPTIONS = ("sensing", "start_offset", "transient")
+EXPERIMENT_OPTIONS = ("sensing", "start_offset", "transient", "draw")
 #: Chunk sizes (experiments per Dask task) chosen when ``chunk`` is None.
 CHUNK_RANGE = (1, 50)
 
@@ -203,13 +203,13 @@ def _context(robot: str, trajectory: str, period: float, duration: float | None,
     return spec, model, compiled, reference
 
 
-def _plant_parameters(model, compiled, mismatch: float, seed: int) -> dict:
-    from ..simulate import inertial_parameters
+def _plant_parameters(model, compiled, mismatch: float, seed: int, draw=None) -> dict:
+    from ..simulate import chosen_parameters
     from .tracking import plant_with_mismatch
     if mismatch:
-        return plant_with_mismatch(model, compiled, mismatch, seed)[1]
+        return plant_with_mismatch(model, compiled, mismatch, seed, draw)[1]
     values = compiled.parameters
-    return {n: values[n] for n in inertial_parameters(model)}
+    return {n: values[n] for n in chosen_parameters(model, draw)}
 
 
 def run_chunk(config: StudyConfig, tasks: Sequence[StudyTask]) -> dict:
@@ -221,15 +221,16 @@ def run_chunk(config: StudyConfig, tasks: Sequence[StudyTask]) -> dict:
     reference cannot be built (which would fail every experiment) the answer is
     {"rows": [], "fatal": message} (returned, not raised: no worker traceback in the log).
     """
-    from ..simulate import inertial_parameters
+    from ..simulate import chosen_parameters
     from .tracking import tracking_experiment
+    options = dict(config.options)
     try:
         spec, model, compiled, reference = _context(config.robot, config.trajectory,
                                                     config.period, config.duration,
                                                     config.path_options)
+        plant = chosen_parameters(model, options.get("draw"))
     except AppellError as exc:
         return {"rows": [], "seconds": [], "fatal": str(exc)}
-    options = dict(config.options)
     out, seconds, cpu = [], [], []
     for task in tasks:
         start, start_cpu = time.perf_counter(), time.process_time()
@@ -239,7 +240,8 @@ def run_chunk(config: StudyConfig, tasks: Sequence[StudyTask]) -> dict:
         row.update({n: getattr(gains, n) for n in config.gain_columns})
         row["seed"] = task.seed
         try:
-            drawn = _plant_parameters(model, compiled, task.mismatch, task.seed)
+            drawn = _plant_parameters(model, compiled, task.mismatch, task.seed,
+                                      options.get("draw"))
             row.update(drawn)
             with np.errstate(all="ignore"):
                 exp = tracking_experiment(spec, config.trajectory, task.controller,
@@ -258,7 +260,8 @@ def run_chunk(config: StudyConfig, tasks: Sequence[StudyTask]) -> dict:
         out.append((task.index, row))
         seconds.append(time.perf_counter() - start)
         cpu.append(time.process_time() - start_cpu)
-    return {"rows": out, "seconds": seconds, "cpu": cpu, "plant": inertial_parameters(model),
+    return {"rows": out, "seconds": seconds, "cpu": cpu,
+            "plant": plant,
             "backend": compiled.backend, "host": socket.gethostname(), "pid": os.getpid()}
 
 

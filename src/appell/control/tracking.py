@@ -31,11 +31,12 @@ class Experiment:
     notes: tuple[str, ...]
 
 
-def plant_with_mismatch(model, compiled, mismatch: float, seed: int):
+def plant_with_mismatch(model, compiled, mismatch: float, seed: int, draw=None):
     """(plant CompiledModel, {name: value} of the drawn parameters); the plant's normal
-    loads follow its drawn masses."""
-    from ..simulate import draw_parameters, inertial_parameters
-    names = inertial_parameters(model)
+    loads follow its drawn masses.  ``draw``: the names to draw (default the inertial
+    parameters, :func:`appell.simulate.inertial_parameters`)."""
+    from ..simulate import chosen_parameters, draw_parameters
+    names = chosen_parameters(model, draw)
     row = draw_parameters(compiled, names, mismatch, 1, seed, model=model)[0]
     drawn = {n: float(row[compiled.parameter_names.index(n)]) for n in names}
     loads = {s.normal_load.name: float(row[compiled.parameter_names.index(s.normal_load.name)])
@@ -48,7 +49,7 @@ def tracking_experiment(robot, trajectory, controller: str, *, mismatch: float =
                         gains: Gains | None = None, sensing: Sensing | None = None,
                         start_offset=DEFAULT_OFFSET, transient: float = 5.0,
                         check_slip: bool = True, compiled=None, reference=None,
-                        model=None, path_options=None) -> Experiment:
+                        model=None, path_options=None, draw=None) -> Experiment:
     """Build everything from names and run it (see the module docstring)."""
     from .. import derive
     from ..numeric import compile_model
@@ -62,7 +63,7 @@ def tracking_experiment(robot, trajectory, controller: str, *, mismatch: float =
     if reference is None:
         path = _path(trajectory, path_options or {})
         reference = feasible_reference(compiled, path, limits, period=period, duration=duration)
-    plant, drawn = plant_with_mismatch(model, compiled, mismatch, seed) if mismatch else \
+    plant, drawn = plant_with_mismatch(model, compiled, mismatch, seed, draw) if mismatch else \
         (compiled, {})
     ctrl = make_controller(controller, compiled, model, gains)
     result = run_closed_loop(plant, ctrl, reference, torque_limit=limits.get("max_wheel_torque"),
@@ -110,8 +111,8 @@ def summary(exp: Experiment) -> str:
              f"{exp.reference.period * 1e3:g} ms"]
     lines += [f"  {n}" for n in exp.notes]
     if exp.plant_parameters:
-        lines.append("  plant: " + ", ".join(f"{k} = {v:.4g}" for k, v in
-                                             exp.plant_parameters.items()))
+        lines.append(f"  plant: drawn within +-{m['mismatch']:g}: " + ", ".join(
+            f"{k} = {v:.4g}" for k, v in exp.plant_parameters.items()))
     lines.append(f"  position error after {m['transient_s']:g} s: RMS "
                  f"{_num(m['rms_position_error_m'], 1e3)} mm, max "
                  f"{_num(m['max_position_error_m'], 1e3)} mm; heading RMS "

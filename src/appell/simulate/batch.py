@@ -118,12 +118,52 @@ def _bar(total: int, show: bool):
                 leave=False, disable=not show)
 
 
+def kinematic_parameters(model) -> set:
+    """The symbols of the robot's geometry: in the constraints (J, D), the contact points
+    and directions, the supports and the hitches (wheel radii, track, castor offsets)."""
+    system, symbols = model.system, set(model.J.free_symbols) | set(model.D.free_symbols)
+    for c in system.contacts:
+        symbols |= c.point.free_symbols.union(*(d.free_symbols for d in c.directions))
+    for s in (*system.supports, *system.hitches):
+        symbols |= s.point.free_symbols
+    return symbols
+
+
 def inertial_parameters(model) -> tuple[str, ...]:
-    """Names of the parameters the bodies' masses and inertias are made of (m1, Iz3, ...)."""
+    """Names of the inertial parameters: the bodies' masses, inertias and centre-of-mass
+    offsets (m1, Iz3, l2, h3, ...), without any that is also kinematic
+    (:func:`kinematic_parameters`: a wheel radius in ``mw*r**2/2`` stays) and without
+    those at 0 (a factor does not move them).  What ``--vary`` and ``--mismatch`` draw."""
+    from ..symbolic.kinematics import position
     symbols = set()
     for body in model.system.bodies:
         symbols |= sp.sympify(body.mass, strict=True).free_symbols | body.inertia.free_symbols
-    return tuple(p.name for p in model.parameters.values() if p.symbol in symbols)
+        symbols |= position(body.chain).free_symbols
+    symbols -= kinematic_parameters(model)
+    loads = {s.normal_load for s in model.system.supports}
+    return tuple(p.name for p in model.parameters.values() if p.symbol in symbols
+                 and p.symbol not in loads and p.value != 0)
+
+
+def chosen_parameters(model, text, option: str = "--draw") -> tuple[str, ...]:
+    """The parameters a draw perturbs: ``text`` (names, comma-separated as ``--draw``
+    gives them, or a sequence of names) or, for None, the inertial ones.  A normal load cannot be chosen (it
+    follows the draw through the statics), nor a name the model does not have."""
+    if text is None:
+        return inertial_parameters(model)
+    items = text.split(",") if isinstance(text, str) else text
+    names = tuple(dict.fromkeys(n.strip() for n in items if n.strip()))
+    loads = {s.normal_load.name for s in model.system.supports}
+    unknown = [n for n in names if n not in model.parameters]
+    if unknown or not names:
+        raise AppellError(f"{option}: {', '.join(n[:40] for n in unknown) or '(none)'} is not a "
+                          f"parameter of {model.name} (its parameters: "
+                          f"{', '.join(n for n in model.parameters if n not in loads)})")
+    fixed = [n for n in names if n in loads]
+    if fixed:
+        raise AppellError(f"{option}: {', '.join(fixed)} is a normal load, which follows the "
+                          "drawn parameters through the statics")
+    return names
 
 
 #: Rounds of redrawing the rows whose bodies came out unphysical, before giving up.

@@ -68,6 +68,35 @@ def independent_rows(J: sp.Matrix, system: MechanicalSystem, sample=None) -> lis
     return chosen
 
 
+def valid_independent(system: MechanicalSystem, samples, rank: int) -> list[str]:
+    """A choice of independent speeds that fits the constraints (sampled J's of ``rank``):
+    the pose coordinates first, then the others in order, each taken while the speeds
+    not taken can still follow from those taken (their columns keep the rank of J)."""
+    coords, n = system.coords, len(system.coords)
+    order = [coords.index(p) for p in system.pose if p in coords.names]
+    order += [k for k in range(n) if k not in order]
+    chosen: list[int] = []
+    for k in order:
+        if len(chosen) == n - rank:
+            break
+        rest = [j for j in range(n) if j not in chosen and j != k]
+        if all(np.linalg.matrix_rank(A[:, rest], tol=1e-9) == rank for A in samples):
+            chosen.append(k)
+    return [coords.names[k] for k in sorted(chosen)]
+
+
+def _suggestion(system: MechanicalSystem, samples, rank: int) -> str:
+    """The advice the wrong number of independent speeds gets: which to choose, and why."""
+    choice = valid_independent(system, samples, rank) if samples else []
+    if len(choice) != len(system.coords) - rank:
+        return ""
+    text = ", ".join(f'"{c}"' for c in choice)
+    swedish = " (a base on Swedish wheels has fewer degrees of freedom than driven wheels, " \
+        "so the default, one speed per driven wheel's angle, does not fit; its pose's " \
+        "speeds do)" if any(len(c.directions) == 1 for c in system.contacts) else ""
+    return f"; set robot.independent_speeds = [{text}] in the robot file{swedish}"
+
+
 def speed_transform(J: sp.Matrix, system: MechanicalSystem) -> sp.Matrix:
     """D(q) with q-dot = D q-dot_M and J D = 0 (eqs. 7, 13), written out in full.
 
@@ -95,7 +124,8 @@ def structured_speed_transform(J: sp.Matrix, system: MechanicalSystem,
         raise ModelError(
             f"{system.name}: the constraints leave {n - rank} degree(s) of freedom "
             f"(rank J = {rank} of {n} coordinates) but {len(ind)} independent speed(s) "
-            f"were chosen: {', '.join(system.independent)}")
+            f"were chosen: {', '.join(system.independent)}"
+            + _suggestion(system, samples, rank))
     D = sp.zeros(n, len(ind))
     if dep:
         rows = independent_rows(J, system, samples[0])
