@@ -211,10 +211,12 @@ def test_the_suggested_speeds_fit_a_differential_drive_too(tmp_path):
     from test_cli import appell as run
     base = (files("appell.robots") / "data" / "amigobot.toml").read_text()
     path = tmp_path / "robot.toml"
-    path.write_text(base.replace("[robot]\n", '[robot]\nindependent_speeds = ["alpha1"]\n', 1))
+    default = 'independent_speeds = ["alpha1", "alpha2"]'
+    assert default in base
+    path.write_text(base.replace(default, 'independent_speeds = ["alpha1"]', 1))
     result = run("derive", str(path), cwd=tmp_path)
     assert result.returncode == 2 and "Swedish" not in result.stderr
     chosen = re.search(r"independent_speeds = (\[[^]]*\])", result.stderr).group(1)
     assert chosen == '["x_A", "beta"]'
-    path.write_text(base.replace("[robot]\n", f"[robot]\nindependent_speeds = {chosen}\n", 1))
+    path.write_text(base.replace(default, f"independent_speeds = {chosen}", 1))
     assert run("derive", str(path), cwd=tmp_path).returncode == 0
