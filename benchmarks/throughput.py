@@ -435,7 +435,7 @@ def section_drift(cm, P, mj_dt, duration, out):
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="small sizes, about a minute")
+    ap.add_argument("--quick", action="store_true", help="small sizes, about 30 s")
     ap.add_argument("--robots", type=int, default=1000)
     ap.add_argument("--steps", type=int, default=1000, help="appell and floor steps per robot")
     ap.add_argument("--mj-steps", type=int, default=500, help="MuJoCo steps per robot")
