@@ -152,3 +152,28 @@ def test_every_file_a_command_reads_is_shipped_or_written_before(document):
                 assert name not in written, \
                     f"{document}: {name} is written by {written[name]!r} and by {line!r}"
                 written[name] = line
+
+
+def test_the_emulators_coroutines_are_documented_as_awaited():
+    """Emulator.start() and stop() are coroutines: api.md says to await them."""
+    import inspect
+
+    from appell.emulator.server import Emulator
+    api = (ROOT / "docs" / "api.md").read_text(encoding="utf-8")
+    coroutines = [n for n, f in vars(Emulator).items()
+                  if not n.startswith("_") and inspect.iscoroutinefunction(f)]
+    assert {"start", "stop"} <= set(coroutines)
+    for name in ("start", "stop"):
+        assert re.search(rf"await\s+emulator\.{name}\(", api), f"api.md: await {name}()"
+
+
+def test_the_robot_file_reference_says_what_the_emulator_drives(derived):
+    """The emulator drives holonomic bases too: the reference does not say otherwise."""
+    import appell
+    from appell.emulator.drive import drive_of
+    from appell.numeric import compile_model
+    text = (ROOT / "docs" / "robot-file.md").read_text(encoding="utf-8")
+    spec = appell.load_robot("mecanum4")
+    assert drive_of(spec, compile_model(derived("mecanum4"))).holonomic
+    assert "differential drives only" not in re.sub(r"\s+", " ", text)
+    assert "holonomic base" in text and "LATVEL" in text
