@@ -392,6 +392,11 @@ def _emulate(args) -> int:
             with Outputs() as outputs:
                 outputs.add_text(targets["aria_params"], parameter_file(
                     emu.world.spec, drive.half_track, drive.holonomic))
+            from .robots.aria import emulator_of
+            subtype = emulator_of(emu.world.spec).subtype
+            print(f"appell emulate: wrote {targets['aria_params']}, ARIA's parameter file for "
+                  f"subtype {subtype}: copy it into ARIA's params directory as "
+                  f"{subtype}.p", flush=True)
         ports = emu.ports
         where = f"{args.host}:{ports[0]}" + (f"-{ports[-1]}" if len(ports) > 1 else "")
         print(f"appell emulate: {emu.world.spec.name} x {len(ports)} listening on {where}",

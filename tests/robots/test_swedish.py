@@ -164,7 +164,7 @@ def test_a_holonomic_path_has_its_own_heading(derived):
     for i in (50, 300, 550):
         np.testing.assert_allclose(c.forward_dynamics(run.q[i], run.u[i], run.tau[i])[1],
                                    run.udot[i], atol=1e-8)
-    with pytest.raises(appell.AppellError, match="rolling constraints forbid it"):
+    with pytest.raises(appell.AppellError, match="needs a holonomic base"):
         inverse_path(compile_model(derived("amigobot")), path, dt=0.01)
 
 

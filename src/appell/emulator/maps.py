@@ -356,7 +356,13 @@ def load_map(path) -> WorldMap:
         from importlib import resources
         return parse_map((resources.files("appell.emulator") / "maps" / f"{path}.map")
                          .read_text(encoding="utf-8"), f"{path}.map")
+    from pathlib import Path
+
     from ..files import bounded_line_blocks
+    if not Path(path).exists():
+        from ..escaping import plain_text
+        raise AppellError(f"--map {plain_text(path[:80])}: no such map file, and not a shipped "
+                          f"map ({', '.join(SHIPPED)})")
     return _read(bounded_line_blocks(path, MAX_MAP_BYTES, "map", MAX_LINE_CHARS), path)
 
 

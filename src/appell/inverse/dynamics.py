@@ -118,6 +118,20 @@ def _torques(compiled, q, u, udot) -> np.ndarray:
     return np.array([compiled.inverse_dynamics(a, b, c) for a, b, c in zip(q, u, udot)])
 
 
+def _check_facing(compiled, path, pose_idx) -> None:
+    """A path with a heading of its own asks the chassis to move in x, y and heading at
+    once: only a holonomic base can (its pose rows of D have rank 3 everywhere)."""
+    from ..paths.planar import Facing
+    if not isinstance(path, Facing):
+        return
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-np.pi, np.pi, compiled.n)
+    if np.linalg.matrix_rank(speed_matrix(compiled, q)[pose_idx], tol=1e-9) < 3:
+        raise AppellError(f"--facing needs a holonomic base (such as mecanum4 or kiwi3, on "
+                          f"Swedish wheels): {compiled.name}'s wheels roll without sliding "
+                          "sideways, so its heading follows the direction it drives in")
+
+
 def _time_grid(duration: float, dt: float) -> np.ndarray:
     if not (duration > 0 and dt > 0):
         raise AppellError(f"duration and dt must be positive, got {duration:g} and {dt:g}")
@@ -142,6 +156,7 @@ def inverse_path(compiled, path, duration: float | None = None, dt: float = 0.01
     (:func:`appell.paths.check_resolution`, unless ``check_sampling`` is False).
     """
     pose_idx, rest_idx = _pose_index(compiled)
+    _check_facing(compiled, path, pose_idx)
     t = _time_grid(path.duration if duration is None else duration, dt)
     flat = flat_outputs(path, t)
     if check_sampling:
