@@ -46,9 +46,7 @@ def plot_motion(motion, forces=None, reference=None, title: str = "", path=None,
     for k, (t0, t1) in enumerate(slid or ()):
         inside = (t >= t0) & (t <= t1)
         a.plot(x[inside], y[inside], color="red", lw=2.5, label="sliding" if k == 0 else None)
-    every = max(1, len(t) // 25)
-    a.quiver(x[::every], y[::every], np.cos(beta[::every]), np.sin(beta[::every]),
-             angles="xy", scale=25, width=0.004, color="C0", alpha=0.6)
+    heading_arrows(a, x, y, beta)
     a.plot(x[:1], y[:1], "o", color="C2", label="start")
     a.set(xlabel="x [m]", ylabel="y [m]", title="path (arrows: heading)", aspect="equal")
     spans = np.array([np.ptp(x), np.ptp(y)])
@@ -58,16 +56,14 @@ def plot_motion(motion, forces=None, reference=None, title: str = "", path=None,
     a.legend(loc="best", fontsize=8)
     a = ax[0, 1]
     linear = {f"{n}_dot" for n in motion.q_names[:2]}      # a holonomic robot's x, y speeds
-    for j, name in enumerate(motion.u_names):
-        unit = " [m/s]" if name in linear else ""
-        a.plot(t, motion.u[:, j], label=labels.get(name, name) + unit)
+    curves(a, t, motion.u, [labels.get(n, n) + (" [m/s]" if n in linear else "")
+                            for n in motion.u_names])
     a.set(xlabel="t [s]", ylabel="[m/s]" if set(motion.u_names) <= linear else
           "[rad/s]" if not linear & set(motion.u_names) else "[rad/s; m/s as marked]",
           title="independent speeds")
     a.legend(fontsize=8)
     a = ax[1, 0]
-    for j, name in enumerate(motion.input_names):
-        a.plot(t, motion.tau[:, j], label=labels.get(name, name))
+    curves(a, t, motion.tau, [labels.get(n, n) for n in motion.input_names])
     a.set(xlabel="t [s]", ylabel="[N m]", title="drive torques")
     a.legend(fontsize=8)
     friction_panel(ax[1, 1], forces, "friction use (slip above 1)" if slid is None else
@@ -79,6 +75,33 @@ def plot_motion(motion, forces=None, reference=None, title: str = "", path=None,
     if path is not None:
         save(fig, path)
     return fig
+
+
+def heading_arrows(a, x, y, beta, count: int = 25) -> None:
+    """About ``count`` arrows along the path, each pointing where the robot faces: black
+    over the path's colour, long enough (4 % of the axes' width) for their heads to show
+    even where they lie along the path (a robot that drives where it faces)."""
+    every = max(1, len(x) // count)
+    a.quiver(x[::every], y[::every], np.cos(beta[::every]), np.sin(beta[::every]),
+             angles="xy", scale_units="width", scale=25, width=0.005, headwidth=4,
+             headlength=5, color="black", alpha=0.75, zorder=3, label="heading")
+
+
+def curves(a, t, columns, labels) -> None:
+    """One line per column; a column equal to an earlier one (a mecanum base's diagonal
+    pair, the two wheels of a straight run) is drawn dashed over it, its legend entry
+    naming the one it equals, so neither hides the other."""
+    columns = np.asarray(columns, dtype=float).reshape(len(t), -1)
+    scale = float(np.nanmax(np.abs(columns), initial=0.0)) or 1.0
+    for j in range(columns.shape[1]):
+        same = next((k for k in range(j) if np.allclose(columns[:, j], columns[:, k],
+                                                        rtol=0, atol=1e-9 * scale,
+                                                        equal_nan=True)), None)
+        if same is None:
+            a.plot(t, columns[:, j], color=f"C{j}", label=labels[j])
+        else:
+            a.plot(t, columns[:, j], color=f"C{j}", ls=(0, (4, 4)), lw=1.8, zorder=2.5,
+                   label=f"{labels[j]} = {labels[same]}")
 
 
 def friction_panel(a, forces, title: str = "friction-cone use", labels=None,
@@ -99,8 +122,7 @@ def friction_panel(a, forces, title: str = "friction-cone use", labels=None,
         return
     labels = labels if labels is not None else wheel_labels(wheels=forces.wheels)
     use = forces.friction_use
-    for j, wheel in enumerate(forces.wheels):
-        a.plot(forces.t, use[:, j], label=labels.get(wheel, wheel))
+    curves(a, forces.t, use, [labels.get(w, w) for w in forces.wheels])
     a.axhline(1.0, color="red", ls="--", lw=1, label="friction limit")
     events = [(e.start, e.end) for e in slip_events(forces)] if slid is None else slid
     for start, end in events:
