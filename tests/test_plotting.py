@@ -44,3 +44,25 @@ def test_equal_curves_are_told_apart(derived):
     solid = [l for l in lines.values() if l.get_linestyle() == "-"]
     assert len(solid) == 2
     assert not np.allclose(solid[0].get_ydata(), solid[1].get_ydata())
+
+
+def test_a_study_group_without_spread_is_a_marked_point_inside_the_axis():
+    """Every adaptive run peaking at the same torque: its box has no width; it is marked
+    and named, away from the axis' edge (it used to be a bare line on the frame)."""
+    from types import SimpleNamespace
+
+    from appell.control.study import plot_study
+    rows = {"computed-torque": [0.036, 0.041, 0.045, 0.0453],
+            "adaptive": [0.0538] * 4}
+    groups = [(c, [{"rms_position_error_m": 1e-4 * (k + 1), "peak_torque_Nm": v}
+                   for k, v in enumerate(vs)]) for c, vs in rows.items()]
+    result = SimpleNamespace(groups=lambda: groups, limits={"max_wheel_torque": 0.3},
+                             robot="amigobot", trajectory="figure8", samples=4,
+                             mismatch=0.3, seed=0)
+    fig = plot_study(result)
+    a = fig.axes[1]
+    marks = [l for l in a.get_lines() if l.get_marker() == "D"]
+    assert len(marks) == 1 and marks[0].get_xdata()[0] == 0.0538
+    assert any(t.get_text() == "all 0.0538 N m" for t in a.texts)
+    lo, hi = a.get_xlim()
+    assert (hi - 0.0538) >= 0.08 * (hi - lo)          # not on the frame

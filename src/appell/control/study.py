@@ -647,8 +647,14 @@ def plot_study(result: StudyResult, path=None, title: str | None = None):
         near = bool(limit) and limit <= hi + 0.5 * max(hi - lo, 0.1 * abs(hi))
         if near:
             hi = max(hi, limit)
-        pad = max(0.06 * (hi - lo), 0.02 * max(abs(hi), 1e-12))
+        pad = max(0.1 * (hi - lo), 0.02 * max(abs(hi), 1e-12))
         a.set_xlim(lo - pad, hi + pad)
+        for j, t in shown:                   # no spread: a box of no width, so say so
+            t = t[np.isfinite(t)]
+            if t.size and np.ptp(t) <= 1e-6 * max(np.abs(t).max(), 1e-12):
+                a.plot([t[0]], [j], "D", color=f"C{j}", ms=8, mec="black", zorder=4)
+                a.annotate(f"all {t[0]:.4g} N m", (t[0], j), xytext=(-8, 10),
+                           textcoords="offset points", ha="right", fontsize=8)
         if limit:
             a.axvline(limit, color="red", ls="--", lw=1, label=f"motor limit {limit:g} N m"
                       + ("" if near else " (off the axis, right)"))
