@@ -84,7 +84,9 @@ def _parser() -> argparse.ArgumentParser:
     _robot(v)
     _slope(v)
     v.add_argument("--numeric", action="store_true",
-                   help="compare at 20 random points with 50 digits instead of simplifying")
+                   help="compare at 20 random points with 50 digits instead of simplifying "
+                   "(for a model whose simplification is slow; the built-ins take about as "
+                   "long either way, BENCHMARKS.md)")
     _motion_parsers(sub)
     _control_parsers(sub)
     e = sub.add_parser("emulate", help="serve the robot's own protocol (ARIA clients) with "

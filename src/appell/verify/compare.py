@@ -6,6 +6,7 @@ evaluated with many digits (for results whose simplification is too slow).
 from __future__ import annotations
 
 import random
+from fractions import Fraction
 
 import mpmath
 import sympy as sp
@@ -26,7 +27,9 @@ def random_point(symbols, values=None, seed=0) -> dict:
     point = {}
     for s in sorted(symbols, key=str):
         if s in values and values[s] != 0:
-            scale = sp.nsimplify(values[s], rational=True)
+            # a small rational near the value (nsimplify's PSLQ took 8 of verify
+            # --numeric's 11 s on AmigoBot; any rational scale serves the test)
+            scale = sp.Rational(Fraction(float(values[s])).limit_denominator(10**9))
             point[s] = scale * sp.Rational(rng.randint(500, 1500), 1000)
         else:
             v = sp.Rational(rng.randint(-2000, 2000), 1000)
@@ -56,14 +59,27 @@ def max_difference(a, b, *, values=None, points=20, digits=50, seed=0,
     named = intermediates.symbols
     symbols = diff.free_symbols.union(*(e.free_symbols for _, e in intermediates.definitions))
     symbols -= named
+    # one mpmath function of every symbol, evaluated with guard digits at each point:
+    # substituting rationals into the expressions and evaluating them with sp.N did the
+    # same sums exactly, term by term, several times slower than simplifying them
+    args = sorted(symbols | set(named), key=str)
+    f = sp.lambdify(args, list(diff), "mpmath", cse=True)
     worst = mpmath.mpf(0)
-    for k in range(points):
-        subs = random_point(symbols, values, seed + k)
-        subs.update(intermediate_values(intermediates, subs, digits + 10))
-        for e in diff:
-            v = sp.N(e.xreplace(subs), digits)
-            worst = max(worst, abs(mpmath.mpmathify(complex(v))) if v.is_number else mpmath.inf)
+    with mpmath.workdps(digits + 10):
+        for k in range(points):
+            subs = random_point(symbols, values, seed + k)
+            subs.update(intermediate_values(intermediates, subs, digits + 10))
+            for v in f(*(_mp(subs[a]) for a in args)):
+                v = mpmath.mpmathify(v)
+                worst = max(worst, abs(v) if mpmath.isfinite(v) else mpmath.inf)
     return float(worst)
+
+
+def _mp(value):
+    """A SymPy number as an mpmath one at the working precision (a rational exactly)."""
+    if value.is_Rational:
+        return mpmath.mpf(int(value.p)) / int(value.q)
+    return mpmath.mpmathify(str(sp.N(value, mpmath.mp.dps)))
 
 
 def numerically_equal(a, b, *, values=None, points=20, digits=50, tol=1e-30, seed=0,

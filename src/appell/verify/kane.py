@@ -327,14 +327,18 @@ def kane_numeric_difference(model, spec: RobotSpec, *, stacked: _Stacked | None 
     """Largest difference of M and Q - C u - F from Kane's at random states, Kane's
     elimination of the dependent speeds and accelerations done numerically (for robots
     whose KanesMethod output is too large to simplify)."""
+    from .compare import _mp
     k = stacked or _kane_stacked(spec)
     forcing = model.Q - model.C * sp.Matrix(model.u) - model.F
-    worst = 0.0
+    worst, functions = 0.0, None
     for point in model_points(model, points, digits, seed):
         M_k, f_k = _reduced_at(k, point, digits)
+        if functions is None:          # appell's side as mpmath functions, made once
+            args = sorted(point, key=str)
+            functions = [sp.lambdify(args, A, "mpmath", cse=True) for A in (model.M, forcing)]
         with mpmath.workdps(digits):
-            M_a = mpmath.matrix(sp.N(model.M.xreplace(point), digits).tolist())
-            f_a = mpmath.matrix(sp.N(forcing.xreplace(point), digits).tolist())
+            at = [_mp(point[a]) for a in args]
+            M_a, f_a = (mpmath.matrix(fn(*at)) for fn in functions)
             worst = max(worst, float(mpmath.mnorm(M_a - M_k, 1)),
                         float(mpmath.mnorm(f_a - f_k, 1)))
     return worst
