@@ -125,6 +125,7 @@ def test_single_rows(single):
     assert single.timing["experiments"] == 8 and single.timing["workers"] == 1
     text = single.summary()
     assert "computed-torque" in text and "adaptive" in text and "not checked" in text
+    assert f": {', '.join(PLANT)}\n" in text and "drawn within" in text   # what was drawn
 
 
 def test_same_seed_same_rows_other_seed_other_plants(single):

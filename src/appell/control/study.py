@@ -344,6 +344,8 @@ class StudyResult:
             head += (f"; {t['total_s']:.3g} s ({self.scheduler}, {t.get('workers', 1)} "
                      f"worker{'s' * (t.get('workers', 1) != 1)})")
         lines = [head]
+        if self.mismatch and self.plant_columns:
+            lines.append(f"  drawn within +-{self.mismatch:.0%}: {', '.join(self.plant_columns)}")
         width = max([len(lab) for lab, _ in self.groups()] + [10])
         lines.append(f"  {'controller':<{width}}  {'runs':>5} {'failed':>6}  "
                      f"{'RMS position error [mm]: median':>31} {'p90':>8} {'max':>8}  "
