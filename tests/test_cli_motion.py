@@ -140,14 +140,14 @@ def test_simulate_batch_matches_single_runs(tmp_path):
     lines = (tmp_path / "b.csv").read_text().splitlines()
     header = lines[0].split(",")
     assert header[:3] == ["robot", "x_A", "y_A"]
-    assert header[-8:] == ["m1", "m3", "Iz1", "Ix1", "Iz3", "N1", "N2", "N3"]
+    assert header[-10:] == ["l2", "m1", "m3", "Iz1", "Ix1", "Iz3", "h3", "N1", "N2", "N3"]
     row = dict(zip(header, lines[7].split(",")))
     assert row["robot"] == "6" and row["failed"] == "0"
     import appell as api
     from appell.numeric import compile_model
     from appell.simulate import simulate
     cm = compile_model(api.derive("amigobot")).with_parameters(
-        **{n: float(row[n]) for n in header[-8:]})
+        **{n: float(row[n]) for n in header[-10:]})
     one = simulate(cm, np.zeros(5), np.zeros(2), [0.05, 0.04], 1.0, method="rk4", dt=0.001)
     assert float(row["x_A"]) == pytest.approx(one.q[-1, 0], rel=1e-13)
     masses = np.array([float(line.split(",")[header.index("m3")]) for line in lines[1:]])
@@ -162,3 +162,18 @@ def test_inverse_says_when_a_path_is_beyond_the_robots_limits(tmp_path):
     gentle = appell("inverse", "--trajectory", "line", "--speed", "0.3", "--duration", "2",
                     cwd=tmp_path)
     assert gentle.returncode == 0 and "beyond" not in gentle.stdout
+
+
+@pytest.mark.parametrize("robot", ["amigobot", "tricycle"])
+def test_a_built_in_circle_runs_with_the_default_step(tmp_path, robot):
+    """The circle lasts 2 pi r / v = 15.708 s, not a whole number of --dt 0.01 steps:
+    the run ends on the last whole step before the path's end, and says so."""
+    result = appell("inverse", robot, "--trajectory", "circle", "--output", "c.csv",
+                    cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    table = np.loadtxt(tmp_path / "c.csv", delimiter=",", skiprows=1)
+    assert table[-1, 0] == pytest.approx(15.70) and len(table) == 1571
+    assert "the path lasts 15.708 s: sampled to its last whole --dt step" in result.stdout
+    # an explicit --duration must still be a whole number of steps
+    assert_clean_error(appell("inverse", robot, "--trajectory", "circle", "--duration",
+                              "1.005", "--dt", "0.01", cwd=tmp_path), "--duration", "--dt")

@@ -84,7 +84,9 @@ def _parser() -> argparse.ArgumentParser:
     _robot(v)
     _slope(v)
     v.add_argument("--numeric", action="store_true",
-                   help="compare at 20 random points with 50 digits instead of simplifying")
+                   help="compare at 20 random points with 50 digits instead of simplifying "
+                   "(for a model whose simplification is slow; the built-ins take about as "
+                   "long either way, BENCHMARKS.md)")
     _motion_parsers(sub)
     _control_parsers(sub)
     e = sub.add_parser("emulate", help="serve the robot's own protocol (ARIA clients) with "
@@ -197,7 +199,9 @@ def _motion_parsers(sub) -> None:
                    help="simulate N robots at once (RK4 steps of --dt, constant torques); "
                    "--output gets each robot's final state and parameters")
     s.add_argument("--vary", type=fraction, default=0.0, metavar="FRACTION",
-                   help="with --batch: draw each mass and inertia within +-FRACTION")
+                   help="with --batch: draw each inertial parameter (masses, inertias, "
+                   "centre-of-mass offsets that are not kinematic) within +-FRACTION")
+    _draw(s, "--vary")
     _seed(s)
     i = sub.add_parser("inverse", help="inverse dynamics: the torques a prescribed motion needs")
     _motion_options(i, "motion t, q, u and the torques")
@@ -242,14 +246,22 @@ def path_options(args) -> dict[str, float | str]:
     return {k: v for k, v in given.items() if v is not None}
 
 
+def _draw(p, spread: str) -> None:
+    p.add_argument("--draw", metavar="NAMES",
+                   help=f"the parameters {spread} draws, comma-separated (default: the "
+                   "inertial ones; a wheel radius or track changes the kinematics)")
+
+
 def _control_options(p) -> None:
     _robot(p)
     p.add_argument("--trajectory", default="figure8",
                    help="figure8 (default), circle, line, or a CSV of timed waypoints t,x,y")
     _path_options(p, "--path-period")
     p.add_argument("--mismatch", type=fraction, default=0.0, metavar="F",
-                   help="draw each mass and inertia of the simulated plant within +-F "
+                   help="draw each inertial parameter of the simulated plant (masses, "
+                   "inertias, centre-of-mass offsets that are not kinematic) within +-F "
                    "(e.g. 0.2); the controller keeps the nominal model")
+    _draw(p, "--mismatch")
     _seed(p)
     p.add_argument("--period", type=TIME, default=0.01,
                    help="control sample period in s, zero-order hold (default 0.01)")
@@ -388,6 +400,11 @@ def _emulate(args) -> int:
             with Outputs() as outputs:
                 outputs.add_text(targets["aria_params"], parameter_file(
                     emu.world.spec, drive.half_track, drive.holonomic))
+            from .robots.aria import emulator_of
+            subtype = emulator_of(emu.world.spec).subtype
+            print(f"appell emulate: wrote {targets['aria_params']}, ARIA's parameter file for "
+                  f"subtype {subtype}: copy it into ARIA's params directory as "
+                  f"{subtype}.p", flush=True)
         ports = emu.ports
         where = f"{args.host}:{ports[0]}" + (f"-{ports[-1]}" if len(ports) > 1 else "")
         print(f"appell emulate: {emu.world.spec.name} x {len(ports)} listening on {where}",

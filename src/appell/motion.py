@@ -83,17 +83,6 @@ def parse_initial(text: str, compiled) -> tuple[np.ndarray, np.ndarray]:
     return q0, u0
 
 
-def energy_lines(compiled, motion) -> list[str]:
-    """Drive work = kinetic energy change + dissipated energy, from the samples."""
-    kinetic = [0.5 * u @ compiled.mass_matrix(q) @ u for q, u in
-               zip(motion.q[[0, -1]], motion.u[[0, -1]])]
-    power = [compiled.inputs(q, tau) @ u for q, u, tau in zip(motion.q, motion.u, motion.tau)]
-    work = simpson(power, x=motion.t) if len(motion.t) > 2 else 0.0
-    change = kinetic[1] - kinetic[0]
-    return [f"energy: drive work {work:.6g} J = kinetic energy change {change:.6g} J "
-            f"+ dissipated {work - change:.6g} J (rolling resistance)"]
-
-
 def motor_lines(motors, motion) -> list[str]:
     """Currents, voltages and the power balance of a run driven through its motors."""
     lines = []
@@ -138,10 +127,11 @@ def stick_lines(motion) -> list[str]:
 def pose_lines(compiled, motion) -> list[str]:
     names = compiled.pose_names or compiled.coordinate_names[:3]
     idx = [compiled.coordinate_names.index(n) for n in names]
-    final = ", ".join(f"{n} = {motion.q[-1, i]:.6g}" for n, i in zip(names, idx))
+    from .formatting import number
+    final = ", ".join(f"{n} = {number(motion.q[-1, i])}" for n, i in zip(names, idx))
     xy = motion.q[:, idx[:2]]
     length = float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1)))
-    return [f"final pose: {final} (m, rad); path length {length:.4g} m"]
+    return [f"final pose: {final} (m, rad); path length {number(length, 1.0, 4)} m"]
 
 
 def check_finite(motion, what: str) -> None:
@@ -157,16 +147,20 @@ def check_finite(motion, what: str) -> None:
 def _finish(args, targets, model, compiled, motion, head: list[str], reference=None,
             motors=()) -> str:
     from .contact import contact_forces, slip_report
+    from .energy import energy_lines
+    from .formatting import number, scale_of
     from .plotting import plot_motion
     check_finite(motion, head[0].split(":")[0])
     lines = list(head)
     lines += pose_lines(compiled, motion)
+    largest = scale_of(motion.tau)
     for j, name in enumerate(motion.input_names):
         tau = motion.tau[:, j]
-        lines.append(f"torque {name}: {tau.min():.4g} to {tau.max():.4g} N m, "
-                     f"RMS {np.sqrt(np.mean(tau ** 2)):.4g} N m")
+        n = lambda x: number(x, largest, 4)
+        lines.append(f"torque {name}: {n(tau.min())} to {n(tau.max())} N m, "
+                     f"RMS {n(np.sqrt(np.mean(tau ** 2)))} N m")
     lines += motor_lines(motors, motion) if motion.current is not None else \
-        energy_lines(compiled, motion)
+        energy_lines(model, compiled, motion)
     lines += stick_lines(motion)
     forces = contact_forces(model, compiled, motion, load_transfer=not args.no_load_transfer)
     lines.append(slip_report(forces).rstrip())
@@ -338,8 +332,10 @@ def _simulate_batch(args, targets, model, compiled, torques, q0, u0, steps: int)
     import time
 
     from .files import Outputs, csv_text
-    from .simulate import draw_parameters, inertial_parameters, simulate_batch
-    varied = inertial_parameters(model) if args.vary else ()
+    from .simulate import chosen_parameters, draw_parameters, simulate_batch
+    if args.draw is not None and not args.vary:
+        raise AppellError("--draw names what --vary draws: give --vary too")
+    varied = chosen_parameters(model, args.draw) if args.vary else ()
     P = draw_parameters(compiled, varied, args.vary, args.batch, args.seed, model=model)
     clock = time.perf_counter()
     runs = simulate_batch(compiled, q0, u0, torques, args.duration, args.dt, parameters=P,
@@ -432,14 +428,19 @@ def _planar_or_wheels(name, options, ends, spec):
 def run_inverse(args) -> str:
     from .cli import robot_spec
     from .inverse import inverse_path, inverse_wheels
-    from .options import whole_steps
+    from .options import steps_within, whole_steps
     targets = _targets(args)
     spec = robot_spec(args)
     kind, traj, words = _trajectory(args, spec)
     if kind == "path":
-        duration = args.duration if args.duration is not None else traj.duration
-        steps = whole_steps(duration, args.dt, "--duration" if args.duration else
-                            "the path's duration", "--dt")
+        if args.duration is not None:      # asked for: exactly that long
+            steps = whole_steps(args.duration, args.dt, "--duration", "--dt")
+        else:                              # the path's own: up to its last whole step
+            if args.dt > traj.duration:
+                raise AppellError(f"--dt {args.dt:g} is longer than the path's duration "
+                                  f"{traj.duration:g} s")
+            steps = steps_within(traj.duration, args.dt)
+        duration = steps * args.dt
         samples = steps + 1
     else:
         samples = len(traj[0])
@@ -455,6 +456,9 @@ def run_inverse(args) -> str:
         motion = inverse_wheels(compiled, t, angles)
     head = [f"appell inverse {compiled.name}: {words}, {motion.t[-1]:g} s sampled every "
             f"{args.dt:g} s ({compiled.backend} backend)"]
+    if kind == "path" and args.duration is None and duration < traj.duration - 1e-9:
+        head.append(f"  the path lasts {traj.duration:.6g} s: sampled to its last whole "
+                    f"--dt step ({duration:g} s; --duration sets another)")
     if kind == "path":
         head += limit_lines(spec, traj, motion)
     from .robots.spec import jackknife_notes
