@@ -56,9 +56,12 @@ def launch():
 def test_on_ice_the_wheels_spin_and_the_odometry_runs_ahead(launch):
     world, s = launch
     t, x, odometry, sliding, dry, x1, odometry1 = s.T
-    assert [iv[:1] for iv in world.slip_intervals] == [[0]]
+    # robot 0 alone slides, from the start; while its slip is still small it may grip
+    # again for a few ms (stick-slip), and from 0.2 s on it slides without a break
+    assert {iv[0] for iv in world.slip_intervals} == {0}
     assert world.slip_intervals[0][1] < 0.05
-    assert np.all(sliding[t > 0.05] == 1) and not dry.any()
+    assert all(iv[1] < 0.2 for iv in world.slip_intervals)
+    assert np.all(sliding[t > 0.2] == 1) and not dry.any()
     assert odometry[-1] > x[-1] + 0.1                     # wheels turned, the robot lagged
     assert x[-1] < x1[-1] - 0.1                           # behind the robot on the dry floor
     np.testing.assert_allclose(odometry1, x1, atol=1e-9)  # which rolls, encoders exact
@@ -79,4 +82,28 @@ def test_a_sliding_robot_put_elsewhere_rolls_again(launch):
     world, _ = launch
     assert world.sliding[0]
     world.set_pose(0, 1.0, 2.0, 0.5)
-    assert not world.sliding[0] and world.slip_intervals[0][2] == pytest.approx(world.time)
+    assert not world.sliding[0] and world.slip_intervals[-1][2] == pytest.approx(world.time)
+
+
+def test_on_ice_a_move_ends_at_rest_without_the_motors_pinned():
+    """MOVE 1 m on mu = 0.05 with a 1 m/s^2 profile: the wheels slide; with the rolling
+    loops' gains on a free wheel the 1 ms loop banged its torque from limit to limit and
+    the robot never came to rest.  Tuned for the free wheels while it slides, it stops."""
+    world = World("amigobot", 1, wheel_slip=True)
+    _ice(world, mu=0.05)
+    fw = world.robots[0].firmware
+    fw.set_limits(accel=1.0, decel=1.0)
+    fw.move(1.0)
+    xs = []
+    for k in range(8000):
+        fw.touch(world.time)
+        world.step()
+        if k in (5999, 7999):
+            xs.append(world.true_pose(0)[0])
+    assert world.slip_intervals and world.slip_intervals[0][2] is not None   # slid, rolled
+    assert not world.sliding[0] and not fw.moving
+    assert np.all(np.abs(world.tau[0]) < 0.2 * fw.torque_limit)
+    assert abs(xs[1] - xs[0]) < 1e-4                      # at rest
+    # it slid: the encoders went the metre, the ground less
+    assert world.robots[0].odometry.x == pytest.approx(1.0, abs=2e-3)
+    assert xs[1] < 0.99

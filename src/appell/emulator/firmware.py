@@ -366,10 +366,12 @@ class Firmware:
         return torques
 
     def tune(self, gains: Gains) -> None:
-        """New gains for every wheel loop (a payload changed the robot's inertia)."""
-        self.gains = gains
+        """New gains for every wheel loop (a payload changed the robot's inertia, or its
+        wheels slide): the effort each loop stores, ki x integral, is kept."""
         for p in self.pids:
+            p.integral *= p.gains.ki / gains.ki
             p.gains = gains
+        self.gains = gains
 
     def release(self) -> None:
         """The motors let go: every wheel loop's stored effort is emptied."""

@@ -26,6 +26,17 @@ its step response is monotonic too.  Its fast pole, near -2 rho wn, is the one t
 firmware's 1 ms steps must resolve, which bounds wn for a robot whose modes' inertias
 differ widely.  A heavier payload than the one tuned for makes the loop underdamped;
 :meth:`appell.emulator.world.World.set_payload` tunes again.
+
+A sliding wheel (``--wheel-slip``) is another plant: the ground no longer ties it to the
+chassis, and its torque turns the wheel alone, whose inertia (AmigoBot's: 1.25e-4 kg m^2)
+is a small part of the rolling modes'.  The rolling gains on it would make the 1 ms loop
+unstable (k_p dt / J = 5: torques banging from limit to limit, tick to tick).  While a
+robot slides its loops keep k_i, which holds the effort against the ground's kinetic
+friction, and take k_p <= STEP_RESOLUTION J_free / dt for its lightest free wheel
+(:func:`free_wheel_inertias`, :func:`sliding_gains`); when it rolls again, the rolling
+gains return.  (Retuning the whole loop for the free wheel, k_i included, leaves it too
+weak to hold the friction torque: the wheel re-sticks, the rolling gains slide it again,
+and the robot chatters between the two.)
 """
 from __future__ import annotations
 
@@ -79,9 +90,30 @@ def mode_inertias(compiled, wheel_coordinates, seed: int = 0) -> tuple[float, fl
     return heaviest, lightest
 
 
+def free_wheel_inertias(full_model, wheel_coordinates, inputs: int) -> tuple[float, float]:
+    """(heaviest, lightest) inertia (kg m^2) of the driven wheels' modes with no contact
+    holding them (the model in all coordinates, ``inputs`` motor torques): G = W M^-1 B
+    of the equations in all coordinates, at rest in the reference configuration."""
+    n = full_model.n
+    q = np.zeros(n)
+    M, rhs0, *_ = full_model.parts(q, q, np.zeros(inputs))
+    B = np.column_stack([full_model.parts(q, q, e)[1] - rhs0 for e in np.eye(inputs)])
+    G = np.linalg.solve(np.array(M), B)[list(wheel_coordinates)]
+    eigen = np.linalg.eigvalsh((G + G.T) / 2)
+    eigen = eigen[eigen > 1e-9 * eigen.max()]
+    return 1.0 / float(eigen.min()), 1.0 / float(eigen.max())
+
+
 def wheel_gains(heaviest: float, lightest: float, dt: float,
                 bandwidth: float = BANDWIDTH) -> Gains:
     """The PI gains for modes of these inertias, stepped every dt seconds."""
     ratio = heaviest / lightest
     wn = min(bandwidth, STEP_RESOLUTION / (2 * ratio * dt))
     return Gains(kp=2 * heaviest * wn, ki=heaviest * wn ** 2)
+
+
+def sliding_gains(rolling: Gains, free_lightest: float, dt: float) -> Gains:
+    """The loops' gains while the wheels slide: ``rolling``'s k_i, and k_p within what a
+    free wheel of inertia ``free_lightest`` (kg m^2) resolves at steps of dt."""
+    return Gains(kp=min(rolling.kp, STEP_RESOLUTION * free_lightest / dt), ki=rolling.ki,
+                 weight=rolling.weight)

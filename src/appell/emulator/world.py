@@ -39,7 +39,8 @@ from .laser import Laser
 from .maps import empty_map
 from .placement import start_poses
 from .sonar import SonarRing
-from .tuning import Gains, mode_inertias, wheel_gains
+from .tuning import (Gains, free_wheel_inertias, mode_inertias, sliding_gains,
+                     wheel_gains)
 
 PHYSICS_DT = 1e-3        # s: the model is integrated at 1 kHz
 NEAR_FOR = 0.1           # s for which the walls near a robot and the close pairs are cached
@@ -59,6 +60,7 @@ class RobotState:
     laser: Laser | None = None
     collisions: int = 0                   # physics steps undone against an obstacle
     contacts: int = 0                     # times it came up against one (runs of those)
+    rolling_gains: Gains | None = None    # while it slides: its wheel loops' rolling gains
 
 
 class World:
@@ -144,6 +146,7 @@ class World:
                                   for p in self._full_model.parameter_names]
             self._u_index = [self.model.system.coords.qd.index(u) for u in self.model.u]
             self._full_rows: dict = {}
+            self._free_wheel = free_wheel_inertias(self._full_model, self.wheels, cm.k)[1]
         self._impulses: dict = {}                     # each sliding robot's last impulses
         self._starts = start_poses(self.map, self.grid, self.outline, count)
         self.overlapping = np.zeros(count, dtype=bool)   # placed overlapping something
@@ -208,7 +211,12 @@ class World:
         names = self.compiled.parameter_names
         for name, value in values.items():
             self.params[i, names.index(name)] = value
-        self.robots[i].firmware.tune(self._gains(self.plant(i)))   # a heavier robot
+        robot = self.robots[i]
+        gains = self._gains(self.plant(i))                         # a heavier robot
+        if robot.rolling_gains is not None:                        # sliding now
+            robot.rolling_gains = gains
+        else:
+            robot.firmware.tune(gains)
         return values
 
     def plant(self, i: int):
@@ -331,6 +339,9 @@ class World:
                 self.full[i] = np.concatenate([q0, self.compiled.qdot(q0, u0)])
                 self.full_qdd[i] = state.qdd
                 self.sliding[i] = True
+                fw = self.robots[i].firmware
+                self.robots[i].rolling_gains = fw.gains
+                fw.tune(sliding_gains(fw.gains, self._free_wheel, PHYSICS_DT))
                 self._rolled_for[i] = 0
                 self.slip_intervals.append([i, self.time, None])
                 self._moreau(i, dt)
@@ -353,6 +364,10 @@ class World:
             return
         self.sliding[i] = False
         self._impulses.pop(i, None)
+        robot = self.robots[i]
+        if robot.rolling_gains is not None:
+            robot.firmware.tune(robot.rolling_gains)
+            robot.rolling_gains = None
         self.modes[i] = 2
         self._next_check[i] = 0
         for interval in reversed(self.slip_intervals):
