@@ -1060,6 +1060,8 @@ def test_the_live_view_serves_the_page_the_world_and_the_state():
                     world = await r.json()
                 frames = []
                 async with s.ws_connect(url + "ws") as ws:
+                    hello = json.loads((await ws.receive(timeout=3)).data)
+                    assert set(hello) >= {"trails", "trail_points"}    # then the frames
                     with emu.client(0) as c:
                         c.connect_robot()
                         c.sim_set_pose(2000, 500, 90)

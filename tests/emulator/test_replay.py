@@ -85,13 +85,15 @@ def test_the_view_serves_the_replay(tmp_path):
                 async with s.get(view.url + "world.json") as r:
                     world = await r.json()
                 async with s.ws_connect(view.url + "ws") as ws:
+                    hello = json.loads((await ws.receive(timeout=3)).data)
                     frames = [json.loads((await ws.receive(timeout=3)).data) for _ in range(5)]
         finally:
             await view.stop()
-        return world, frames
+        return world, hello, frames
 
-    world, frames = asyncio.run(look())
+    world, hello, frames = asyncio.run(look())
     assert world["replay"] == "run.csv" and world["robots"] == 1      # its name, not its path
+    assert "trails" in hello and "t" not in hello                     # then the frames
     times = [f["t"] for f in frames]
     assert times == sorted(times) and times[-1] > times[0]
     for f in frames:                      # x = t / 10 in this log, at the row's time

@@ -87,3 +87,121 @@ def test_the_view_draws_the_robot_at_its_true_pose_in_a_real_browser():
         assert not others, others                   # nothing from the internet
     finally:
         emu.stop()
+
+
+def _launch(pw):
+    return pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--no-sandbox"])
+
+
+def _view_url(process) -> str:
+    line = process.lines.get(timeout=10)
+    return re.search(r"(http://127\.0\.0\.1:\d+/)", line).group(1)
+
+
+def _no_overlap(boxes) -> bool:
+    return not any(a["x"] < b["x"] + b["w"] and b["x"] < a["x"] + a["w"] and
+                   a["y"] < b["y"] + b["h"] and b["y"] < a["y"] + a["h"]
+                   for k, a in enumerate(boxes) for b in boxes[k + 1:])
+
+
+def test_every_load_of_a_two_robot_view_goes_live_draws_both_and_their_trails():
+    """Four loads of the two-Pioneer office view: each leaves "connecting…", draws both
+    robots where they are and the odometric twin on them (odometry composed with where
+    it was reset), and a later load gets the trail the robot left before it opened."""
+    emu = A.EmulatorProcess(robot="pioneer3dx", robots=2,
+                            extra=["--map", "office", "--view", "--view-port", "0"])
+    try:
+        url = _view_url(emu)
+        with emu.client(0) as client, playwright.sync_playwright() as pw:
+            client.connect_robot()                    # a new session: odometry (0, 0, 0)
+            browser = _launch(pw)
+            for load in range(4):
+                page = browser.new_page(viewport={"width": 1000, "height": 700})
+                errors = []
+                page.on("pageerror", lambda e: errors.append(str(e)))
+                page.goto(url)
+                page.wait_for_function("""() => {
+                    const v = window.appellView, s = document.getElementById('status');
+                    return v && v.frames > 2 && v.state.robots.length === 2
+                        && s.textContent === 'live'; }""", timeout=30000)
+                page.wait_for_timeout(300)
+                state = page.evaluate("window.appellView.state")
+                for r in state["robots"]:
+                    assert _robot_painted(page, *r["pose"]), (load, r["pose"])
+                    twin = page.evaluate("(i) => window.appellView.odometricPose(i)",
+                                         state["robots"].index(r))
+                    # perfect odometry (no slip, nothing in the way): the twin on the robot
+                    assert math.dist(twin[:2], r["pose"][:2]) < 0.01, (load, twin, r)
+                start = state["robots"][0]["pose"]
+                # robot 0's odometry began at the session's start, at office's RobotHome
+                assert math.dist(state["robots"][0]["odometry_origin"][:2], (0, 0.25)) < 0.01
+                assert page.evaluate("window.appellView.errors") == [] and not errors
+                if load == 1:                          # drive robot 0 before the next loads
+                    client.enable()
+                    client.vel(300)
+                    page.wait_for_function(
+                        f"window.appellView.state.robots[0].pose[0] > {start[0] + 0.4}",
+                        timeout=30000)
+                    client.vel(0)
+                if load >= 2:                          # the trail from before it opened
+                    hello = page.evaluate("window.appellView.hello")
+                    xs = [p[0] for p in hello["trails"][0] if p]
+                    assert xs and max(xs) - min(xs) > 0.3, hello["trails"][0]
+                    assert len(hello["trails"]) == 2
+                page.close()
+            browser.close()
+    finally:
+        emu.stop()
+
+
+def test_a_replay_says_so_with_its_time_a_scale_bar_and_labels_apart(tmp_path):
+    """`appell replay` in the page: the status names the log (its name only) and its
+    time; a scale bar of a round length; crowded map labels laid out without overlap."""
+    from test_replay import HEADER, _row
+    log = tmp_path / "run.csv"
+    log.write_text(HEADER + "\n" + "\n".join(_row(k * 0.1, 0, k * 0.01)
+                                             for k in range(300)) + "\n")
+    crowded = tmp_path / "crowded.map"
+    crowded.write_text("2D-Map\nMinPos: -1000 -1000\nMaxPos: 5000 3000\nNumPoints: 0\n"
+                       "LineMinPos: -1000 -1000\nLineMaxPos: 5000 3000\nNumLines: 1\n"
+                       "Resolution: 20\n" + "".join(
+                           f'Cairn: Goal {1000 + 40 * k} {1000 + 20 * k} 0 "" ICON '
+                           f'"ChargeHome{k}"\n' for k in range(6))
+                       + "LINES\n-1000 -1000 5000 -1000\nDATA\n")
+    import subprocess
+    proc = subprocess.Popen([sys.executable, "-m", "appell.cli", "replay", str(log),
+                             "--map", str(crowded), "--view-port", "0", "--duration", "120"],
+                            stdout=subprocess.PIPE, text=True)
+    import queue
+    import threading
+    lines = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(x) for x in proc.stdout], daemon=True).start()
+
+    class P:
+        pass
+    p = P()
+    p.lines = lines
+    try:
+        url = _view_url(p)
+        with playwright.sync_playwright() as pw:
+            browser = _launch(pw)
+            page = browser.new_page(viewport={"width": 1000, "height": 700})
+            page.goto(url)
+            page.wait_for_function("window.appellView && window.appellView.frames > 2",
+                                   timeout=30000)
+            status = page.inner_text("#status")
+            assert re.fullmatch(r"replay of run\.csv, t = \d+\.\d s", status), status
+            assert str(tmp_path) not in status and "live" not in status
+            assert page.inner_text("h1").startswith("appell replay")
+            bar = page.evaluate("window.appellView.scaleBar")
+            mantissa = bar["metres"] / 10 ** math.floor(math.log10(bar["metres"]) + 1e-9)
+            assert round(mantissa, 6) in (1, 2, 5) and 40 < bar["pixels"] <= 120, bar
+            boxes = page.evaluate("window.appellView.labels")
+            texts = [b["text"] for b in boxes]
+            assert "ChargeHome0" in texts and _no_overlap(boxes), boxes
+            assert len([t for t in texts if t.startswith("ChargeHome")]) + page.evaluate(
+                "window.appellView.labelsLeftOut") == 6
+            browser.close()
+    finally:
+        proc.terminate()
+        proc.wait(20)

@@ -113,7 +113,9 @@ def test_a_websocket_opens_only_from_the_views_own_origin_and_a_few_per_client()
             full = r.status, await r.text()
         async with s.get(view.url + "viewers.json") as r:
             counts = json.loads(await r.read())
+        hello = await sockets[0].receive(timeout=5)         # the trails so far, then
         first = await sockets[0].receive(timeout=5)         # the ones open get frames
+        assert json.loads(hello.data)["trails"] == []
         for ws in sockets:
             await ws.close()
         await asyncio.sleep(0.05)

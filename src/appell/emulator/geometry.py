@@ -6,6 +6,8 @@ are vectorized over rays and obstacles and take no decisions of their own.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -147,3 +149,18 @@ def polygon_touches(polygon, segments, circles=None, radius: float = 0.0) -> boo
         if np.any(distances(circles, edges(polygon)) <= radius):
             return True
     return False
+
+
+def compose(a, b) -> tuple[float, float, float]:
+    """The pose ``b`` (x, y, theta), given in the frame of pose ``a``, in a's parent frame."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2])
+
+
+def frame_origin(pose, reading) -> tuple[float, float, float]:
+    """The frame in which a robot at ``pose`` reads ``reading`` (both x, y, theta): the
+    origin o with compose(o, reading) == pose (where odometry's (0, 0, 0) lies)."""
+    theta = pose[2] - reading[2]
+    c, s = math.cos(theta), math.sin(theta)
+    return (pose[0] - c * reading[0] + s * reading[1],
+            pose[1] - s * reading[0] - c * reading[1], theta)

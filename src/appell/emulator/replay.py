@@ -22,7 +22,10 @@ import numpy as np
 
 from ..contact.report import friction_use
 from ..errors import AppellError
+from ..robots.aria import emulator_of
 from ..tables import MAX_BYTES, MAX_COLUMNS, MAX_LINE, MAX_ROWS, NUMBER
+from . import geometry as G
+from .runlog import ORIGIN
 
 MAX_ROBOTS = 100
 MAX_TIME = 1e9          # s (31 years): a log's times, so that spans and sums stay finite
@@ -47,9 +50,12 @@ class ReplaySource:
         sonar = sorted((h for h in header if h.startswith("sonar_") and h.endswith("_m")
                         and h[6:-2].isdigit()), key=lambda h: int(h[6:-2]))
         self.wheels, self.torques, self.sonar = wheels, torques, sonar
+        # where the odometry's (0, 0, 0) lay: logged since the view draws it; a log
+        # without it is taken to have reset odometry once, before its first row
+        origin = list(ORIGIN) if set(ORIGIN) <= set(header) else []
         columns = ["t", "robot", *POSE, *ODOMETRY, *SPEEDS, *torques,
                    *[f"{k}_{w}_N" for w in wheels for k in ("T", "T0")],
-                   *[f"N_{w}_N" for w in wheels], *sonar]
+                   *[f"N_{w}_N" for w in wheels], *sonar, *origin]
         data = log.read(columns)
         self.file = log.file
         robot = data[:, 1]
@@ -67,6 +73,11 @@ class ReplaySource:
                                   f"{self.count - 1} appear)")
             self.rows.append(data[ends[i]:ends[i + 1]])
         self.columns = {c: k for k, c in enumerate(columns)}
+        self.origins = [rows[:, [self.columns[c] for c in ORIGIN]] if origin else
+                        np.tile(G.frame_origin(rows[0, 2:5], rows[0, 5:8]), (len(rows), 1))
+                        for rows in self.rows]
+        self.sonar_spec = emulator_of(self.spec).sonar
+        self.fired = [_fired(rows[:, [self.columns[c] for c in sonar]]) for rows in self.rows]
         self.t0 = min(r[0, 0] for r in self.rows)
         self.t1 = max(r[-1, 0] for r in self.rows)
         self.mu = self._mu()
@@ -95,12 +106,42 @@ class ReplaySource:
         span = max(self.t1 - self.t0, 1e-9)
         return self.t0 + ((time.monotonic() - self.started) * self.speed) % span
 
+    def _at(self, t: float) -> list[int]:
+        """Each robot's row at log time ``t`` (the last at or before it)."""
+        return [max(0, min(len(rows) - 1, int(np.searchsorted(rows[:, 0], t, "right")) - 1))
+                for rows in self.rows]
+
+    def poses(self) -> list[tuple[float, float]]:
+        """Every robot's position at the time shown now (the trails)."""
+        c = self.columns
+        return [(float(rows[k, c["x_m"]]), float(rows[k, c["y_m"]]))
+                for rows, k in zip(self.rows, self._at(self.time_now()))]
+
+    def _beams(self, i: int, k: int) -> list:
+        """Robot i's sonar echoes at row k, each from the pose of the row where its
+        reading last changed (when the transducer fired), to its reading."""
+        if not self.sonar:
+            return []
+        c, rows, spec = self.columns, self.rows[i], self.sonar_spec
+        out = []
+        for n, name in enumerate(self.sonar):
+            reading = float(rows[k, c[name]])
+            if spec is None or n >= len(spec.units) or not reading < spec.max_range:
+                out.append(None)
+                continue
+            x, y, theta = rows[self.fired[i][k, n], 2:5]
+            ux, uy, heading = spec.units[n]
+            ox, oy, _ = G.compose((x, y, theta), (ux, uy, 0.0))
+            a = theta + heading
+            out.append([round(v, 3) for v in (ox, oy, ox + reading * math.cos(a),
+                                               oy + reading * math.sin(a))])
+        return out
+
     def frame(self, loop=None) -> dict:
         t = self.time_now()
         c = self.columns
         robots = []
-        for rows in self.rows:
-            k = max(0, min(len(rows) - 1, int(np.searchsorted(rows[:, 0], t, "right")) - 1))
+        for i, (rows, k) in enumerate(zip(self.rows, self._at(t))):
             row = rows[k]
             with np.errstate(over="ignore"):         # an overflow is an inf: shown as null
                 use = friction_use(*(np.array([row[c[f"{k}_{w}_N"]] for w in self.wheels])
@@ -108,15 +149,27 @@ class ReplaySource:
             robots.append({
                 "pose": [round(float(row[c[n]]), 4) for n in POSE],
                 "odometry": [round(float(row[c[n]]), 4) for n in ODOMETRY],
+                "odometry_origin": [round(float(v), 4) for v in self.origins[i][k]],
                 "wheel_speeds": [float(row[c["right_m_s"]]), float(row[c["left_m_s"]])],
                 "setpoints": [float(row[c["cmd_right_m_s"]]), float(row[c["cmd_left_m_s"]])],
                 "torques": [float(row[c[n]]) for n in self.torques],
                 "stall": [False, False], "laser": [], "collisions": 0,
                 "sonar": [round(float(row[c[n]]), 3) for n in self.sonar],
+                "sonar_beams": self._beams(i, k),
                 "friction_use": [round(float(u), 3) if math.isfinite(u) else None
                                  for u in use],
             })
         return {"t": round(t, 3), "robots": robots, "replay": True}
+
+
+def _fired(readings: np.ndarray) -> np.ndarray:
+    """(rows, transducers): the row at or before each where the reading last changed
+    (the log repeats a transducer's latest range until it fires again)."""
+    index = np.arange(len(readings))[:, None]
+    changed = np.vstack([np.ones((1, readings.shape[1]), dtype=bool),
+                         readings[1:] != readings[:-1]]) if len(readings) else \
+        np.zeros(readings.shape, dtype=bool)
+    return np.maximum.accumulate(np.where(changed, index, 0), axis=0)
 
 
 #: The characters of a block of plain numeric CSV rows.

@@ -30,6 +30,9 @@ from ..contact.report import _functions
 from ..simulate.run import SimulationResult
 
 EVERY = 10          # physics ticks (ms) between rows, by default
+#: the columns of the world pose where the odometry's (0, 0, 0) lies (it moves when the
+#: odometry is reset: a new session, SETO, SIM_SET_POSE), which a replay composes with it
+ORIGIN = ("odometry_origin_x_m", "odometry_origin_y_m", "odometry_origin_theta_rad")
 BLOCK_TICKS = 1000  # physics ticks (1 s) between writes, at least one row
 TINY = 1e-9         # magnitudes below it are written as 0
 
@@ -64,6 +67,7 @@ class RunLog:
         self.out.writerow(["t", "robot", "cmd_right_m_s", "cmd_left_m_s", "right_m_s",
                            "left_m_s", *cm.input_names, "x_m", "y_m", "beta_rad",
                            "odometry_x_m", "odometry_y_m", "odometry_theta_rad",
+                           *ORIGIN,
                            *[f"{k}_{w}_N" for w in self.wheels for k in ("T", "T0")],
                            *[f"N_{s.name}_N" for s in world.model.system.supports],
                            *[f"sonar_{n}_m" for n in range(self.sonar_units)]])
@@ -85,8 +89,8 @@ class RunLog:
             fw, odo = robot.firmware, robot.odometry
             sonar = tuple(robot.sonar.latest) if robot.sonar is not None else ()
             self.rows[i].append((w.time, tuple(fw.wheel_setpoints), w.side_speeds(i),
-                                 w.x[i].copy(), w.tau[i].copy(), (odo.x, odo.y, odo.theta),
-                                 sonar))
+                                 w.x[i].copy(), w.tau[i].copy(),
+                                 (odo.x, odo.y, odo.theta, *robot.odometry_origin), sonar))
         if len(self.rows[0]) >= self.block:
             self.flush()
 

@@ -321,7 +321,7 @@ class Emulator:
                 return self._ignore(conn, pkt, "bad arguments")
             w.set_pose(i, values[0] / 1000, values[1] / 1000, values[2] * DEG)
         elif cid == C.SETO:
-            w.robots[i].odometry.reset()
+            w.reset_odometry(i)
         elif cid == C.VEL2 and w.drive.holonomic:
             return self._ignore(conn, pkt, "VEL2 drives a differential drive's two wheels")
         elif cid == C.VEL2:
@@ -523,9 +523,15 @@ class Emulator:
                     await asyncio.sleep(0)
         ranges = laser.readings(nearest)
         odo = w.robots[job.robot].odometry
+        echo = ranges < laser.spec.max_range            # where the beam came back
+        hits = job.origin + ranges[echo, None] * job.rays[echo]
         self.latest_scans[job.robot] = {"start": job.settings.start,
                                         "increment": job.settings.increment,
-                                        "ranges": np.round(ranges, 3).tolist()}
+                                        "ranges": np.round(ranges, 3).tolist(),
+                                        # where the scan was cast from, and each echo's
+                                        # point in the world (the view's rays end there)
+                                        "origin": np.round(job.origin, 4).tolist(),
+                                        "hits": np.round(hits, 3).tolist()}
         return P.laser_packets(ranges, job.settings.extended, (odo.x, odo.y, odo.theta))
 
     def _sip_state(self, i: int) -> P.SipState:

@@ -43,6 +43,9 @@ class SonarRing:
         self.next_time = phase
         self.pending: list[tuple[int, float]] = []
         self.latest = [math.nan] * len(spec.units)      # each transducer's last range
+        #: each transducer's last echo as a segment in the world, from where the
+        #: transducer was when it fired to its reading (x0, y0, x1, y1); None: no echo
+        self.beams: list[tuple[float, float, float, float] | None] = [None] * len(spec.units)
         half = spec.beam_width / 2
         self.offsets = np.linspace(-half, half, BEAM_RAYS)
 
@@ -60,8 +63,9 @@ class SonarRing:
             return
         while self.next_time <= now:
             unit = self.next_unit
-            self.latest[unit] = self.reading(unit, pose, walls, points, radius)
-            self.pending.append((unit, self.latest[unit]))
+            self.latest[unit] = reading = self.reading(unit, pose, walls, points, radius)
+            self.beams[unit] = self.beam(unit, pose, reading)
+            self.pending.append((unit, reading))
             self.next_unit = (unit + 1) % len(self.spec.units)
             self.next_time += self.spec.cycle
             if len(self.pending) > 4 * len(self.spec.units):   # nobody reads: keep the last
@@ -77,6 +81,15 @@ class SonarRing:
         ux, uy, heading = self.spec.units[unit]
         c, s = math.cos(theta), math.sin(theta)
         return np.array([x + c * ux - s * uy, y + s * ux + c * uy]), theta + heading
+
+    def beam(self, unit: int, pose, reading: float):
+        """The echo ``reading`` of ``unit`` fired at ``pose`` as a segment in the world
+        (x0, y0, x1, y1), or None for no echo (a reading of max range)."""
+        if not reading < self.spec.max_range:
+            return None
+        (x, y), axis = self.origin(unit, pose)
+        return (float(x), float(y), float(x + reading * math.cos(axis)),
+                float(y + reading * math.sin(axis)))
 
     def reading(self, unit: int, pose, walls, points, radius: float) -> float:
         """One range, m: noise added, clamped to [min_range, max_range]."""

@@ -40,6 +40,9 @@ MAX_VIEWERS = 16             # WebSockets open at once
 VIEWERS_PER_CLIENT = 4       # ... from one address
 MAX_PAYLOAD_BYTES = 1024
 MAX_VIEW_POINTS = 200_000    # map points world.json carries (a big scan map is thinned)
+TRAIL_POINTS = 600           # the recent trail kept per robot, sent to a new viewer
+TRAIL_STEP = 0.02            # m moved before the trail takes a new point (rest: none)
+TRAIL_BREAK = 1.0            # m in one frame period: a jump (SIM_SET_POSE), not a path
 
 
 def description(spec, world_map, robots: int, wheels, sonar: bool = True,
@@ -92,11 +95,17 @@ def frame(emulator, friction_use) -> dict:
         entry = {
             "pose": [_r(x), _r(y), _r(theta)],
             "odometry": [_r(odo.x), _r(odo.y), _r(odo.theta)],
+            # where the odometry's (0, 0, 0) lies in the world: the page draws the
+            # odometric pose composed with it (odometry starts at 0 at the start pose)
+            "odometry_origin": [_r(v) for v in robot.odometry_origin],
             "wheel_speeds": [_r(right), _r(left)],
             "setpoints": [_r(s) for s in fw.wheel_setpoints],
             "torques": [_r(t) for t in w.tau[i]],
             "stall": [bool(s) for s in fw.stall],
             "sonar": ([_r(r, 3) for r in sonar.latest] if sonar is not None else []),
+            # each echo from where its transducer was when it fired to its reading
+            "sonar_beams": ([None if b is None else [_r(v, 3) for v in b]
+                             for b in sonar.beams] if sonar is not None else []),
             "laser": emulator.latest_scans.get(i, []),
             "collisions": robot.collisions,
         }
@@ -143,6 +152,11 @@ class EmulatorSource:
 
     def describe(self) -> dict:
         return {**world_description(self.emulator), "payload_control": True}
+
+    def poses(self) -> list[tuple[float, float]]:
+        """Every robot's position now (the trails)."""
+        w = self.emulator.world
+        return [w.true_pose(i)[:2] for i in range(len(w.robots))]
 
     def clock(self) -> float:
         """The emulator's clock, on which its SIPs fall every 100 ms."""
@@ -218,6 +232,7 @@ class View:
         self.world_body = None
         self.frames = 0
         self.refused = 0                         # requests refused by Host or Origin
+        self.trails: list[Trail] = []            # each robot's recent path
 
     async def start(self) -> None:
         from aiohttp import web
@@ -352,6 +367,12 @@ class View:
                 text=f"at most {VIEWERS_PER_CLIENT} views from one client, {MAX_VIEWERS} in all")
         ws = web.WebSocketResponse(heartbeat=10.0, max_msg_size=4096)
         await ws.prepare(request)
+        # first what the page did not see: each robot's recent trail (the frames follow)
+        try:
+            await ws.send_str(json.dumps(self.hello(), separators=(",", ":"),
+                                         allow_nan=False))
+        except (ConnectionError, RuntimeError):             # it went away already
+            return ws
         self.sockets[ws] = client
         try:
             async for _ in ws:               # the page sends nothing that matters
@@ -359,6 +380,19 @@ class View:
         finally:
             self.sockets.pop(ws, None)
         return ws
+
+    def hello(self) -> dict:
+        """A new viewer's first message: the robots' trails so far (``null`` between
+        two pieces: a jump), and how the page extends them from the frames."""
+        return {"trails": [t.points() for t in self.trails], "trail_points": TRAIL_POINTS,
+                "trail_step": TRAIL_STEP, "trail_break": TRAIL_BREAK}
+
+    def _record(self) -> None:
+        poses = self.source.poses() if hasattr(self.source, "poses") else []
+        while len(self.trails) < len(poses):
+            self.trails.append(Trail())
+        for trail, (x, y) in zip(self.trails, poses):
+            trail.add(x, y)
 
     async def _broadcast(self) -> None:
         loop = asyncio.get_running_loop()
@@ -371,6 +405,7 @@ class View:
                 await asyncio.sleep((math.floor(now / FRAME_PERIOD) + 1.5) * FRAME_PERIOD - now)
             if hasattr(self.source, "watched"):
                 self.source.watched(bool(self.sockets))
+            self._record()                       # watched or not: a new viewer gets it
             if not self.sockets:
                 continue
             # strict JSON: a non-finite number would stop the page's parser
@@ -382,3 +417,32 @@ class View:
                         await ws.send_str(text)
                     except (ConnectionError, RuntimeError):     # it went away meanwhile
                         self.sockets.pop(ws, None)
+
+
+class Trail:
+    """A robot's recent path: a point each time it has moved TRAIL_STEP, the last
+    TRAIL_POINTS of them; a jump of TRAIL_BREAK or more (the robot was put elsewhere)
+    starts a new piece (``None`` between the pieces)."""
+
+    def __init__(self, size: int = TRAIL_POINTS):
+        from collections import deque
+        self.kept: deque = deque(maxlen=size)
+        self.last = None
+
+    def add(self, x: float, y: float) -> None:
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return
+        if self.last is not None:
+            step = math.hypot(x - self.last[0], y - self.last[1])
+            if step < TRAIL_STEP:
+                return
+            if step >= TRAIL_BREAK:
+                self.kept.append(None)
+        self.last = (x, y)
+        self.kept.append((round(x, 3), round(y, 3)))
+
+    def points(self) -> list:
+        out = list(self.kept)
+        while out and out[0] is None:
+            out.pop(0)
+        return [None if p is None else list(p) for p in out]

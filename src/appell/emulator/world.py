@@ -58,6 +58,9 @@ class RobotState:
     sonar: SonarRing | None = None
     laser: Laser | None = None
     collisions: int = 0                   # physics steps undone against an obstacle
+    #: the world pose of the odometry's frame: where its (0, 0, 0) lies, set each time the
+    #: odometry is reset (the pose then composed with the inverse of the reading set)
+    odometry_origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 class World:
@@ -460,7 +463,7 @@ class World:
         self.modes[i] = 2
         self.status[i] = 0
         robot = self.robots[i]
-        robot.odometry.reset(x, y, theta)
+        self.reset_odometry(i, x, y, theta)
         self._encoders[i] = 0.0                 # the wheel angles were just zeroed
         robot.firmware.halt()
         robot.firmware.heading = theta
@@ -475,8 +478,17 @@ class World:
         robot.firmware = Firmware(self.drive, robot.firmware.torque_limit, self._limits(),
                                   robot.firmware.gains)
         robot.firmware.last_command = self.time
-        robot.odometry = Odometry()
+        self.reset_odometry(i)
         self._encoders[i] = self.x[i, self.wheels]
+
+    def reset_odometry(self, i: int, x: float = 0.0, y: float = 0.0,
+                       theta: float = 0.0) -> None:
+        """Robot i's odometry reads (x, y, theta) now (SETO, a new session: 0, 0, 0;
+        SIM_SET_POSE: the pose set), and its frame's origin in the world is recorded: the
+        true pose composed with the inverse of that reading, so that origin o reading is
+        where the robot truly is (the view draws the odometric pose there)."""
+        self.robots[i].odometry.reset(x, y, theta)
+        self.robots[i].odometry_origin = G.frame_origin(self.true_pose(i), (x, y, theta))
 
     def reset(self, i: int) -> None:
         """SIM_RESET: back to the start pose, firmware defaults, odometry (0, 0, 0)."""
