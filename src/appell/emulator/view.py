@@ -233,6 +233,7 @@ class View:
         self.frames = 0
         self.refused = 0                         # requests refused by Host or Origin
         self.trails: list[Trail] = []            # each robot's recent path
+        self.frame_errors = 0                    # frames that could not be built
 
     async def start(self) -> None:
         from aiohttp import web
@@ -361,6 +362,8 @@ class View:
             log.info("view: refused a WebSocket from a page elsewhere")
             raise web.HTTPForbidden(text="the view's own page only")
         client = request.remote
+        for gone in [ws for ws in self.sockets if ws.closed]:   # closed, not yet reaped
+            self.sockets.pop(gone, None)
         if len(self.sockets) >= MAX_VIEWERS or sum(
                 1 for c in self.sockets.values() if c == client) >= VIEWERS_PER_CLIENT:
             raise web.HTTPServiceUnavailable(
@@ -405,11 +408,18 @@ class View:
                 await asyncio.sleep((math.floor(now / FRAME_PERIOD) + 1.5) * FRAME_PERIOD - now)
             if hasattr(self.source, "watched"):
                 self.source.watched(bool(self.sockets))
-            self._record()                       # watched or not: a new viewer gets it
-            if not self.sockets:
+            try:
+                self._record()                   # watched or not: a new viewer gets it
+                if not self.sockets:
+                    continue
+                # strict JSON: a non-finite number would stop the page's parser
+                text = json.dumps(self.source.frame(loop), separators=(",", ":"),
+                                  allow_nan=False)
+            except Exception:                    # one frame lost, not every frame after it
+                self.frame_errors += 1
+                if self.frame_errors == 1:       # once: ten a second would flood the log
+                    log.exception("view: a frame could not be built")
                 continue
-            # strict JSON: a non-finite number would stop the page's parser
-            text = json.dumps(self.source.frame(loop), separators=(",", ":"), allow_nan=False)
             self.frames += 1
             for ws in list(self.sockets):
                 if not ws.closed:
