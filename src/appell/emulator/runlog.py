@@ -10,7 +10,8 @@ work runs in a thread of its own, so the event loop (physics, SIPs) does not wai
 
 Numbers are written with 6 significant digits (``%.6g``), magnitudes below 1e-9 (in SI
 units: a nanometre per second, a nanonewton) as ``0``, and the time ``t`` in seconds to
-the millisecond.  The last columns are each sonar transducer's latest range (max range
+the millisecond.  After the odometric pose, the world pose where odometry was last
+reset (ORIGIN), which a replay draws it from.  The last columns are each sonar transducer's latest range (max range
 before its first reading), which a replay draws (``appell replay``).  A row of the
 AmigoBot takes about 150 bytes on average, one robot standing and one moving (measured by
 tests/emulator/test_runlog.py), so the log grows by 25-65 MB per robot-hour at the

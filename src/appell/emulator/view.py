@@ -5,9 +5,12 @@
 * ``/``: the page (``view/index.html``, shipped in the package: no internet needed);
 * ``/world.json``: what does not move: the map's walls, points and objects, the robot's
   outline, its sonar transducers and laser, how many robots;
-* ``/ws``: a WebSocket that sends the state ten times a second (:func:`frame`): each
-  robot's true and odometric pose, wheel speeds and their set points, motor torques,
-  stall flags, its latest sonar ranges and laser scan, and the friction-cone use
+* ``/ws``: a WebSocket that sends first each robot's recent trail (:meth:`View.hello`,
+  kept while nobody watches), then the state ten times a second (:func:`frame`): each
+  robot's true and odometric pose and where its odometry was last reset (the page
+  draws the reading composed with it), wheel speeds and their set points, motor torques,
+  stall flags, its latest sonar ranges and laser scan (each echo as a segment from
+  where the sensor was when it read), and the friction-cone use
   |T| / (mu N) of each wheel, recovered from the model (what only appell has).
 
 The friction forces are recovered in a worker thread, once a second, so the SIP clock
