@@ -115,7 +115,7 @@ def test_sonar_ranges_facing_a_wall_are_the_exact_distances():
     m = parse_map(WALL_AHEAD)
     units = amigo_sonar().units
     axis = SonarRing(amigo_sonar(model="axis", noise=0.0))
-    beam = SonarRing(amigo_sonar(noise=0.0))
+    beam = SonarRing(amigo_sonar(model="beam", noise=0.0))
     for n, (x, y, h) in enumerate(units):
         expected = (1 - x) / math.cos(h) if math.cos(h) > 0 else 4.335
         got = axis.reading(n, (0, 0, 0), m.lines, m.points, 0.01)
@@ -123,6 +123,40 @@ def test_sonar_ranges_facing_a_wall_are_the_exact_distances():
     head_on = [beam.reading(n, (0, 0, 0), m.lines, m.points, 0.01) for n in range(8)]
     assert head_on[2] == head_on[3] == pytest.approx(1 - 0.144, abs=1e-12)
     assert head_on[1] == head_on[4] == 4.335        # 41 degrees: beyond the specular limit
+
+
+def _oblique_wall(distance: float):
+    """A wall along the x axis at y = distance, which a robot at the origin heading 14
+    degrees left closes on at 14 degrees (ARIA's wander meets walls so)."""
+    return parse_map("2D-Map\nLINES\n"
+                     f"-20000 {distance * 1000:.0f} 20000 {distance * 1000:.0f}\n")
+
+
+def test_the_echo_model_hears_an_oblique_wall_near_and_not_far():
+    """The front-left transducer (15 degrees) of an AmigoBot heading 14 degrees towards a
+    wall meets it at 29 degrees; its cone's most normal ray (44 degrees) at incidence 46.
+    No mirror-like echo comes back (beam: nothing).  The diffuse echo of that ray, heard
+    to max_range sqrt(diffuse cos 46) = 0.80 m for AmigoBot's 4.335 m, comes from 0.46 m
+    away when the wall is 0.5 m off, and from 3.5 m (unheard) when it is 2.5 m off."""
+    pose = (0.0, 0.0, math.radians(14))
+    spec = amigo_sonar(noise=0.0)
+    x, y, h = spec.units[2]
+    assert math.degrees(h) == pytest.approx(15)
+    heard = spec.max_range * math.sqrt(spec.diffuse * math.cos(math.radians(46)))
+    for distance, expect_heard in ((0.5, True), (2.5, False)):
+        m = _oblique_wall(distance)
+        echo = SonarRing(replace(spec, model="echo")).reading(2, pose, m.lines, m.points, 0.01)
+        beam = SonarRing(replace(spec, model="beam")).reading(2, pose, m.lines, m.points, 0.01)
+        # how far the transducer's 44-degree ray runs to the wall
+        oy = x * math.sin(pose[2]) + y * math.cos(pose[2])
+        along = (distance - oy) / math.sin(math.radians(44))
+        assert beam == spec.max_range
+        if expect_heard:
+            assert along < heard
+            # the nearest heard ray is the most normal one within 1 degree (15 rays)
+            assert echo == pytest.approx(along, rel=0.03)
+        else:
+            assert along > heard and echo == spec.max_range
 
 
 def test_sonar_fires_in_turn_and_is_reproducible():
@@ -203,7 +237,7 @@ def _wander(world, seconds: float, sonar_on: bool = True):
     return robot.collisions, np.array(xs)
 
 
-@pytest.mark.parametrize("model", ["beam", "axis"])
+@pytest.mark.parametrize("model", ["echo", "beam", "axis"])
 def test_a_wandering_client_stays_off_the_corridor_walls_for_two_minutes(model):
     world = World("amigobot", 1, world_map=load_map("corridor"))
     world.robots[0].sonar = SonarRing(amigo_sonar(model=model), seed=3)
@@ -212,6 +246,15 @@ def test_a_wandering_client_stays_off_the_corridor_walls_for_two_minutes(model):
     # it went to both ends of the corridor (walls at x = -1 and 19 m) and back
     assert xs.max() > 17.5 and xs.min() < 0.5
     assert np.sum(np.abs(np.diff(xs))) > 25
+
+
+@pytest.mark.parametrize("name", ["office", "obstacles"])
+def test_with_the_default_sonar_the_wandering_client_stays_off_every_wall(name):
+    world = World("amigobot", 1, world_map=load_map(name))      # the echo model
+    assert world.robots[0].sonar.spec.model == "echo"
+    collisions, xs = _wander(world, 120.0)
+    assert collisions == 0
+    assert world.robots[0].odometry.x != 0 and np.sum(np.abs(np.diff(xs))) > 5
 
 
 def test_with_its_sonar_off_the_wandering_client_hits_a_wall():
