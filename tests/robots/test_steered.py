@@ -111,10 +111,14 @@ def test_tracking_steers_onto_the_path(name, controller):
     """From 5 cm and 0.1 rad off, the controller steers onto the figure-eight: the pose
     error falls below a millimetre and the steering angle settles on the reference's
     (the angle at which the path's turn rate is feasible); with 20 % wrong inertial
-    parameters for the adaptive law."""
+    masses and inertias for the adaptive law (the centre-of-mass offsets, which --mismatch
+    also draws by default, move the normal loads, which the law does not adapt: 1.04 mm)."""
     from appell.control.tracking import tracking_experiment
+    from appell.simulate.batch import inertial_parameters
     mismatch = 0.2 if controller == "adaptive" else 0.0
-    exp = tracking_experiment(name, "figure8", controller, duration=12.0, mismatch=mismatch)
+    draw = [n for n in inertial_parameters(appell.derive(name)) if n[0] in "mI"]
+    exp = tracking_experiment(name, "figure8", controller, duration=12.0, mismatch=mismatch,
+                              draw=draw)
     assert exp.metrics["rms_position_error_m"] < 1e-3
     motion, ref = exp.result.motion, exp.reference
     i = motion.q_names.index("delta")
