@@ -349,7 +349,7 @@ class Firmware:
                                      lim.lat_decel) if self.drive.holonomic else 0.0)
         self.rates = self.drive.wheel_rates((v, lateral, w))
         blocked, self.blocked = self.blocked, False
-        if not self.moving and (self.unattended or blocked):
+        if (self.unattended or blocked) and not self.moving:
             # at rest with nobody to drive it, or still pushing against what stopped it:
             # the motors let go rather than push forever (a robot held on a slope, not
             # blocked, keeps its effort)
