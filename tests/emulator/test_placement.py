@@ -37,7 +37,7 @@ def test_every_robot_starts_clear_inside_and_in_sight(name, robot, count):
     for a, b in itertools.combinations(poses, 2):
         outline_a = G.edges(G.placed(world.outline, a))
         assert not G.polygon_touches(G.placed(world.outline, b), outline_a)
-    # and each can drive: a turn on the spot and 0.1 m forward are not undone at once
+    # and each can drive: 0.5 s forward at 0.1 m/s, no step of it undone
     for r in world.robots:
         r.firmware.set_velocity(0.1)
     for _ in range(500):
