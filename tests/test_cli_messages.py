@@ -22,5 +22,6 @@ def test_aria_params_says_what_it_wrote(tmp_path):
     out = appell("emulate", "mecanum4", "--aria-params", "mecanum4.p", "--duration", "0.5",
                  "--port", "0", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
-    assert "wrote mecanum4.p, ARIA's parameter file for subtype mecanum4" in out.stdout
+    assert "wrote mecanum4.p, ARIA's parameter file for subtype mecanum4" in out.stderr
+    assert out.stdout.startswith("appell emulate: mecanum4 x 1 listening")   # ready first
     assert (tmp_path / "mecanum4.p").read_text().strip()

@@ -404,7 +404,7 @@ def _emulate(args) -> int:
             subtype = emulator_of(emu.world.spec).subtype
             print(f"appell emulate: wrote {targets['aria_params']}, ARIA's parameter file for "
                   f"subtype {subtype}: copy it into ARIA's params directory as "
-                  f"{subtype}.p", flush=True)
+                  f"{subtype}.p", file=sys.stderr, flush=True)   # stdout: the ready line
         ports = emu.ports
         where = f"{args.host}:{ports[0]}" + (f"-{ports[-1]}" if len(ports) > 1 else "")
         print(f"appell emulate: {emu.world.spec.name} x {len(ports)} listening on {where}",

@@ -6,9 +6,10 @@ then on rings around it, each pose checked before it is taken:
 
 - the robot's outline touches no wall and no map point;
 - its bounding circle keeps clear of every robot placed before it;
-- its centre lies within the map's bounds (its walls', points' and starts'), and can be seen from the start it queues at
-  (no wall between them), so that a robot is never placed outside the building or in
-  another room behind a wall.
+- its centre lies within the map's bounds (its walls', points' and starts'), and can be
+  seen from the start it queues at (no wall between them), so that a robot is never
+  placed outside the building or in another room behind a wall.  A map without a
+  RobotHome or Dock has only the origin to start from, and no room to be in sight of.
 
 A map with no room left near its starts is an error that says so, not a robot inside a
 wall that can never move.
@@ -21,6 +22,7 @@ import numpy as np
 
 from ..errors import AppellError
 from . import geometry as G
+from .maps import START_TYPES
 
 #: m between two placed robots' bounding circles
 GAP = 0.1
@@ -39,6 +41,8 @@ def start_poses(world_map, grid, outline, count: int) -> list[tuple[float, float
     reach = float(np.hypot(*np.asarray(outline).T).max())
     spacing = 2 * reach + GAP
     starts = world_map.starts()
+    # the origin stands in for a map without starts: nothing to be in sight of
+    marked = any(c.kind in START_TYPES for c in world_map.cairns)
     x_lo, y_lo, x_hi, y_hi = world_map.bounds() if walled else (-math.inf,) * 2 + (
         math.inf,) * 2
     # the map's own starts are within it, wherever its author put them
@@ -57,7 +61,7 @@ def start_poses(world_map, grid, outline, count: int) -> list[tuple[float, float
         points = grid.points_near((x, y), reach + radius)
         if G.polygon_touches(G.placed(outline, pose), walls, points, radius):
             return False
-        if anchor is not None and (x, y) != anchor[:2]:
+        if marked and anchor is not None and (x, y) != anchor[:2]:
             sight = np.array([[anchor[0], anchor[1], x, y]])
             if G.segments_cross(sight, grid.segments_near(
                     ((x + anchor[0]) / 2, (y + anchor[1]) / 2),
