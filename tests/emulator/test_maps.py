@@ -182,8 +182,11 @@ def test_an_offending_field_of_a_map_is_quoted_short_and_escaped(tmp_path):
 def peak_mb(code: str) -> tuple[float, str]:
     """Peak resident memory (MB) of a fresh Python running ``code``, and what it printed."""
     run = subprocess.run([sys.executable, "-c", textwrap.dedent(code) + textwrap.dedent("""
-        import resource
-        print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+        # VmHWM is this process's own peak: ru_maxrss would carry over the peak of the
+        # (large) pytest process that spawned it.
+        for line in open("/proc/self/status"):
+            if line.startswith("VmHWM:"):
+                print(int(line.split()[1]) / 1024)
         """)], capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr
     *out, peak = run.stdout.strip().splitlines()

@@ -159,15 +159,19 @@ def test_a_64_mib_log_is_read_in_a_small_multiple_of_what_it_keeps(tmp_path):
             f.write(f"{k * 0.01:.3f},{k % 2},{row}\n")
             k += 1
     code = textwrap.dedent(f"""
-        import resource
         import appell
+
+        def peak():
+            # VmHWM, this process's own peak: ru_maxrss carries the spawning pytest's over
+            for line in open("/proc/self/status"):
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
         from appell.emulator.replay import ReplaySource
         spec = appell.load_robot("amigobot")
-        base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        base = peak()
         source = ReplaySource({str(path)!r}, spec, None)
         kept = sum(r.nbytes for r in source.rows) / 2**20
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-        print(sum(len(r) for r in source.rows), kept, peak - base)
+        print(sum(len(r) for r in source.rows), kept, peak() - base)
         """)
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=600)
