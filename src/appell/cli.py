@@ -492,6 +492,8 @@ def _one_line_warnings() -> None:
     from .escaping import plain_text
 
     def show(message, category, filename, lineno, file=None, line=None):
+        from .progress import break_line
+        break_line()                       # a stage's begun line is ended first
         print(f"appell: warning: {plain_text(str(message))}", file=file or sys.stderr)
     warnings.showwarning = show
 
