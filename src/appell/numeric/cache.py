@@ -23,6 +23,10 @@ The cache holds code this process will run, so every entry is distrusted:
 Each file is read through a descriptor opened with ``O_NOFOLLOW | O_NONBLOCK`` after
 ``lstat`` found a regular file, up to a bound; the very file that was hashed is what
 ``dlopen`` opens (``/proc/self/fd`` where it exists).
+
+The same directory and the same checks hold other entries (derived models, generated
+sources: :mod:`appell.symbolic.model_cache`) through :func:`read_entry` and
+:func:`write_entry`: bytes beside a sidecar of their SHA-256, a miss unless they match.
 """
 from __future__ import annotations
 
@@ -37,7 +41,8 @@ import sys
 import warnings
 from pathlib import Path
 
-__all__ = ["CacheWarning", "NoCompiler", "cache_directory", "load_library"]
+__all__ = ["CacheMiss", "CacheWarning", "NoCompiler", "cache_directory", "load_library",
+           "private_directory", "read_entry", "write_entry"]
 
 CFLAGS = ("-O2", "-shared", "-fPIC", "-std=c99")
 OPENMP = ("-fopenmp",)     # tried first: rk4_batch then uses every core (OMP_NUM_THREADS)
@@ -64,8 +69,8 @@ class CacheWarning(RuntimeWarning):
     """A cached library was not used as it stood (the message says why): it is built again."""
 
 
-class _Miss(Exception):
-    """A cached library that is not loaded; the message says why."""
+class CacheMiss(Exception):
+    """A cache entry that is not used; the message says why (empty: it is absent)."""
 
 
 def cache_directory(cache_dir=None) -> Path:
@@ -95,15 +100,73 @@ def load_library(ffi, source: str, name: str, cache_dir=None):
         _refuse_special(entry)
     try:
         return _load_verified(ffi, path, source), path
-    except _Miss as miss:
+    except CacheMiss as miss:
         if str(miss):
             warnings.warn(f"appell.numeric: {miss}; building it again", CacheWarning,
                           stacklevel=4)
     _build(source, path)
     try:
         return _load_verified(ffi, path, source), path
-    except _Miss as miss:
+    except CacheMiss as miss:
         raise NoCompiler(f"the library just built: {miss or 'missing'}") from None
+
+
+def private_directory(cache_dir=None) -> Path:
+    """The cache directory (:func:`cache_directory`), made private if it is new; raises
+    :class:`NoCompiler` when it cannot be trusted (see :func:`load_library`)."""
+    return _private_directory(cache_directory(cache_dir))
+
+
+def read_entry(path: Path, limit: int) -> bytes:
+    """The bytes of the cache entry ``path`` (at most ``limit``) if they match the SHA-256
+    of its sidecar, else :class:`CacheMiss` (empty when there is no entry).
+
+    ``path`` lies in a directory :func:`private_directory` accepted.  An entry or sidecar
+    that is a FIFO, device, socket or directory raises :class:`NoCompiler`: it is never
+    opened nor replaced.
+    """
+    sidecar = _sidecar(path)
+    for entry in (path, sidecar):
+        _refuse_special(entry)
+    fd = _open_regular(path, limit)
+    try:
+        data = _read_bounded(fd, limit)
+    finally:
+        os.close(fd)
+    try:
+        fd = _open_regular(sidecar, MAX_SIDECAR)
+    except CacheMiss as miss:
+        raise CacheMiss(str(miss) or f"the cache entry {path} has no sidecar of "
+                        "checksums") from None
+    try:
+        recorded = _read_bounded(fd, MAX_SIDECAR)
+    finally:
+        os.close(fd)
+    if recorded != _entry_sidecar_text(data).encode():
+        raise CacheMiss(f"the cache entry {path} does not match the checksum written with it")
+    return data
+
+
+def write_entry(path: Path, data: bytes) -> None:
+    """Store ``data`` as the cache entry ``path`` with its sidecar: new private files
+    renamed into place (never written through an existing file or link).  Raises
+    OSError when the directory refuses, :class:`NoCompiler` for a special file there."""
+    sidecar = _sidecar(path)
+    for entry in (path, sidecar):
+        _refuse_special(entry)
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    sum_tmp = path.with_name(f"{path.name}.{os.getpid()}.sha256.tmp")
+    try:
+        _write_private(tmp, data, 0o600)
+        _write_private(sum_tmp, _entry_sidecar_text(data).encode(), 0o600)
+        os.replace(tmp, path)
+        os.replace(sum_tmp, sidecar)
+    finally:
+        for leftover in (tmp, sum_tmp):
+            try:
+                leftover.unlink()
+            except FileNotFoundError:
+                pass
 
 
 # ----------------------------------------------------------------------------
@@ -170,21 +233,21 @@ def _refuse_special(path: Path) -> None:
 
 def _open_regular(path: Path, limit: int) -> int:
     """A descriptor of ``path``, a regular file of the user's of at most ``limit`` bytes
-    that others cannot write, else :class:`_Miss` (empty when the file is absent)."""
+    that others cannot write, else :class:`CacheMiss` (empty when the file is absent)."""
     try:
         if stat.S_ISLNK(os.lstat(path).st_mode):
-            raise _Miss(f"the cache entry {path} is a symbolic link, not a file appell wrote")
+            raise CacheMiss(f"the cache entry {path} is a symbolic link, not a file appell wrote")
         fd = os.open(path, _OPEN_FLAGS)
     except FileNotFoundError:
-        raise _Miss("") from None
+        raise CacheMiss("") from None
     except OSError as e:
-        raise _Miss(f"the cache entry {path} cannot be opened ({e})") from None
+        raise CacheMiss(f"the cache entry {path} cannot be opened ({e})") from None
     info = os.fstat(fd)
     problem = _unsafe(info, "file") or (f"has {info.st_size} bytes, more than a cache file "
                                         f"can ({limit})" if info.st_size > limit else None)
     if problem:
         os.close(fd)
-        raise _Miss(f"the cache entry {path} {problem}")
+        raise CacheMiss(f"the cache entry {path} {problem}")
     return fd
 
 
@@ -201,7 +264,7 @@ def _read_bounded(fd: int, limit: int, digest=None) -> bytes:
         else:
             digest.update(chunk)
     if total > limit:
-        raise _Miss(f"a cache file grew past {limit} bytes while it was read")
+        raise CacheMiss(f"a cache file grew past {limit} bytes while it was read")
     return b"".join(chunks)
 
 
@@ -217,9 +280,13 @@ def _sidecar_text(source: str, library_digest: str) -> str:
     return f"appell-cache 1\nsource {_sha256(source.encode())}\nlibrary {library_digest}\n"
 
 
+def _entry_sidecar_text(data: bytes) -> str:
+    return f"appell-cache 1\ndata {_sha256(data)}\n"
+
+
 def _open_verified(lib_path: Path, source: str) -> int:
     """A descriptor of the cached library if its bytes and source are what appell wrote
-    (the sidecar's SHA-256 of both), else :class:`_Miss`.  The caller closes it."""
+    (the sidecar's SHA-256 of both), else :class:`CacheMiss`.  The caller closes it."""
     fd = _open_regular(_sidecar(lib_path), MAX_SIDECAR)
     try:
         recorded = _read_bounded(fd, MAX_SIDECAR)
@@ -230,7 +297,7 @@ def _open_verified(lib_path: Path, source: str) -> int:
         digest = hashlib.sha256()
         _read_bounded(fd, MAX_LIBRARY, digest)
         if recorded != _sidecar_text(source, digest.hexdigest()).encode():
-            raise _Miss(f"the cached library {lib_path} does not match the checksums "
+            raise CacheMiss(f"the cached library {lib_path} does not match the checksums "
                         "written with it")
     except BaseException:
         os.close(fd)
@@ -239,14 +306,14 @@ def _open_verified(lib_path: Path, source: str) -> int:
 
 
 def _load_verified(ffi, lib_path: Path, source: str):
-    """The verified library loaded, every declared function looked up, else :class:`_Miss`."""
+    """The verified library loaded, every declared function looked up, else :class:`CacheMiss`."""
     fd = _open_verified(lib_path, source)
     try:
         lib = _dlopen(ffi, fd, lib_path)
         for symbol in dir(lib):            # the cdef's functions: a missing one fails here
             getattr(lib, symbol)
     except (OSError, AttributeError) as e:
-        raise _Miss(f"the cached library {lib_path} cannot be loaded "
+        raise CacheMiss(f"the cached library {lib_path} cannot be loaded "
                     f"({' '.join(str(e).split())[:300]})") from None
     return lib
 

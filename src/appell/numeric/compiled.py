@@ -64,7 +64,8 @@ def _ffi():
 
 
 def _load_c(model, cache_dir) -> _CFunctions:
-    source = codegen.c_source(model)
+    from ..symbolic.model_cache import generated_source    # a cached model's, kept with it
+    source = generated_source(model, "c", codegen.c_source, cache_dir)
     lay = codegen.layout(model)
     lib, path = load_library(_ffi(), source, lay.name, cache_dir)
     dims = _ffi().new("int[4]")

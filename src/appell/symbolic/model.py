@@ -19,12 +19,14 @@ import numpy as np
 import sympy as sp
 
 from ..errors import ModelError
+from ..progress import stage
 from .appell import appell_equations
 from .budget import DerivationTooLarge, budget, what_swelled
 from .constraints import constraint_bias, constraint_jacobian, structured_speed_transform
 from .forces import friction_generalized_forces, generalized_forces, reduced_generalized_forces
 from .gibbs import gibbs_function
 from .maggi import coriolis_by_body, mass_matrix_by_body, on_constraints, project_bodies
+from .model_cache import model_entry
 from .ring_route import jacobian_and_bias, mass_and_coriolis, reduced_forces
 from .simplify import tidy
 from .structure import NONE, Intermediates, expand, rate, values, with_rates
@@ -151,6 +153,26 @@ def derive(robot, structured: bool = True) -> DynamicModel:
     if isinstance(robot, str) or hasattr(robot, "__fspath__"):
         robot = load_robot(robot)
     system = build_system(robot) if isinstance(robot, RobotSpec) else robot
+    # a robot file's model is kept between runs (appell.symbolic.model_cache); a system
+    # built by hand has no canonical form to key it by
+    entry = model_entry(robot, structured=structured) if isinstance(robot, RobotSpec) else None
+    with stage(f"deriving {system.name}") as shown:
+        fields = entry.load(_symbols(system)) if entry is not None else None
+        if fields is not None:
+            shown.outcome = "cached"
+            model = DynamicModel(name=system.name, system=system,
+                                 parameters={p.name: p for p in system.parameters}, **fields)
+        else:
+            model = _derive_within_budget(robot, system, structured)
+            if entry is not None:
+                entry.store(model)
+    if entry is not None:
+        entry.remember(model)
+    return model
+
+
+def _derive_within_budget(robot, system: MechanicalSystem, structured: bool) -> DynamicModel:
+    from ..robots import RobotSpec
     try:
         with budget():
             return _derive(system, structured)
@@ -160,6 +182,16 @@ def derive(robot, structured: bool = True) -> DynamicModel:
             raise swelling_error(robot, exc) from None
         raise ModelError(f"{system.name}: the derivation outgrew its bounds: "
                          f"{what_swelled(exc)}") from None
+
+
+def _symbols(system: MechanicalSystem) -> dict:
+    """The model's symbol tuples, as the system names them."""
+    coords = system.coords
+    return {"q": coords.q, "qd": coords.qd,
+            "u": tuple(coords.qd[coords.index(n)] for n in system.independent),
+            "u_dot": tuple(coords.qdd[coords.index(n)] for n in system.independent),
+            "inputs": system.inputs,
+            "friction": tuple(T for c in system.contacts for T in c.forces)}
 
 
 def _derive(system: MechanicalSystem, structured: bool) -> DynamicModel:
@@ -174,6 +206,7 @@ def _derive(system: MechanicalSystem, structured: bool) -> DynamicModel:
         clock = now
 
     coords = system.coords
+    names = _symbols(system)
     # each stage in the polynomial ring where it applies (ring_route), else as expressions
     ring = jacobian_and_bias(system)
     if ring is not None:
@@ -184,8 +217,7 @@ def _derive(system: MechanicalSystem, structured: bool) -> DynamicModel:
     D, inter = structured_speed_transform(J, system, structured)
     inter = with_rates(inter, coords, D)
     lap("constraints")
-    u = tuple(coords.qd[coords.index(n)] for n in system.independent)
-    u_dot = tuple(coords.qdd[coords.index(n)] for n in system.independent)
+    u, u_dot = names["u"], names["u_dot"]
     ring = mass_and_coriolis(system, D, u, inter)
     if ring is not None:
         M, C = ring
@@ -203,8 +235,7 @@ def _derive(system: MechanicalSystem, structured: bool) -> DynamicModel:
     lap("forces")
     _check_numerically(system, J, D, M, inter)
     return DynamicModel(
-        name=system.name, system=system, q=coords.q, qd=coords.qd, u=u, u_dot=u_dot,
-        inputs=system.inputs, friction=tuple(T for c in system.contacts for T in c.forces),
+        name=system.name, system=system, **names,
         parameters={p.name: p for p in system.parameters}, J=J, gamma=gamma, D=D,
         M=M, C=C, F=F, Q=Q, timings=timings, intermediates=inter)
 

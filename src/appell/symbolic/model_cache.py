@@ -1,0 +1,321 @@
+"""Derived models kept between runs, in the private, checksummed cache of the compiled code.
+
+``derive`` of a robot file stores the model it derived, and the next run on the same robot
+loads it instead of deriving again (seconds to minutes saved on every command).  An entry
+is keyed by the SHA-256 of everything that can change the derivation:
+
+* the robot as loaded, canonically (every field of its spec, expressions as trees,
+  numbers exactly; the file's name aside): the file's content and the options that
+  change it (``--slope``, the emulator's payload slot);
+* the derivation's options (``structured``), appell's version, SymPy's version, and a
+  fingerprint of the code that derives (the sources of ``appell.symbolic`` and
+  ``appell.robots``): an edited derivation never meets the models of the old one.
+
+Entries live in :func:`appell.numeric.cache.cache_directory` (``$APPELL_CACHE_DIR``, else
+``~/.cache/appell``) with the checks of :mod:`appell.numeric.cache`: a private
+directory of the user's, files read through ``O_NOFOLLOW`` up to a bound, bytes that must
+match their SHA-256 sidecar.  The file is then read as data, never as code: JSON whose
+expressions :mod:`appell.symbolic.expression_json` rebuilds from a whitelist of node kinds.
+An entry that fails any check, or was written for another key, format or version, is
+derived again with a :class:`~appell.numeric.cache.CacheWarning` saying why, and replaced.
+
+The generated C source of a cached model is kept the same way (:func:`generated_source`),
+keyed by the model's key and the fingerprint of all of appell's code: a warm start neither
+derives nor generates code.
+
+``APPELL_CACHE=off`` turns both off (every model derived, every source generated).
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import re
+import warnings
+import weakref
+from importlib import metadata
+from pathlib import Path
+
+import sympy as sp
+
+from ..numeric.cache import (CacheMiss, CacheWarning, NoCompiler, private_directory,
+                             read_entry, write_entry)
+from .expression_json import Encoder, Unencodable, Unreadable, decode_nodes
+from .structure import Intermediates
+
+__all__ = ["ModelEntry", "enabled", "generated_source", "model_entry"]
+
+FORMAT = 1
+MAX_MODEL_BYTES = 128 * 1024 * 1024     # pioneer3dx's model takes about 1 MB
+MAX_SOURCE_BYTES = 128 * 1024 * 1024
+#: DynamicModel's fields the cache holds, by kind; name, system and parameters come from
+#: the robot's system, rebuilt on every load (cheap, and the same objects downstream).
+SYMBOLS = ("q", "qd", "u", "u_dot", "inputs", "friction")
+MATRICES = ("J", "gamma", "D", "M", "C", "F", "Q")
+_OFF = {"off", "0", "no", "false"}
+_PACKAGE = Path(__file__).resolve().parent.parent
+_fingerprints: dict = {}
+_keys: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()   # model -> its entry's key
+
+
+def enabled() -> bool:
+    """Whether models and generated sources are cached (``APPELL_CACHE`` not ``off``)."""
+    return os.environ.get("APPELL_CACHE", "").strip().lower() not in _OFF
+
+
+def model_entry(spec, **options) -> "ModelEntry | None":
+    """The cache entry of ``spec``'s model derived with ``options``; None when caching is
+    off or the spec holds something the canonical form does not cover."""
+    if not enabled():
+        return None
+    try:
+        robot = _canonical_spec(spec)
+    except Unencodable:
+        return None
+    document = {"format": FORMAT, "appell": _version(), "sympy": sp.__version__,
+                "code": _fingerprint(("symbolic", "robots")), "options": options,
+                "robot": robot}
+    key = hashlib.sha256(_dumps(document)).hexdigest()
+    return ModelEntry(spec.name, key)
+
+
+class ModelEntry:
+    """Where one model is kept: :meth:`load` its fields, :meth:`store` a derived model."""
+
+    def __init__(self, name: str, key: str):
+        self.name, self.key = name, key
+        self.file_name = f"appell_{_slug(name)}_{key}.model.json"
+
+    def load(self, expected: dict) -> dict | None:
+        """The stored model's fields (those of SYMBOLS and MATRICES, ``timings`` and
+        ``intermediates``), or None: no entry, or one not trusted (warned).  ``expected``
+        gives the symbol tuples the robot's system makes: an entry whose own differ is
+        not this robot's model."""
+        path = self._path()
+        if path is None:
+            return None
+        try:
+            fields = _read_model(read_entry(path, MAX_MODEL_BYTES), self.key)
+            for name, value in expected.items():
+                if fields[name] != tuple(value):
+                    raise CacheMiss(f"its {name} are not those of the robot")
+        except CacheMiss as miss:
+            if str(miss):
+                _warn(f"{miss}; deriving {self.name} again")
+            return None
+        except (Unreadable, ValueError, RecursionError, MemoryError) as e:
+            _warn(f"the cached model {path} is not readable ({e}); deriving {self.name} "
+                  "again")
+            return None
+        except NoCompiler as e:
+            _warn(f"{e}; deriving {self.name} without the cache")
+            return None
+        return fields
+
+    def store(self, model) -> None:
+        """Keep a derived model (a warning, and nothing kept, where the cache refuses)."""
+        path = self._path()
+        if path is None:
+            return
+        try:
+            data = _write_model(model, self.key)
+        except Unencodable as e:
+            _warn(f"the model of {self.name} is not cached: {e}")
+            return
+        try:
+            write_entry(path, data)
+        except (OSError, NoCompiler) as e:
+            _warn(f"the model of {self.name} is not cached: cannot write {path} "
+                  f"({getattr(e, 'strerror', None) or e})")
+
+    def remember(self, model) -> None:
+        """Mark ``model`` as this entry's, so that its generated sources are cached too."""
+        _keys[model] = self.key
+
+    def _path(self) -> Path | None:
+        try:
+            return private_directory() / self.file_name
+        except NoCompiler as e:
+            _warn(f"{e}; deriving {self.name} without the cache")
+            return None
+
+
+def generated_source(model, kind: str, generate, cache_dir=None) -> str:
+    """``generate(model)`` (the model's C source, say), kept beside the model's entry in
+    ``cache_dir``'s cache: a model loaded from the cache (or just stored there) gets
+    the text its key was stored with, any other is generated as before."""
+    key = _keys.get(model)
+    if key is None or not enabled():
+        return generate(model)
+    digest = hashlib.sha256(_dumps({"model": key, "kind": kind,
+                                    "code": _fingerprint(())})).hexdigest()
+    try:
+        path = private_directory(cache_dir) / f"appell_{_slug(model.name)}_{digest}.{kind}.txt"
+    except NoCompiler:
+        return generate(model)             # the compile step says why, in its own words
+    try:
+        return read_entry(path, MAX_SOURCE_BYTES).decode("utf-8")
+    except CacheMiss as miss:
+        if str(miss):
+            _warn(f"{miss}; generating it again")
+    except UnicodeDecodeError:
+        _warn(f"the cached source {path} is not UTF-8 text; generating it again")
+    except NoCompiler as e:
+        _warn(f"{e}; generating the source without the cache")
+        return generate(model)
+    text = generate(model)
+    try:
+        write_entry(path, text.encode("utf-8"))
+    except (OSError, NoCompiler) as e:
+        _warn(f"the generated source of {model.name} is not cached: cannot write {path} "
+              f"({getattr(e, 'strerror', None) or e})")
+    return text
+
+
+# ----------------------------------------------------------------------------
+# The entry's file
+
+
+def _write_model(model, key: str) -> bytes:
+    enc = Encoder()
+    fields = {name: [enc.add(s) for s in getattr(model, name)] for name in SYMBOLS}
+    fields.update({name: enc.matrix(getattr(model, name)) for name in MATRICES})
+    inter = model.intermediates
+    fields["definitions"] = [[enc.add(z), enc.add(e)] for z, e in inter.definitions]
+    fields["rates"] = [[enc.add(z), [enc.add(w) for w in ws]] for z, ws in inter.rates.items()]
+    timings = {str(k): float(v) for k, v in model.timings.items()}
+    if not all(math.isfinite(v) for v in timings.values()):
+        raise Unencodable("a timing is not finite")
+    fields["timings"] = timings
+    return _dumps({"format": FORMAT, "appell": _version(), "key": key, "robot": model.name,
+                   "nodes": enc.nodes, "fields": fields})
+
+
+def _read_model(data: bytes, key: str) -> dict:
+    """The fields of a model file, checked; :class:`CacheMiss` for another key, format
+    or version, :class:`Unreadable` for anything not as :func:`_write_model` writes it."""
+    try:
+        doc = json.loads(data.decode("utf-8"), parse_constant=_no_constant)
+    except UnicodeDecodeError:
+        raise Unreadable("not UTF-8 text") from None
+    except json.JSONDecodeError as e:
+        raise Unreadable(f"not JSON: {e}") from None
+    if not isinstance(doc, dict):
+        raise Unreadable("not a JSON object")
+    if doc.get("format") != FORMAT or doc.get("appell") != _version():
+        raise CacheMiss(f"the cached model of {str(doc.get('robot'))[:40]} was written by "
+                        f"another version (format {str(doc.get('format'))[:20]}, appell "
+                        f"{str(doc.get('appell'))[:20]}; this is format {FORMAT}, appell "
+                        f"{_version()})")
+    if doc.get("key") != key:
+        raise CacheMiss("the cached model's key is not the one its file is named for")
+    exprs, raw = decode_nodes(doc.get("nodes")), doc.get("fields")
+    if not isinstance(raw, dict):
+        raise Unreadable("no fields")
+    at = lambda x: exprs[_index(x, len(exprs))]
+    out = {name: tuple(at(x) for x in _list(raw.get(name), name)) for name in SYMBOLS}
+    for name in MATRICES:
+        shape = _list(raw.get(name), name)
+        if len(shape) != 3 or not all(type(n) is int and 0 <= n <= 10_000 for n in shape[:2]) \
+                or len(_list(shape[2], name)) != shape[0] * shape[1]:
+            raise Unreadable(f"{name} is not [rows, cols, entries]")
+        out[name] = sp.Matrix(shape[0], shape[1], [at(x) for x in shape[2]])
+    pairs = lambda name: [_list(p, name) for p in _list(raw.get(name), name)]
+    definitions = tuple((at(p[0]), at(p[1])) for p in pairs("definitions") if len(p) == 2)
+    rates = {at(p[0]): tuple(at(w) for w in _list(p[1], "rates")) for p in pairs("rates")
+             if len(p) == 2}
+    if len(definitions) != len(raw["definitions"]) or len(rates) != len(raw["rates"]):
+        raise Unreadable("the intermediates are not pairs")
+    out["intermediates"] = Intermediates(definitions, rates)
+    timings = raw.get("timings")
+    if not isinstance(timings, dict) or not all(
+            type(v) in (int, float) and math.isfinite(v) for v in timings.values()):
+        raise Unreadable("the timings are not numbers")
+    out["timings"] = {str(k): float(v) for k, v in timings.items()}
+    return out
+
+
+def _list(x, what: str) -> list:
+    if not isinstance(x, list):
+        raise Unreadable(f"{what} is not a list")
+    return x
+
+
+def _index(x, size: int) -> int:
+    if type(x) is not int or not 0 <= x < size:
+        raise Unreadable(f"{str(x)[:20]} is not the index of an expression")
+    return x
+
+
+def _no_constant(name: str):
+    raise Unreadable(f"{name} is not a JSON number")
+
+
+def _dumps(doc) -> bytes:
+    return json.dumps(doc, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
+
+
+# ----------------------------------------------------------------------------
+# The key
+
+
+def _canonical_spec(spec) -> list:
+    """The spec as JSON, every field but the file's name; its expressions in one table."""
+    enc = Encoder()
+    tree = _canonical(spec, enc, skip=("file",))
+    return [tree, enc.nodes]
+
+
+def _canonical(obj, enc: Encoder, skip=()):
+    if obj is None or isinstance(obj, (bool, str)):
+        return obj
+    if isinstance(obj, int):
+        return ["int", str(obj)]
+    if isinstance(obj, float):
+        return ["float", obj.hex()]         # exact, and the same text on every machine
+    if isinstance(obj, sp.MatrixBase):
+        return ["matrix", enc.matrix(obj)]
+    if isinstance(obj, sp.Basic):
+        return ["expr", enc.add(obj)]
+    if isinstance(obj, (tuple, list)):
+        return [type(obj).__name__, [_canonical(x, enc) for x in obj]]
+    if isinstance(obj, dict):
+        items = [[_canonical(k, enc), _canonical(v, enc)] for k, v in obj.items()]
+        return ["dict", sorted(items, key=lambda kv: json.dumps(kv[0], sort_keys=True))]
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return [type(obj).__qualname__, {f.name: _canonical(getattr(obj, f.name), enc)
+                                         for f in dataclasses.fields(obj)
+                                         if f.name not in skip}]
+    raise Unencodable(f"a {type(obj).__name__} in the robot")
+
+
+def _fingerprint(packages: tuple[str, ...]) -> str:
+    """SHA-256 of the sources of appell's ``packages`` (all of appell when empty)."""
+    if packages not in _fingerprints:
+        digest = hashlib.sha256()
+        roots = [_PACKAGE / p for p in packages] or [_PACKAGE]
+        for root in roots:
+            for path in sorted(root.rglob("*.py")):
+                digest.update(str(path.relative_to(_PACKAGE)).encode() + b"\0")
+                digest.update(path.read_bytes())
+        _fingerprints[packages] = digest.hexdigest()
+    return _fingerprints[packages]
+
+
+def _version() -> str:
+    if "version" not in _fingerprints:
+        try:
+            _fingerprints["version"] = metadata.version("appell")
+        except metadata.PackageNotFoundError:
+            _fingerprints["version"] = "unknown"
+    return _fingerprints["version"]
+
+
+def _slug(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_]+", "_", name)[:40] or "model"
+
+
+def _warn(message: str) -> None:
+    warnings.warn(message, CacheWarning, stacklevel=4)
