@@ -1,5 +1,7 @@
 import functools
 import os
+import shutil
+import tempfile
 
 import pytest
 from hypothesis import HealthCheck, settings
@@ -13,6 +15,19 @@ settings.register_profile("appell", deadline=None,
                           suppress_health_check=[HealthCheck.too_slow,
                                                  HealthCheck.data_too_large])
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "appell"))
+
+# The suite never reads or writes the user's cache (~/.cache/appell): compiled libraries,
+# derived models and generated sources go to a private directory of this session, which
+# the commands the tests run inherit.  It starts empty, so no test sees what an earlier
+# run left; within the session a model is derived once and loaded after, the same model
+# exactly (tests/symbolic/test_model_cache.py), whichever test comes first.
+_SESSION_CACHE = tempfile.mkdtemp(prefix="appell-test-cache-")
+os.environ["APPELL_CACHE_DIR"] = _SESSION_CACHE
+os.environ.pop("APPELL_CACHE", None)
+
+
+def pytest_unconfigure(config):
+    shutil.rmtree(_SESSION_CACHE, ignore_errors=True)
 
 
 @functools.lru_cache(maxsize=None)

@@ -115,6 +115,7 @@ def test_memory_error_is_one_line_not_a_traceback(monkeypatch, capsys):
     def exhausted(system, structured):
         raise MemoryError
     monkeypatch.setattr(model, "_derive", exhausted)
+    monkeypatch.setenv("APPELL_CACHE", "off")      # derived here, not loaded
     with pytest.raises(appell.RobotFileError, match="ran out of memory"):
         appell.derive(appell.load_robot("amigobot"))
     assert main(["derive", "amigobot"]) == 2

@@ -217,7 +217,7 @@ def _derive(system: MechanicalSystem, structured: bool) -> DynamicModel:
     D, inter = structured_speed_transform(J, system, structured)
     inter = with_rates(inter, coords, D)
     lap("constraints")
-    u, u_dot = names["u"], names["u_dot"]
+    u = names["u"]
     ring = mass_and_coriolis(system, D, u, inter)
     if ring is not None:
         M, C = ring

@@ -86,6 +86,7 @@ class ModelEntry:
 
     def __init__(self, name: str, key: str):
         self.name, self.key = name, key
+        self.refused = False        # the cache said no once: one warning, no second try
         self.file_name = f"appell_{_slug(name)}_{key}.model.json"
 
     def load(self, expected: dict) -> dict | None:
@@ -110,13 +111,14 @@ class ModelEntry:
                   "again")
             return None
         except NoCompiler as e:
+            self.refused = True
             _warn(f"{e}; deriving {self.name} without the cache")
             return None
         return fields
 
     def store(self, model) -> None:
         """Keep a derived model (a warning, and nothing kept, where the cache refuses)."""
-        path = self._path()
+        path = None if self.refused else self._path()
         if path is None:
             return
         try:
@@ -138,6 +140,7 @@ class ModelEntry:
         try:
             return private_directory() / self.file_name
         except NoCompiler as e:
+            self.refused = True
             _warn(f"{e}; deriving {self.name} without the cache")
             return None
 
