@@ -48,6 +48,12 @@ def _robot(p) -> None:
                    help="built-in robot name or path to a robot file (default: amigobot)")
 
 
+def _quiet(p) -> None:
+    p.add_argument("--quiet", action="store_true",
+                   help="do not say on standard error what the command is doing (deriving, "
+                   "compiling, ...); its data and report are the same")
+
+
 def _slope(p) -> None:
     p.add_argument("--slope", type=finite, metavar="RAD",
                    help="the ground inclined by RAD radians, rising along the world x axis "
@@ -75,6 +81,7 @@ def _parser() -> argparse.ArgumentParser:
     d = sub.add_parser("derive", help="derive and print a robot's model M, C, F, Q")
     _robot(d)
     _slope(d)
+    _quiet(d)
     d.add_argument("--format", choices=["text", "latex", "json"],
                    help="text (default), latex or json; with --output, the file's extension "
                    "(.txt, .tex, .json) chooses it")
@@ -83,6 +90,7 @@ def _parser() -> argparse.ArgumentParser:
     v = sub.add_parser("verify", help="check the model against Lagrange's and Kane's equations")
     _robot(v)
     _slope(v)
+    _quiet(v)
     v.add_argument("--numeric", action="store_true",
                    help="compare at 20 random points with 50 digits instead of simplifying "
                    "(for a model whose simplification is slow; the built-ins take about as "
@@ -126,7 +134,8 @@ def _parser() -> argparse.ArgumentParser:
                    "velocity, sonar): ARIA connects only to a subtype it has parameters for; "
                    "put it in ARIA's params directory as SUBTYPE.p")
     e.add_argument("--duration", type=TIME, help="stop after this many seconds")
-    e.add_argument("--quiet", action="store_true", help="do not log client events")
+    e.add_argument("--quiet", action="store_true", help="do not log client events, "
+                   "nor say what its start is doing (deriving, compiling)")
     r = sub.add_parser("replay", help="play a run log (appell emulate --log) back in the "
                        "live view")
     r.add_argument("log", metavar="LOG.csv", help="the run log")
@@ -145,6 +154,7 @@ def _parser() -> argparse.ArgumentParser:
 def _motion_options(p, what: str) -> None:
     _robot(p)
     _slope(p)
+    _quiet(p)
     p.add_argument("--output", "-o", metavar="CSV",
                    help=f"write the {what} (CSV, SI units) to FILE ('-': standard output)")
     p.add_argument("--plot", metavar="FILE", help="draw path, speeds, torques and friction use "
@@ -254,6 +264,7 @@ def _draw(p, spread: str) -> None:
 
 def _control_options(p) -> None:
     _robot(p)
+    _quiet(p)
     p.add_argument("--trajectory", default="figure8",
                    help="figure8 (default), circle, line, or a CSV of timed waypoints t,x,y")
     _path_options(p, "--path-period")
@@ -507,6 +518,8 @@ def main(argv: list[str] | None = None) -> int:
     args, unknown = parser.parse_known_args(argv)
     if unknown:                                # the subcommand's own usage, not the top's
         parser.subcommands[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
+    from .progress import set_quiet
+    set_quiet(getattr(args, "quiet", False))
     try:
         commands = {"derive": _derive, "verify": _verify, "simulate": _simulate,
                     "inverse": _inverse, "track": _track, "study": _study, "emulate": _emulate,

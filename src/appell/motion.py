@@ -11,6 +11,9 @@ import numpy as np
 from scipy.integrate import simpson
 
 from .errors import AppellError
+from .progress import bar, stage
+
+BAR_STEPS = 1000        # a simulation's bar moves by a thousandth of its duration
 
 
 def _prepare(args, spec):
@@ -228,8 +231,10 @@ def run_simulate(args) -> str:
     if args.batch is not None:
         return _simulate_batch(args, targets, model, compiled, torques, q0, u0, steps)
     try:
-        motion = simulate(compiled, q0, u0, torques, args.duration, method=args.method,
-                          dt=args.dt, drive=drive, motors=motors, friction=args.friction)
+        with bar(f"simulating {args.duration:g} s", BAR_STEPS) as shown:
+            motion = simulate(compiled, q0, u0, torques, args.duration, method=args.method,
+                              dt=args.dt, drive=drive, motors=motors, friction=args.friction,
+                              progress=lambda t: shown.reach(t / args.duration))
     except StallError as exc:           # the advice in the CLI's own words
         raise StallError(exc.t, exc.evaluations, "use --friction stick-slip (the default) "
                          "or smooth, or --method rk4") from None
@@ -266,15 +271,19 @@ def _simulate_wheel_slip(args, targets, model, compiled, torques, q0, u0) -> str
     from .simulate.wheel_slip import full_model, simulate_wheel_slip
     names = compiled.coordinate_names
     brakes = tuple(filter(None, (b.strip() for b in args.brake.split(","))))
-    fm = full_model(model, compiled.parameters, args.sign_smoothing)
+    with stage(f"preparing {compiled.name}'s equations in all coordinates (wheel slip)"):
+        fm = full_model(model, compiled.parameters, args.sign_smoothing)
     qd0 = compiled.qdot(q0, u0)
     for b in brakes:
         if b not in names:
             raise AppellError(f"--brake: {b[:40]!r} is not a coordinate of {compiled.name} "
                               f"({', '.join(names)})")
         qd0[names.index(b)] = 0.0
-    run = simulate_wheel_slip(model, compiled, q0, qd0, torques, args.duration, dt=args.dt,
-                              sign_smoothing=args.sign_smoothing, brakes=brakes, fm=fm)
+    with bar(f"simulating {args.duration:g} s with wheel slip", BAR_STEPS) as shown:
+        run = simulate_wheel_slip(model, compiled, q0, qd0, torques, args.duration,
+                                  dt=args.dt, sign_smoothing=args.sign_smoothing,
+                                  brakes=brakes, fm=fm,
+                                  progress=lambda t: shown.reach(t / args.duration))
     u_index = [model.system.coords.qd.index(s) for s in model.u]
     motion = SimulationResult(run.t, run.q, run.qd[:, u_index], run.tau, names,
                               compiled.speed_names, compiled.input_names)

@@ -100,6 +100,13 @@ class Bar:
         self.terminal = terminal
         self._shown = -1
 
+    def reach(self, fraction: float) -> None:
+        """Advance to ``fraction`` of the total (a simulation's time over its duration);
+        never back."""
+        n = int(self.total * min(max(float(fraction), 0.0), 1.0)) - self.done
+        if n > 0:
+            self.advance(n)
+
     def advance(self, n: int = 1) -> None:
         self.done = min(self.done + n, self.total)
         if not self.terminal or quiet():

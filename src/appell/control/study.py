@@ -416,7 +416,7 @@ def run_study(robot="amigobot", trajectory="figure8",
     cluster object to use as it is.  ``chunk``: experiments per Dask task (the
     model and reference are built once per worker process, so this only trades
     scheduling overhead for balance; default: about four tasks per worker, at
-    most 50 experiments; unused with "single").  ``progress``: a tqdm bar on standard error.
+    most 50 experiments; unused with "single").  ``progress``: a bar on standard error.
 
     The rows are the same, bit for bit, whatever the scheduler, workers and chunk.
     """
@@ -540,9 +540,17 @@ def _auto_chunk(n_tasks: int, n_workers: int) -> int:
 
 
 def _bar(total, progress):
-    from tqdm import tqdm
-    return tqdm(total=total, disable=not progress, unit=" runs", desc="study",
-                dynamic_ncols=True)
+    """The runs' bar on standard error (appell.progress: ``--quiet`` silences it); none
+    without ``progress``."""
+    from ..progress import bar
+    if not progress:
+        return contextlib.nullcontext(_NoBar())
+    return bar(f"study: {total} runs", total)
+
+
+class _NoBar:
+    def advance(self, n: int = 1) -> None:
+        pass
 
 
 def _run_single(config, tasks, progress) -> list[dict]:
@@ -553,7 +561,7 @@ def _run_single(config, tasks, progress) -> list[dict]:
             if part.get("fatal"):
                 raise AppellError(part["fatal"])
             parts.append(part)
-            bar.update(1)
+            bar.advance(1)
     return parts
 
 
@@ -574,7 +582,7 @@ def _run_dask(client, config, chunks, total, progress) -> list[dict]:
                 if part.get("fatal"):
                     raise AppellError(part["fatal"])
                 parts.append(part)
-                bar.update(len(part["rows"]))
+                bar.advance(len(part["rows"]))
     except BaseException:
         client.cancel(futures)
         raise

@@ -41,6 +41,8 @@ import sys
 import warnings
 from pathlib import Path
 
+from ..progress import stage
+
 __all__ = ["CacheMiss", "CacheWarning", "NoCompiler", "cache_directory", "load_library",
            "private_directory", "read_entry", "write_entry"]
 
@@ -98,17 +100,20 @@ def load_library(ffi, source: str, name: str, cache_dir=None):
     _private_directory(path.parent)
     for entry in _entries(path):
         _refuse_special(entry)
-    try:
-        return _load_verified(ffi, path, source), path
-    except CacheMiss as miss:
-        if str(miss):
-            warnings.warn(f"appell.numeric: {miss}; building it again", CacheWarning,
-                          stacklevel=4)
-    _build(source, path)
-    try:
-        return _load_verified(ffi, path, source), path
-    except CacheMiss as miss:
-        raise NoCompiler(f"the library just built: {miss or 'missing'}") from None
+    with stage(f"compiling {name}") as shown:
+        try:
+            lib = _load_verified(ffi, path, source)
+            shown.outcome = "cached"
+            return lib, path
+        except CacheMiss as miss:
+            if str(miss):
+                warnings.warn(f"appell.numeric: {miss}; building it again", CacheWarning,
+                              stacklevel=4)
+        _build(source, path)
+        try:
+            return _load_verified(ffi, path, source), path
+        except CacheMiss as miss:
+            raise NoCompiler(f"the library just built: {miss or 'missing'}") from None
 
 
 def private_directory(cache_dir=None) -> Path:

@@ -31,6 +31,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import AppellError
+from ..progress import stage
 from . import codegen
 from .cache import CacheWarning, NoCompiler, cache_directory, load_library
 
@@ -65,8 +66,9 @@ def _ffi():
 
 def _load_c(model, cache_dir) -> _CFunctions:
     from ..symbolic.model_cache import generated_source    # a cached model's, kept with it
-    source = generated_source(model, "c", codegen.c_source, cache_dir)
     lay = codegen.layout(model)
+    with stage(f"generating C for {lay.name}") as shown:
+        source = generated_source(model, "c", codegen.c_source, cache_dir, shown)
     lib, path = load_library(_ffi(), source, lay.name, cache_dir)
     dims = _ffi().new("int[4]")
     lib.appell_dims(dims)
@@ -76,7 +78,8 @@ def _load_c(model, cache_dir) -> _CFunctions:
 
 
 def _load_python(model) -> _PyFunctions:
-    source = codegen.numpy_source(model)
+    with stage(f"generating Python for {codegen.layout(model).name}"):
+        source = codegen.numpy_source(model)
     digest = hashlib.sha256(source.encode()).hexdigest()[:12]
     filename = f"<appell-generated {codegen.comment_text(codegen.layout(model).name)} {digest}>"
     linecache.cache[filename] = (len(source), None, source.splitlines(True), filename)

@@ -133,7 +133,8 @@ def _table(path: Path, names) -> CommandTable:
 def simulate(compiled, q0, u0, torques, duration: float, *, method: str = "DOP853",
              dt: float = 0.01, rtol: float = 1e-10, atol: float = 1e-12,
              max_evaluations: int = 2_000_000, drive: str = "torque", motors=(),
-             current0=None, friction: str | None = None) -> SimulationResult:
+             current0=None, friction: str | None = None,
+             progress: Callable[[float], None] | None = None) -> SimulationResult:
     """Simulate a compiled model from (q0, u0) for ``duration`` seconds.
 
     ``torques`` are the commands: wheel torques (``drive="torque"``, the model's inputs),
@@ -149,6 +150,8 @@ def simulate(compiled, q0, u0, torques, duration: float, *, method: str = "DOP85
     a wheel below break-away stays at rest with its speed exactly 0.0.  ``"smooth"``:
     tanh(w / s) with the model's ``sign_smoothing_speed`` s > 0.  ``"sign"``: the plain
     sign, no events (an adaptive integrator chatters where a wheel stops).
+
+    ``progress``, when given, is told the time t of every evaluation (a progress bar).
 
     ``method``: a ``solve_ivp`` method ("DOP853", the default, "RK45", "Radau", ...) sampled
     every ``dt``, or "rk4" for fixed steps of ``dt``.  An adaptive run that
@@ -188,6 +191,8 @@ def simulate(compiled, q0, u0, torques, duration: float, *, method: str = "DOP85
         return np.concatenate([qdot, udot, extra])
 
     def check(t, x):
+        if progress is not None:
+            progress(t)
         if not np.all(np.isfinite(x)) or np.max(np.abs(x)) > DIVERGED:
             worst = np.argmax(np.where(np.isfinite(x), np.abs(x), np.inf))
             name = (list(compiled.coordinate_names) + list(compiled.speed_names)

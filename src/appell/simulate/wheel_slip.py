@@ -493,7 +493,7 @@ class HybridRun:
 def simulate_wheel_slip(model, compiled, q0, qd0, torques, duration: float, *,
                         dt: float = 0.01, rtol: float = 1e-9, atol: float = 1e-11,
                         sign_smoothing: float = 1e-4, brakes=(),
-                        fm: FullModel | None = None) -> HybridRun:
+                        fm: FullModel | None = None, progress=None) -> HybridRun:
     """Simulate from (q0, q-dot0) with wheel slip; ``torques`` as :func:`simulate` takes
     them (constants, f(t), a controller f(t, q, u) of the independent speeds u, or a CSV).
 
@@ -502,7 +502,7 @@ def simulate_wheel_slip(model, compiled, q0, qd0, torques, duration: float, *,
     for the switching test; while a wheel slides, the equations in all coordinates
     (Radau).  A q-dot0 off the rolling constraints starts those wheels sliding (e.g. a
     robot whose wheels lock at speed: q-dot0 with the wheel angles' speeds zero, and
-    ``brakes`` them).
+    ``brakes`` them).  ``progress``, when given, is told the time t of every evaluation.
     """
     from .run import torque_input
     values = compiled.parameters
@@ -533,6 +533,8 @@ def simulate_wheel_slip(model, compiled, q0, qd0, torques, duration: float, *,
                     coordinates=fm.coordinates, inputs=fm.inputs)
 
     def tau_at(t, y):
+        if progress is not None:
+            progress(t)
         return np.asarray(tau_of(t, y[:n], y[n:][u_index]), float).reshape(k)
 
     cache, trials = {}, {}

@@ -145,10 +145,11 @@ class ModelEntry:
             return None
 
 
-def generated_source(model, kind: str, generate, cache_dir=None) -> str:
+def generated_source(model, kind: str, generate, cache_dir=None, shown=None) -> str:
     """``generate(model)`` (the model's C source, say), kept beside the model's entry in
     ``cache_dir``'s cache: a model loaded from the cache (or just stored there) gets
-    the text its key was stored with, any other is generated as before."""
+    the text its key was stored with, any other is generated as before.  ``shown``, the
+    :func:`appell.progress.stage` of the step, says "cached" when the text was read."""
     key = _keys.get(model)
     if key is None or not enabled():
         return generate(model)
@@ -159,7 +160,10 @@ def generated_source(model, kind: str, generate, cache_dir=None) -> str:
     except NoCompiler:
         return generate(model)             # the compile step says why, in its own words
     try:
-        return read_entry(path, MAX_SOURCE_BYTES).decode("utf-8")
+        text = read_entry(path, MAX_SOURCE_BYTES).decode("utf-8")
+        if shown is not None:
+            shown.outcome = "cached"
+        return text
     except CacheMiss as miss:
         if str(miss):
             _warn(f"{miss}; generating it again")

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
+from ..progress import stage
 from ..robots.spec import RobotSpec
 from ..symbolic.model import DynamicModel, derive
 from . import file_checks as fc
@@ -67,7 +68,8 @@ def verify_model(model: DynamicModel, spec: RobotSpec | None = None, *,
     def run(name, fn, detail=""):
         """fn gives the verdict, or (verdict, how it was reached) to replace ``detail``."""
         t = time.perf_counter()
-        result = fn()
+        with stage(f"verifying {model.name}: {name}"):
+            result = fn()
         ok, detail = result if isinstance(result, tuple) else (result, detail)
         report.checks.append(Check(name, bool(ok), time.perf_counter() - t, detail))
 
@@ -75,7 +77,8 @@ def verify_model(model: DynamicModel, spec: RobotSpec | None = None, *,
     run("D^T Pi_friction = 0 (friction eliminated)", lambda: vanishes(model.D.T * model.Pi_friction))
     run("M symmetric", lambda: vanishes(model.M - model.M.T))
     run("M-dot - 2C skew-symmetric", lambda: skew_symmetry_holds(model))
-    M_L, h_L = lagrange_reduced(model)
+    with stage(f"verifying {model.name}: Lagrange's equations"):
+        M_L, h_L = lagrange_reduced(model)
     run("Lagrange (kinetic energy): M", lambda: equal(M_L, model.M), how)
     run("Lagrange (kinetic energy): h_M = C q-dot_M", lambda: equal(h_L, model.h_M), how)
     run("Lagrange augmented system: forward dynamics",
