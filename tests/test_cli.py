@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from importlib import resources
@@ -34,10 +35,18 @@ def assert_clean_error(result, *fragments):
         assert str(fragment) in result.stderr, result.stderr
 
 
+def only_stages(stderr: str, *stages: str) -> bool:
+    """stderr is exactly the lines of ``stages`` (appell.progress), each with its time
+    or 'cached'."""
+    ending = r"… (\d+\.\d s|cached)"
+    return re.fullmatch("".join(f"appell: {re.escape(s)}{ending}\n" for s in stages),
+                        stderr) is not None
+
+
 def test_derive_prints_the_model_of_amigobot():
     result = appell("derive")
     assert result.returncode == 0, result.stderr
-    assert result.stderr == ""
+    assert only_stages(result.stderr, "deriving amigobot"), result.stderr
     out = result.stdout
     assert "Dynamic model of amigobot" in out
     for entry in ("M[1,1] = ", "M[1,2] = ", "M[2,2] = ", "C[1,2] = ", "C[2,1] = ",
@@ -109,7 +118,8 @@ def test_output_with_a_good_robot_writes_the_file(tmp_path):
     out.write_text("previous model\n", encoding="utf-8")
     result = appell("derive", "amigobot", "--format", "json", "--output", out)
     assert result.returncode == 0, result.stderr
-    assert result.stdout == f"wrote {out} (json)\n" and result.stderr == ""
+    assert result.stdout == f"wrote {out} (json)\n"
+    assert only_stages(result.stderr, "deriving amigobot"), result.stderr
     assert json.loads(out.read_text(encoding="utf-8"))["robot"] == "amigobot"
     assert [p.name for p in tmp_path.iterdir()] == ["model.json"]     # no temporary left
 

@@ -93,3 +93,14 @@ def test_a_bar_on_a_terminal_redraws_only_when_it_moves(monkeypatch):
     assert draws == progress.Bar.WIDTH + 1             # 0 filled, then each of 30 cells
     assert "[" + "#" * progress.Bar.WIDTH + "] 100%" in term.text
     assert re.search(r"\r\x1b\[Kappell: simulating… \d+\.\d s\n$", term.text)
+
+
+def test_a_bar_reaches_a_fraction_and_never_goes_back(capsys):
+    with progress.bar("simulating 2 s", 1000) as b:
+        b.reach(0.25)
+        assert b.done == 250
+        b.reach(0.1)                    # an integrator's rejected step: earlier time
+        assert b.done == 250
+        b.reach(7.0)                    # past the end (the last step overshoots)
+        assert b.done == 1000
+    assert re.fullmatch(r"appell: simulating 2 s… \d+\.\d s\n", capsys.readouterr().err)

@@ -118,10 +118,13 @@ def test_memory_error_is_one_line_not_a_traceback(monkeypatch, capsys):
     monkeypatch.setenv("APPELL_CACHE", "off")      # derived here, not loaded
     with pytest.raises(appell.RobotFileError, match="ran out of memory"):
         appell.derive(appell.load_robot("amigobot"))
-    assert main(["derive", "amigobot"]) == 2
+    assert main(["derive", "amigobot", "--quiet"]) == 2
     out, err = capsys.readouterr()
     assert err.startswith("appell: error: ") and err.count("\n") == 1, err
     assert "ran out of memory" in err and "Traceback" not in err
+    assert main(["derive", "amigobot"]) == 2          # the stage that failed, then the error
+    stage, error = capsys.readouterr().err.splitlines()
+    assert stage == "appell: deriving amigobot… failed" and error.startswith("appell: error: ")
 
 
 def test_every_key_that_enters_the_model_is_listed():
