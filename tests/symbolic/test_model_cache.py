@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import os
 import stat
-import warnings
 from pathlib import Path
 
 import pytest
@@ -81,7 +80,7 @@ def assert_same_model(a, b, same_run=False):
 def test_a_stored_model_loads_as_the_derived_one(name, cache, monkeypatch):
     spec = appell.load_robot(name)
     derived = fresh(spec, monkeypatch)
-    assert not cache.exists()
+    assert not list(cache.glob("*.model.json"))
     first = appell.derive(spec)                 # derives (the cache is empty) and stores
     assert entry_path(cache, spec).is_file()
     again = loaded(spec, monkeypatch)
@@ -329,3 +328,58 @@ def test_the_suite_does_not_use_the_users_cache():
     user = Path.home() / ".cache" / "appell"
     assert Path(os.environ["APPELL_CACHE_DIR"]).resolve() != user.resolve()
 
+
+
+# ----------------------------------------------------------------------------
+# Robot files: parsed once per content
+
+
+def parsed(name, monkeypatch):
+    monkeypatch.setenv("APPELL_CACHE", "off")
+    try:
+        return appell.load_robot(name)
+    finally:
+        monkeypatch.delenv("APPELL_CACHE")
+
+
+@pytest.mark.parametrize("name", appell.builtin_robots())
+def test_a_cached_robot_is_the_parsed_one(name, cache, monkeypatch):
+    spec = parsed(name, monkeypatch)
+    first = appell.load_robot(name)
+    assert list(cache.glob("*.robot.json"))
+    monkeypatch.setattr("appell.robots.spec.parse_robot",
+                        lambda *a: pytest.fail("parsed again"))
+    again = appell.load_robot(name)
+    assert spec == first == again and repr(spec) == repr(again)
+    assert list(spec.parameters) == list(again.parameters)       # the vector's order
+
+
+def robot_entry(cache: Path) -> Path:
+    (path,) = cache.glob("*.robot.json")
+    return path
+
+
+def test_a_bad_robot_entry_is_parsed_again(cache, monkeypatch):
+    spec = appell.load_robot("amigobot")
+    path = robot_entry(cache)
+    path.write_bytes(path.read_bytes()[:100])
+    with pytest.warns(CacheWarning, match="does not match the checksum"):
+        assert appell.load_robot("amigobot") == spec
+    for change, reason in [
+            (lambda d: d["robot"].__setitem__(0, "os:system"), "not a part of a robot"),
+            (lambda d: d["robot"][1].update(name=["expr", 10**6]), "not the index"),
+            (lambda d: d["robot"][1].pop("wheels"), "with the fields"),
+            (lambda d: d.update(appell="9.9"), "another version")]:
+        rewrite(path, change)
+        with pytest.warns(CacheWarning, match=reason):
+            assert appell.load_robot("amigobot") == spec
+
+
+def test_a_robot_file_error_is_found_whether_or_not_the_file_was_cached(cache, tmp_path):
+    good = tmp_path / "robot.toml"
+    text = (Path(appell.__file__).parent / "robots" / "data" / "amigobot.toml").read_text()
+    good.write_text(text)
+    appell.load_robot(good)
+    good.write_text(text.replace('radius = "r"', 'radius = "-r"', 1))
+    with pytest.raises(appell.RobotFileError, match="radius"):
+        appell.load_robot(good)

@@ -257,7 +257,8 @@ def builtin_robots() -> list[str]:
 def load_robot(name_or_path: str | Path = "amigobot") -> RobotSpec:
     """Load a built-in robot by name or a robot file by path, validated."""
     text, label = _read(name_or_path)
-    return parse_robot(_toml(text, label), label)
+    from ..symbolic.model_cache import cached_robot     # parsed once per file content
+    return cached_robot(text, label, lambda: parse_robot(_toml(text, label), label))
 
 
 def _toml(text: str, label: str) -> dict:

@@ -45,7 +45,7 @@ from ..numeric.cache import (CacheMiss, CacheWarning, NoCompiler, private_direct
 from .expression_json import Encoder, Unencodable, Unreadable, decode_nodes
 from .structure import Intermediates
 
-__all__ = ["ModelEntry", "enabled", "generated_source", "model_entry"]
+__all__ = ["ModelEntry", "cached_robot", "enabled", "generated_source", "model_entry"]
 
 FORMAT = 1
 MAX_MODEL_BYTES = 128 * 1024 * 1024     # pioneer3dx's model takes about 1 MB
@@ -181,6 +181,51 @@ def generated_source(model, kind: str, generate, cache_dir=None, shown=None) -> 
     return text
 
 
+def cached_robot(text: str, label: str, parse):
+    """``parse()``, the spec of the robot file ``text`` read as ``label``, kept in the cache
+    (parsing checks and converts every number and expression, a second or so for a
+    robot with an emulator section): the same spec, ``==``, is read back next time.
+    Only a file that parsed is kept; a file's errors are found by parsing it again."""
+    if not enabled():
+        return parse()
+    key = hashlib.sha256(_dumps({"format": FORMAT, "appell": _version(),
+                                 "sympy": sp.__version__,
+                                 "code": _fingerprint(("symbolic", "robots")),
+                                 "label": label, "text": text})).hexdigest()
+    try:
+        path = private_directory() / f"appell_{_slug(Path(label).stem)}_{key}.robot.json"
+    except NoCompiler as e:
+        _warn(f"{e}; reading {label} without the cache")
+        return parse()
+    try:
+        return _read_robot(read_entry(path, MAX_MODEL_BYTES), key)
+    except CacheMiss as miss:
+        if str(miss):
+            _warn(f"{miss}; reading {label} again")
+    except (Unreadable, ValueError, TypeError, RecursionError, MemoryError) as e:
+        _warn(f"the cached robot {path} is not readable ({' '.join(str(e).split())[:200]}); "
+              f"reading {label} again")
+    except NoCompiler as e:
+        _warn(f"{e}; reading {label} without the cache")
+        return parse()
+    spec = parse()
+    try:
+        tree, nodes = _canonical_spec(spec, skip=())
+        write_entry(path, _dumps({"format": FORMAT, "appell": _version(), "key": key,
+                                  "robot": tree, "nodes": nodes}))
+    except Unencodable:
+        pass                                      # read from its file each time
+    except (OSError, NoCompiler) as e:
+        _warn(f"the robot {label} is not cached: cannot write {path} "
+              f"({getattr(e, 'strerror', None) or e})")
+    return spec
+
+
+def _read_robot(data: bytes, key: str):
+    doc = _document(data, key, "robot")
+    return _rebuild(doc.get("robot"), decode_nodes(doc.get("nodes")))
+
+
 # ----------------------------------------------------------------------------
 # The entry's file
 
@@ -200,9 +245,9 @@ def _write_model(model, key: str) -> bytes:
                    "nodes": enc.nodes, "fields": fields})
 
 
-def _read_model(data: bytes, key: str) -> dict:
-    """The fields of a model file, checked; :class:`CacheMiss` for another key, format
-    or version, :class:`Unreadable` for anything not as :func:`_write_model` writes it."""
+def _document(data: bytes, key: str, what: str) -> dict:
+    """The JSON object of an entry; :class:`CacheMiss` for another key, format or version,
+    :class:`Unreadable` for what is not JSON."""
     try:
         doc = json.loads(data.decode("utf-8"), parse_constant=_no_constant)
     except UnicodeDecodeError:
@@ -212,12 +257,18 @@ def _read_model(data: bytes, key: str) -> dict:
     if not isinstance(doc, dict):
         raise Unreadable("not a JSON object")
     if doc.get("format") != FORMAT or doc.get("appell") != _version():
-        raise CacheMiss(f"the cached model of {str(doc.get('robot'))[:40]} was written by "
-                        f"another version (format {str(doc.get('format'))[:20]}, appell "
-                        f"{str(doc.get('appell'))[:20]}; this is format {FORMAT}, appell "
-                        f"{_version()})")
+        raise CacheMiss(f"the cached {what} was written by another version (format "
+                        f"{str(doc.get('format'))[:20]}, appell {str(doc.get('appell'))[:20]}; "
+                        f"this is format {FORMAT}, appell {_version()})")
     if doc.get("key") != key:
-        raise CacheMiss("the cached model's key is not the one its file is named for")
+        raise CacheMiss(f"the cached {what}'s key is not the one its file is named for")
+    return doc
+
+
+def _read_model(data: bytes, key: str) -> dict:
+    """The fields of a model file, checked; :class:`CacheMiss` for another key, format
+    or version, :class:`Unreadable` for anything not as :func:`_write_model` writes it."""
+    doc = _document(data, key, "model")
     exprs, raw = decode_nodes(doc.get("nodes")), doc.get("fields")
     if not isinstance(raw, dict):
         raise Unreadable("no fields")
@@ -268,10 +319,11 @@ def _dumps(doc) -> bytes:
 # The key
 
 
-def _canonical_spec(spec) -> list:
-    """The spec as JSON, every field but the file's name; its expressions in one table."""
+def _canonical_spec(spec, skip=("file",)) -> list:
+    """The spec as JSON, every field but the file's name (``skip``); its expressions in
+    one table."""
     enc = Encoder()
-    tree = _canonical(spec, enc, skip=("file",))
+    tree = _canonical(spec, enc, skip=skip)
     return [tree, enc.nodes]
 
 
@@ -289,13 +341,69 @@ def _canonical(obj, enc: Encoder, skip=()):
     if isinstance(obj, (tuple, list)):
         return [type(obj).__name__, [_canonical(x, enc) for x in obj]]
     if isinstance(obj, dict):
-        items = [[_canonical(k, enc), _canonical(v, enc)] for k, v in obj.items()]
-        return ["dict", sorted(items, key=lambda kv: json.dumps(kv[0], sort_keys=True))]
+        # in order: the parameters' order is the order of the generated code's vector
+        return ["dict", [[_canonical(k, enc), _canonical(v, enc)] for k, v in obj.items()]]
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return [type(obj).__qualname__, {f.name: _canonical(getattr(obj, f.name), enc)
-                                         for f in dataclasses.fields(obj)
-                                         if f.name not in skip}]
+        cls = type(obj)
+        if not all(f.init for f in dataclasses.fields(obj)):
+            raise Unencodable(f"a {cls.__name__} has fields its constructor does not take")
+        return [f"{cls.__module__}:{cls.__qualname__}",
+                {f.name: _canonical(getattr(obj, f.name), enc)
+                 for f in dataclasses.fields(obj) if f.name not in skip}]
     raise Unencodable(f"a {type(obj).__name__} in the robot")
+
+
+def _rebuild(node, exprs: list, depth: int = 0):
+    """What :func:`_canonical` wrote, rebuilt: plain values, expressions from ``exprs``,
+    and the dataclasses of the robot files' modules (:func:`_robot_classes`), by their
+    constructors; :class:`Unreadable` for anything else."""
+    if depth > 40:
+        raise Unreadable("the robot is nested too deeply")
+    if node is None or isinstance(node, (bool, str)):
+        return node
+    if not (isinstance(node, list) and len(node) == 2 and isinstance(node[0], str)):
+        raise Unreadable(f"{str(node)[:40]} is not a [kind, value] pair")
+    kind, body = node
+    if kind == "int" and isinstance(body, str) and re.fullmatch(r"-?[0-9]{1,400}", body):
+        return int(body)
+    if kind == "float" and isinstance(body, str) and len(body) < 40:
+        return float.fromhex(body)
+    if kind == "expr":
+        return exprs[_index(body, len(exprs))]
+    if kind in ("tuple", "list"):
+        items = [_rebuild(x, exprs, depth + 1) for x in _list(body, kind)]
+        return tuple(items) if kind == "tuple" else items
+    if kind == "dict":
+        pairs = [_list(p, "dict") for p in _list(body, "dict")]
+        if not all(len(p) == 2 for p in pairs):
+            raise Unreadable("a dict's items are not pairs")
+        out = {_rebuild(k, exprs, depth + 1): _rebuild(v, exprs, depth + 1) for k, v in pairs}
+        if len(out) != len(pairs):
+            raise Unreadable("a dict repeats a key")
+        return out
+    cls = _robot_classes().get(kind)
+    if cls is None or not isinstance(body, dict):
+        raise Unreadable(f"{kind[:60]!r} is not a part of a robot")
+    names = {f.name for f in dataclasses.fields(cls)}
+    if set(body) != names:
+        raise Unreadable(f"a {cls.__name__} with the fields {sorted(body)[:12]}")
+    return cls(**{k: _rebuild(v, exprs, depth + 1) for k, v in body.items()})
+
+
+def _robot_classes() -> dict:
+    """The dataclasses a robot spec is made of, by ``module:name``: those of the robot
+    files' modules already imported (nothing is imported for a name read from a file)."""
+    import sys
+    out = {}
+    for name, module in list(sys.modules.items()):
+        if module is None or not (name.startswith("appell.robots.")
+                                  or name == "appell.symbolic.system"):
+            continue
+        for value in vars(module).values():
+            if isinstance(value, type) and dataclasses.is_dataclass(value) \
+                    and value.__module__ == name:
+                out[f"{name}:{value.__qualname__}"] = value
+    return out
 
 
 def _fingerprint(packages: tuple[str, ...]) -> str:
