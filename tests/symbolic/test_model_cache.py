@@ -96,6 +96,24 @@ def test_a_stored_model_loads_as_the_derived_one(name, cache, monkeypatch):
         assert FORMATS[fmt](again) == FORMATS[fmt](derived)
 
 
+@pytest.mark.parametrize("name", ["amigobot_castor", "car"])
+def test_the_appell_stage_is_kept_with_a_cached_model(name, cache, monkeypatch):
+    spec = appell.load_robot(name)
+    derived = fresh(spec, monkeypatch)
+    appell.derive(spec)
+    first = loaded(spec, monkeypatch)             # computes the Appell stage and keeps it
+    parts = lambda m: (m.M_q, m.h_q, m.Pi, m.Pi_friction)
+    assert parts(first) == parts(derived)
+    assert list(cache.glob("*.appell.json")) and list(cache.glob("*.pi.json"))
+    from appell.symbolic import model as symbolic_model
+    monkeypatch.setattr(symbolic_model, "appell_equations",
+                        lambda *a: pytest.fail("derived again"))
+    again = loaded(spec, monkeypatch)
+    assert parts(again) == parts(derived)
+    assert all(sp.srepr(a) == sp.srepr(b) for x, y in zip(parts(again), parts(derived))
+               for a, b in zip(x, y))
+
+
 def test_a_payload_slot_and_a_slope_are_models_of_their_own(cache, monkeypatch):
     spec = appell.load_robot("amigobot")
     variants = [spec, with_payload(spec), with_slope(spec, 0.1)]

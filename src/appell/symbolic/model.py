@@ -26,7 +26,7 @@ from .constraints import constraint_bias, constraint_jacobian, structured_speed_
 from .forces import friction_generalized_forces, generalized_forces, reduced_generalized_forces
 from .gibbs import gibbs_function
 from .maggi import coriolis_by_body, mass_matrix_by_body, on_constraints, project_bodies
-from .model_cache import model_entry
+from .model_cache import kept_matrices, model_entry
 from .ring_route import jacobian_and_bias, mass_and_coriolis, reduced_forces
 from .simplify import tidy
 from .structure import NONE, Intermediates, expand, rate, values, with_rates
@@ -84,7 +84,8 @@ class DynamicModel:
 
     @cached_property
     def _appell(self) -> tuple[sp.Matrix, sp.Matrix]:
-        return appell_equations(self.S, self.system.coords)
+        # kept with a cached model: the contact forces of every run need them
+        return kept_matrices(self, "appell", lambda: appell_equations(self.S, self.system.coords))
 
     @property
     def M_q(self) -> sp.Matrix:
@@ -99,14 +100,16 @@ class DynamicModel:
     @cached_property
     def Pi_friction(self) -> sp.Matrix:
         """The friction part of Pi (eq. 11), unknowns T and T0 kept."""
-        return friction_generalized_forces(self.system)
+        return kept_matrices(self, "pi_friction",
+                             lambda: (friction_generalized_forces(self.system),))[0]
 
     @cached_property
     def Pi(self) -> sp.Matrix:
         """All generalized forces, M_q q-ddot + h_q = Pi (eq. 11)."""
         s = self.system
-        return tidy(generalized_forces(s, INPUT) + generalized_forces(s, APPLIED)
-                    + self.Pi_friction)
+        return kept_matrices(self, "pi", lambda: (tidy(
+            generalized_forces(s, INPUT) + generalized_forces(s, APPLIED)
+            + self.Pi_friction),))[0]
 
     @property
     def h_M(self) -> sp.Matrix:

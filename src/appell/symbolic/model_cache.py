@@ -45,7 +45,8 @@ from ..numeric.cache import (CacheMiss, CacheWarning, NoCompiler, private_direct
 from .expression_json import Encoder, Unencodable, Unreadable, decode_nodes
 from .structure import Intermediates
 
-__all__ = ["ModelEntry", "cached_robot", "enabled", "generated_source", "model_entry"]
+__all__ = ["ModelEntry", "cached_robot", "enabled", "generated_source", "kept_matrices",
+           "model_entry"]
 
 FORMAT = 1
 MAX_MODEL_BYTES = 128 * 1024 * 1024     # pioneer3dx's model takes about 1 MB
@@ -181,6 +182,46 @@ def generated_source(model, kind: str, generate, cache_dir=None, shown=None) -> 
     return text
 
 
+def kept_matrices(model, name: str, compute) -> tuple:
+    """``compute()``, a tuple of matrices derived from a model on demand (its Appell
+    equations in all coordinates, say), kept with a cached model's entry under ``name``
+    so that a warm start does not derive them again; computed as before for a model that
+    is not a cached one."""
+    key = _keys.get(model)
+    if key is None or not enabled():
+        return tuple(compute())
+    digest = hashlib.sha256(_dumps({"model": key, "part": name})).hexdigest()
+    try:
+        path = private_directory() / f"appell_{_slug(model.name)}_{digest}.{name}.json"
+    except NoCompiler:
+        return tuple(compute())            # the model's own load said why
+    try:
+        doc = _document(read_entry(path, MAX_MODEL_BYTES), digest, f"{name} of {model.name}")
+        exprs = decode_nodes(doc.get("nodes"))
+        return tuple(_matrix(m, exprs, name) for m in _list(doc.get("matrices"), name))
+    except CacheMiss as miss:
+        if str(miss):
+            _warn(f"{miss}; deriving it again")
+    except (Unreadable, ValueError, RecursionError, MemoryError) as e:
+        _warn(f"the cached {name} of {model.name} {path} is not readable ({e}); deriving "
+              "it again")
+    except NoCompiler as e:
+        _warn(f"{e}; deriving the {name} of {model.name} without the cache")
+        return tuple(compute())
+    out = tuple(compute())
+    try:
+        enc = Encoder()
+        matrices = [enc.matrix(m) for m in out]
+        write_entry(path, _dumps({"format": FORMAT, "appell": _version(), "key": digest,
+                                  "nodes": enc.nodes, "matrices": matrices}))
+    except Unencodable:
+        pass
+    except (OSError, NoCompiler) as e:
+        _warn(f"the {name} of {model.name} is not cached: cannot write {path} "
+              f"({getattr(e, 'strerror', None) or e})")
+    return out
+
+
 def cached_robot(text: str, label: str, parse):
     """``parse()``, the spec of the robot file ``text`` read as ``label``, kept in the cache
     (parsing checks and converts every number and expression, a second or so for a
@@ -275,11 +316,7 @@ def _read_model(data: bytes, key: str) -> dict:
     at = lambda x: exprs[_index(x, len(exprs))]
     out = {name: tuple(at(x) for x in _list(raw.get(name), name)) for name in SYMBOLS}
     for name in MATRICES:
-        shape = _list(raw.get(name), name)
-        if len(shape) != 3 or not all(type(n) is int and 0 <= n <= 10_000 for n in shape[:2]) \
-                or len(_list(shape[2], name)) != shape[0] * shape[1]:
-            raise Unreadable(f"{name} is not [rows, cols, entries]")
-        out[name] = sp.Matrix(shape[0], shape[1], [at(x) for x in shape[2]])
+        out[name] = _matrix(raw.get(name), exprs, name)
     pairs = lambda name: [_list(p, name) for p in _list(raw.get(name), name)]
     definitions = tuple((at(p[0]), at(p[1])) for p in pairs("definitions") if len(p) == 2)
     rates = {at(p[0]): tuple(at(w) for w in _list(p[1], "rates")) for p in pairs("rates")
@@ -293,6 +330,15 @@ def _read_model(data: bytes, key: str) -> dict:
         raise Unreadable("the timings are not numbers")
     out["timings"] = {str(k): float(v) for k, v in timings.items()}
     return out
+
+
+def _matrix(shape, exprs: list, name: str) -> sp.Matrix:
+    """A matrix [rows, cols, entries] (:meth:`Encoder.matrix`) of ``exprs``."""
+    shape = _list(shape, name)
+    if len(shape) != 3 or not all(type(n) is int and 0 <= n <= 10_000 for n in shape[:2]) \
+            or len(_list(shape[2], name)) != shape[0] * shape[1]:
+        raise Unreadable(f"{name} is not [rows, cols, entries]")
+    return sp.Matrix(shape[0], shape[1], [exprs[_index(x, len(exprs))] for x in shape[2]])
 
 
 def _list(x, what: str) -> list:
