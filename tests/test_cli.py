@@ -24,15 +24,31 @@ def bad_robot(tmp_path):
     return path
 
 
+#: A stage line (appell.progress): what a command was doing, and how it ended (or its
+#: begun line, broken by a stage within it).
+STAGE_LINE = re.compile(r"appell: (?!error: |warning: )[^\n]*…( (failed|\d+\.\d s|cached))?\n")
+
+
+def without_stages(stderr: str) -> str:
+    """stderr without the stage lines that came before its other lines: an error is still
+    one line, after the line of the stage it stopped ("appell: deriving x… failed")."""
+    at = 0
+    while m := STAGE_LINE.match(stderr, at):
+        at = m.end()
+    return stderr[at:]
+
+
 def assert_clean_error(result, *fragments):
-    """Exit status 2, one 'appell: error:' line on stderr naming every fragment, no traceback."""
+    """Exit status 2, one 'appell: error:' line on stderr naming every fragment (after the
+    lines of the stages it went through), no traceback."""
     assert result.returncode == 2, result.stderr
     assert "Traceback" not in result.stderr
     assert result.stdout == ""
-    assert result.stderr.startswith("appell: error: ")
-    assert result.stderr.count("\n") == 1
+    error = without_stages(result.stderr)
+    assert error.startswith("appell: error: "), result.stderr
+    assert error.count("\n") == 1, result.stderr
     for fragment in fragments:
-        assert str(fragment) in result.stderr, result.stderr
+        assert str(fragment) in error, result.stderr
 
 
 def only_stages(stderr: str, *stages: str) -> bool:

@@ -24,6 +24,7 @@ from pathlib import Path
 import pytest
 
 from appell.cli import main
+from test_cli import without_stages
 
 CORPUS = Path(__file__).parent / "corpus"
 CASES = tomllib.loads((CORPUS / "cases.toml").read_text(encoding="utf-8"))["case"]
@@ -96,6 +97,7 @@ def _run_in_process(argv, capsys):
 def _assert_refused(status, out, err, expect, before, after):
     assert status == 2, f"exit status {status}; stderr: {err}"
     assert "Traceback" not in err
+    err = without_stages(err)       # the stages it went through, the last one "failed"
     assert err.startswith("appell: error: "), err
     assert err.count("\n") == 1 and err.endswith("\n"), f"not one line: {err!r}"
     assert expect in err, f"{expect!r} not in {err!r}"
