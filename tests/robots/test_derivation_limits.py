@@ -118,6 +118,7 @@ def test_memory_error_is_one_line_not_a_traceback(monkeypatch, capsys):
     monkeypatch.setenv("APPELL_CACHE", "off")      # derived here, not loaded
     with pytest.raises(appell.RobotFileError, match="ran out of memory"):
         appell.derive(appell.load_robot("amigobot"))
+    capsys.readouterr()
     assert main(["derive", "amigobot", "--quiet"]) == 2
     out, err = capsys.readouterr()
     assert err.startswith("appell: error: ") and err.count("\n") == 1, err

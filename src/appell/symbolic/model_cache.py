@@ -19,11 +19,17 @@ expressions :mod:`appell.symbolic.expression_json` rebuilds from a whitelist of 
 An entry that fails any check, or was written for another key, format or version, is
 derived again with a :class:`~appell.numeric.cache.CacheWarning` saying why, and replaced.
 
-The generated C source of a cached model is kept the same way (:func:`generated_source`),
-keyed by the model's key and the fingerprint of all of appell's code: a warm start neither
-derives nor generates code.
+Kept the same way, so that a warm start neither parses, derives nor generates code:
 
-``APPELL_CACHE=off`` turns both off (every model derived, every source generated).
+* the generated C source of a cached model (:func:`generated_source`), keyed by the
+  model's key and the fingerprint of all of appell's code;
+* the matrices a model derives on demand (its Appell equations in all coordinates, which
+  the contact forces of every run need: :func:`kept_matrices`);
+* the spec a robot file parses to (:func:`cached_robot`: checking every number and
+  expression of pioneer3dx's file takes a second), keyed by the file's text and name.
+
+``APPELL_CACHE=off`` turns all of it off (every file parsed, every model derived, every
+source generated).
 """
 from __future__ import annotations
 
