@@ -160,7 +160,7 @@ def derive(robot, structured: bool = True) -> DynamicModel:
     # built by hand has no canonical form to key it by
     entry = model_entry(robot, structured=structured) if isinstance(robot, RobotSpec) else None
     with stage(f"deriving {system.name}") as shown:
-        fields = entry.load(_symbols(system)) if entry is not None else None
+        fields = entry.load(lambda: _symbols(system)) if entry is not None else None
         if fields is not None:
             shown.outcome = "cached"
             model = DynamicModel(name=system.name, system=system,
@@ -209,7 +209,6 @@ def _derive(system: MechanicalSystem, structured: bool) -> DynamicModel:
         clock = now
 
     coords = system.coords
-    names = _symbols(system)
     # each stage in the polynomial ring where it applies (ring_route), else as expressions
     ring = jacobian_and_bias(system)
     if ring is not None:
@@ -220,6 +219,7 @@ def _derive(system: MechanicalSystem, structured: bool) -> DynamicModel:
     D, inter = structured_speed_transform(J, system, structured)
     inter = with_rates(inter, coords, D)
     lap("constraints")
+    names = _symbols(system)
     u = names["u"]
     ring = mass_and_coriolis(system, D, u, inter)
     if ring is not None:

@@ -96,17 +96,18 @@ class ModelEntry:
         self.refused = False        # the cache said no once: one warning, no second try
         self.file_name = f"appell_{_slug(name)}_{key}.model.json"
 
-    def load(self, expected: dict) -> dict | None:
+    def load(self, expected) -> dict | None:
         """The stored model's fields (those of SYMBOLS and MATRICES, ``timings`` and
-        ``intermediates``), or None: no entry, or one not trusted (warned).  ``expected``
-        gives the symbol tuples the robot's system makes: an entry whose own differ is
-        not this robot's model."""
+        ``intermediates``), or None: no entry, or one not trusted (warned).  ``expected()``
+        gives the symbol tuples the robot's system makes (asked only when an entry was
+        read: a system that cannot name them fails in its derivation, with its message):
+        an entry whose own differ is not this robot's model."""
         path = self._path()
         if path is None:
             return None
         try:
             fields = _read_model(read_entry(path, MAX_MODEL_BYTES), self.key)
-            for name, value in expected.items():
+            for name, value in expected().items():
                 if fields[name] != tuple(value):
                     raise CacheMiss(f"its {name} are not those of the robot")
         except CacheMiss as miss:
