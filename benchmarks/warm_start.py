@@ -1,13 +1,14 @@
 """Wall time from a command's start to its first real work, cold (an empty cache) and warm.
 
-    .venv/bin/python benchmarks/warm_start.py            # about 3 minutes on 2 cores
+    .venv/bin/python benchmarks/warm_start.py            # about 4 minutes on 2 cores
     .venv/bin/python benchmarks/warm_start.py --warm 5   # best of 5 warm runs
 
 "First real work" is the moment a command says it has begun it: the emulator's
 ``listening`` line on stdout, the first ``appell: verifying`` stage on stderr, the
 ``appell: simulating`` stage of a wheel-slip run (appell.progress begins a stage's line as
 the stage starts). Cold runs get a fresh ``APPELL_CACHE_DIR=$(mktemp -d)``; warm runs reuse
-the directory the cold run filled.
+the directory the cold run filled (and are stopped once they said it: the rest is the
+command's own work, the same warm or cold).
 """
 from __future__ import annotations
 
@@ -32,9 +33,9 @@ COMMANDS = [
 ]
 
 
-def run(argv, stream: str, marker: str, cache: str) -> tuple[float, float]:
-    """(seconds to ``marker`` on ``stream``, seconds to the end, the emulator stopped at
-    its marker)."""
+def run(argv, stream: str, marker: str, cache: str, stop: bool) -> tuple[float, float]:
+    """(seconds to ``marker`` on ``stream``, seconds to the end); with ``stop`` the command
+    is stopped at its marker (the emulator always is)."""
     env = dict(os.environ, APPELL_CACHE_DIR=cache)
     start = time.perf_counter()
     proc = subprocess.Popen([APPELL, *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -56,7 +57,7 @@ def run(argv, stream: str, marker: str, cache: str) -> tuple[float, float]:
                threading.Thread(target=watch, args=(proc.stderr, stream == "stderr"))]
     for t in threads:
         t.start()
-    if argv[0] == "emulate":
+    if stop or argv[0] == "emulate":
         seen.wait(900)
         proc.terminate()
     proc.wait(1800)
@@ -71,17 +72,16 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--warm", type=int, default=3, help="warm runs, the best taken (default 3)")
     args = p.parse_args()
-    print("| command | cold: to first work (s) | cold: total (s) | warm: to first work (s) "
-          "| warm: total (s) |")
-    print("|---|---|---|---|---|")
+    print("| command | cold: to first work (s) | cold: total (s) | warm: to first work (s), "
+          f"best of {args.warm} |")
+    print("|---|---|---|---|")
     for label, argv, stream, marker in COMMANDS:
         with tempfile.TemporaryDirectory() as cache:
-            cold = run(argv, stream, marker, cache)
-            warm = min((run(argv, stream, marker, cache) for _ in range(args.warm)),
-                       key=lambda r: r[0])
-        total = lambda r: "—" if argv[0] == "emulate" else f"{r[1]:.2f}"
-        print(f"| `{label}` | {cold[0]:.2f} | {total(cold)} | **{warm[0]:.2f}** | "
-              f"{total(warm)} |", flush=True)
+            cold = run(argv, stream, marker, cache, stop=False)
+            warm = min(run(argv, stream, marker, cache, stop=True)[0]
+                       for _ in range(args.warm))
+        total = "—" if argv[0] == "emulate" else f"{cold[1]:.2f}"
+        print(f"| `{label}` | {cold[0]:.2f} | {total} | **{warm:.2f}** |", flush=True)
 
 
 if __name__ == "__main__":
