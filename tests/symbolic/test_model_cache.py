@@ -114,6 +114,29 @@ def test_the_appell_stage_is_kept_with_a_cached_model(name, cache, monkeypatch):
                for a, b in zip(x, y))
 
 
+def test_a_loaded_model_verifies_and_emulates_as_the_derived_one(cache, monkeypatch):
+    import numpy as np
+
+    from appell.emulator.world import World
+    from appell.verify.report import verify_model
+    spec = appell.load_robot("amigobot_castor")
+    derived = fresh(spec, monkeypatch)
+    appell.derive(spec)
+    again = loaded(spec, monkeypatch)
+    verdicts = lambda m: [(c.name, c.ok, c.detail) for c in verify_model(m, spec).checks]
+    assert verdicts(again) == verdicts(derived)
+    assert all(ok for _, ok, _ in verdicts(again))
+    worlds = []
+    for model in (derived, again):
+        world = World("amigobot_castor", model=model)
+        torque = np.array([0.2, 0.15])              # the firmware replaced: torques held
+        monkeypatch.setattr(world.robots[0].firmware, "step", lambda *a: torque)
+        for _ in range(200):
+            world.step()
+        worlds.append(world)
+    assert np.array_equal(worlds[0].x, worlds[1].x) and np.any(worlds[0].x != 0)
+
+
 def test_a_payload_slot_and_a_slope_are_models_of_their_own(cache, monkeypatch):
     spec = appell.load_robot("amigobot")
     variants = [spec, with_payload(spec), with_slope(spec, 0.1)]
