@@ -93,7 +93,9 @@ def test_study_says_its_runs():
     said, _ = loud_and_quiet("study", "amigobot", "--trajectory", "line", "--duration", "1",
                              "--samples", "2", "--scheduler", "single",
                              "--controller", "computed-torque", timed=True)
-    assert said[-1] == "study: 2 runs"
+    # the model first (the workers then find it in the cache), then the runs' bar
+    assert said == ["deriving amigobot", "generating C for amigobot", "compiling amigobot",
+                    "study: 2 runs"]
 
 
 @pytest.mark.parametrize("quiet", [False, True])

@@ -203,6 +203,19 @@ def _context(robot: str, trajectory: str, period: float, duration: float | None,
     return spec, model, compiled, reference
 
 
+def _quietly(context, config: StudyConfig):
+    """``context(config's setup)`` without stage lines: a worker's would cut into the
+    study's bar and know nothing of ``--quiet``; the study said them before it began."""
+    from ..progress import quiet, set_quiet
+    was = quiet()
+    set_quiet(True)
+    try:
+        return context(config.robot, config.trajectory, config.period, config.duration,
+                       config.path_options)
+    finally:
+        set_quiet(was)
+
+
 def _plant_parameters(model, compiled, mismatch: float, seed: int, draw=None) -> dict:
     from ..simulate import chosen_parameters
     from .tracking import plant_with_mismatch
@@ -225,9 +238,7 @@ def run_chunk(config: StudyConfig, tasks: Sequence[StudyTask]) -> dict:
     from .tracking import tracking_experiment
     options = dict(config.options)
     try:
-        spec, model, compiled, reference = _context(config.robot, config.trajectory,
-                                                    config.period, config.duration,
-                                                    config.path_options)
+        spec, model, compiled, reference = _quietly(_context, config)
         plant = chosen_parameters(model, options.get("draw"))
     except AppellError as exc:
         return {"rows": [], "seconds": [], "fatal": str(exc)}
@@ -451,6 +462,10 @@ def run_study(robot="amigobot", trajectory="figure8",
                          None if duration is None else float(duration), bool(check_slip),
                          tuple(options.items()), _gain_columns(settings), path_options)
     mode, label = _mode(scheduler)
+    # derived (or loaded) and compiled here first, saying so: the workers then find the
+    # model in the cache, and a model that cannot be built fails before any worker starts
+    _context(config.robot, config.trajectory, config.period, config.duration,
+             config.path_options)
     timing = {"experiments": len(tasks)}
     if mode == "single":                      # one experiment at a time: chunk is moot
         n_workers, size, n_chunks = 1, 1, len(tasks)

@@ -68,7 +68,8 @@ class NoCompiler(Exception):
 
 
 class CacheWarning(RuntimeWarning):
-    """A cached library was not used as it stood (the message says why): it is built again."""
+    """A cache entry (a library, a model, a source) was not used as it stood (the message
+    says why): it is built, derived or generated again."""
 
 
 class CacheMiss(Exception):
