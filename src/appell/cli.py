@@ -16,6 +16,7 @@ import argparse
 import sys
 
 from . import __version__
+from .arguments import robot_spec
 from .errors import AppellError
 from .options import MAX_SEED, finite, fraction, integer, nonnegative, positive, positive_at_most
 
@@ -52,14 +53,6 @@ def _slope(p) -> None:
     p.add_argument("--slope", type=finite, metavar="RAD",
                    help="the ground inclined by RAD radians, rising along the world x axis "
                    "(replaces the robot file's [ground] slope)")
-
-
-def robot_spec(args):
-    """The robot of a command: its file, on the --slope where one is given."""
-    from .robots.spec import load_robot, with_slope
-    spec = load_robot(args.robot)
-    slope = getattr(args, "slope", None)
-    return spec if slope is None else with_slope(spec, slope)
 
 
 def _seed(p, what: str = "the draws") -> None:
@@ -213,10 +206,6 @@ def _motion_parsers(sub) -> None:
     _path_options(i, "--period", "--path-period")
 
 
-#: The options of the built-in paths (appell.paths), by the keyword each path takes.
-PATH_OPTIONS = ("size", "period", "radius", "speed", "heading")
-
-
 def _path_options(p, *period_flags) -> None:
     """The built-in paths' options; the figure-eight's period is ``period_flags`` (track
     and study use --period for the control period)."""
@@ -236,14 +225,6 @@ def _path_options(p, *period_flags) -> None:
                    help="waypoints: the spline starts and ends "
                    "moving (default; zero jerk) or at rest (heading along the first and "
                    "last chords)")
-
-
-def path_options(args) -> dict[str, float | str]:
-    """The path options given on the command line, by the paths' keywords (and the
-    waypoints' ``ends``)."""
-    given = {k: getattr(args, "path_period" if k == "period" else k, None)
-             for k in (*PATH_OPTIONS, "ends", "facing", "facing_rate")}
-    return {k: v for k, v in given.items() if v is not None}
 
 
 def _draw(p, spread: str) -> None:

@@ -22,7 +22,7 @@ from dataclasses import replace
 import sympy as sp
 
 from .robots import build_system, load_robot
-from .robots.spec import Trailer, Wheel
+from .robots.parts import Trailer, Wheel
 from .symbolic.system import MechanicalSystem, Parameter
 
 _TRAILER_VALUES = {"mt": 1.0, "It": 0.02, "Lh": 0.15, "Lt": 0.3, "bt": 0.1, "rt": 0.04,

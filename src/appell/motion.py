@@ -185,10 +185,10 @@ def write_outputs(targets, columns, table, forces, plot) -> list[str]:
 
 
 def run_simulate(args) -> str:
-    from .cli import robot_spec
+    from .arguments import robot_spec
     from .options import MAX_ROBOT_STEPS, check_memory, whole_steps
     from .simulate import simulate
-    from .simulate.run import StallError
+    from .simulate.errors import StallError
     targets = _targets(args)
     if args.batch is not None and (targets["plot"] or targets["contacts"]):
         raise AppellError("--plot and --contacts are for single runs; use --output with --batch")
@@ -381,7 +381,7 @@ def _simulate_batch(args, targets, model, compiled, torques, q0, u0, steps: int)
 
 def _trajectory(args, spec):
     """(kind, object, words): a PlanarPath, or (t, angles) wheel trajectories from a CSV."""
-    from .cli import path_options
+    from .arguments import path_options
     options = path_options(args)
     ends = options.pop("ends", None)
     turning = {k: options.pop(k) for k in ("facing", "facing_rate") if k in options}
@@ -426,7 +426,7 @@ def _planar_or_wheels(name, options, ends, spec):
 
 
 def run_inverse(args) -> str:
-    from .cli import robot_spec
+    from .arguments import robot_spec
     from .inverse import inverse_path, inverse_wheels
     from .options import steps_within, whole_steps
     targets = _targets(args)
@@ -461,7 +461,7 @@ def run_inverse(args) -> str:
                     f"--dt step ({duration:g} s; --duration sets another)")
     if kind == "path":
         head += limit_lines(spec, traj, motion)
-    from .robots.spec import jackknife_notes
+    from .robots.parts import jackknife_notes
     head += [f"  {n}" for n in jackknife_notes(spec, compiled.coordinate_names, motion.t,
                                                 motion.q)]
     return _finish(args, targets, model, compiled, motion, head, reference)
@@ -470,13 +470,13 @@ def run_inverse(args) -> str:
 def limit_lines(spec, path, motion) -> list[str]:
     """What the motion asks beyond the robot file's [limits] (inverse dynamics computes
     any motion; the report says which the robot could not make)."""
-    from .control.references import _UNITS, limit_ratios
+    from .control.references import LIMIT_UNITS, limit_ratios
     from .paths import flat_outputs
     if not spec.limits:
         return []
     flat = flat_outputs(path, motion.t)
     ratios = limit_ratios(flat.v, flat.v_dot, flat.omega, motion.tau, spec.limits)
-    over = [f"{n} {r * spec.limits[n]:.3g} > {spec.limits[n]:g} {_UNITS[n]}"
+    over = [f"{n} {r * spec.limits[n]:.3g} > {spec.limits[n]:g} {LIMIT_UNITS[n]}"
             for n, r in ratios.items() if r > 1 + 1e-9]
     return ([f"beyond the robot file's [limits]: {', '.join(over)} (the real robot cannot "
              "make this motion; appell track slows a path down until it can)"] if over else [])

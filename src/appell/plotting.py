@@ -14,7 +14,9 @@ import numpy as np
 from .errors import AppellError
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib's pyplot on the Agg backend: figures are written to files, never shown
+    (no display needed), and matplotlib is imported only by the commands that draw."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -33,7 +35,7 @@ def plot_motion(motion, forces=None, reference=None, title: str = "", path=None,
     drawn red there).  Saved to ``path`` when given (PNG, PDF or SVG by its suffix); the
     Figure is returned.
     """
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(2, 2, figsize=(11, 8), constrained_layout=True)
     q, t = motion.q, motion.t
     x, y, beta = q[:, 0], q[:, 1], q[:, 2]
@@ -303,7 +305,7 @@ def _legend_outside(a) -> None:
 def save(fig, path) -> None:
     """Save atomically by suffix; an unwritable path is an AppellError."""
     from .files import replace_atomically
-    plt = _pyplot()
+    plt = pyplot()
     path = Path(path)
     fmt = path.suffix.lstrip(".").lower() or "png"
     if fmt not in ("png", "pdf", "svg"):

@@ -89,7 +89,7 @@ def contact_forces(model, compiled, motion, load_transfer: bool = True) -> Conta
         else:
             qd[i], udot = compiled.qdot(q[i], u[i]), known[i]
         qdd[i] = compiled.qddot(q[i], u[i], udot)
-    eqs, loads = _functions(model)
+    eqs, loads = contact_functions(model)
     normal = (loads(q, qd, qdd, values) if load_transfer
               else np.tile(loads.static(values), (count, 1)))
     wheels = tuple(c.name for c in system.contacts)
@@ -129,16 +129,21 @@ def friction_use(longitudinal, lateral, normal, mu) -> np.ndarray:
 
 
 @lru_cache(maxsize=16)
-def _functions(model) -> tuple[FrictionEquations, NormalLoads]:
+def contact_functions(model) -> tuple[FrictionEquations, NormalLoads]:
     """The model's friction equations and normal loads, made once per model."""
     symbols = [p.symbol for p in model.parameters.values()]
     return FrictionEquations(model), NormalLoads(model.system, symbols)
 
 
+# The emulator (appell.emulator.runlog, .view) still calls it by its former name; it
+# goes when they call contact_functions.
+_functions = contact_functions
+
+
 def static_normal_loads(model, values) -> dict[str, float]:
     """The normal loads at rest (castors straight back) for other parameter ``values``
     ({name: value}, the rest at the model's): what the robot file's statics would give."""
-    _, loads = _functions(model)
+    _, loads = contact_functions(model)
     vector = np.array([values.get(n, p.value) for n, p in model.parameters.items()])
     zero = np.zeros((1, len(model.q)))
     N = loads(zero, zero, zero, vector)[0]

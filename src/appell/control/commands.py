@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import json
 
-from ..cli import path_options
+from ..arguments import path_options
 from ..errors import AppellError
 from .controllers import CONTROLLERS, Gains
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import AppellError
 from ..files import replace_atomically
-from ..plotting import _pyplot, clear_legends, friction_panel, save, wheel_labels
+from ..plotting import clear_legends, friction_panel, pyplot, save, wheel_labels
 
 MAX_FRAMES = 200         # frames of a GIF when its length is not given (a few hundred kB)
 GIF_DPI = 80
@@ -42,7 +42,7 @@ def plot_tracking(exp, path=None, forces=None):
     ContactForces of the run (computed from the plant's parameters when None).
     Returns the matplotlib Figure (closed once saved).
     """
-    plt = _pyplot()
+    plt = pyplot()
     result = exp.result
     adaptive = result.estimates is not None
     layout = [["path", "path"], ["position", "heading"], ["torque", "friction"]]
@@ -320,7 +320,7 @@ def animation_figure(exp, frames: list[Frame]):
     robot never covers it."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Polygon
-    plt = _pyplot()
+    plt = pyplot()
     result = exp.result
     ix, iy, _ = _pose_columns(result)
     ref, q = result.reference.q[:, [ix, iy]], result.motion.q[:, [ix, iy]]
@@ -362,7 +362,7 @@ def _render(exp, frames: list[Frame]) -> list:
     instead of a full figure draw.
     """
     from PIL import Image
-    plt = _pyplot()
+    plt = pyplot()
     fig, moving = animation_figure(exp, frames)
     a = fig.axes[0]
     trail, chassis, wheels = moving["trail"], moving["chassis"], moving["wheels"]

@@ -64,8 +64,9 @@ def limit_ratios(ref_v, ref_a, ref_omega, tau, limits: dict) -> dict[str, float]
     return {k: float(peaks[k] / limits[k]) for k in peaks if k in limits}
 
 
-_UNITS = {"max_speed": "m/s", "max_acceleration": "m/s^2", "max_turn_rate": "rad/s",
-          "max_wheel_torque": "N m"}
+#: The unit of each limit of a robot file's [limits], for messages.
+LIMIT_UNITS = {"max_speed": "m/s", "max_acceleration": "m/s^2", "max_turn_rate": "rad/s",
+               "max_wheel_torque": "N m"}
 
 
 def _sample(compiled, path, period, duration):
@@ -107,7 +108,7 @@ def feasible_reference(compiled, path: PlanarPath, limits: dict | None = None,
         first = ratios if k == 1.0 else None
         if first is not None:
             notes.append("the path breaks the robot's limits: " + ", ".join(
-                f"{n} {r * limits[n]:.3g} > {limits[n]:g} {_UNITS[n]}"
+                f"{n} {r * limits[n]:.3g} > {limits[n]:g} {LIMIT_UNITS[n]}"
                 for n, r in ratios.items() if r > 1))
         k *= need * 1.001
     else:

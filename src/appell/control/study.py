@@ -192,12 +192,12 @@ def _context(robot: str, trajectory: str, period: float, duration: float | None,
     """(spec, model, compiled, reference), built once per process and study setup."""
     from .. import derive, load_robot
     from ..numeric import compile_model
+    from ..paths import path_from
     from .references import feasible_reference
-    from .tracking import _path
     spec = load_robot(robot)
     model = derive(spec)
     compiled = compile_model(model)
-    reference = feasible_reference(compiled, _path(trajectory, dict(path_options)),
+    reference = feasible_reference(compiled, path_from(trajectory, **dict(path_options)),
                                    dict(spec.limits),
                                    period=period, duration=duration)
     return spec, model, compiled, reference
@@ -422,7 +422,7 @@ def run_study(robot="amigobot", trajectory="figure8",
     """
     t0 = time.perf_counter()
     from .. import load_robot
-    from .tracking import _path
+    from ..paths import path_from
     tasks = study_tasks(controllers, samples, mismatch, seed, gains_grid)
     controllers = _controllers(controllers)
     settings = gains_settings(gains_grid)
@@ -443,7 +443,7 @@ def run_study(robot="amigobot", trajectory="figure8",
     trajectory_id = _resolve(trajectory)
     spec = load_robot(robot_id)               # fail early on a wrong robot or path name
     path_options = tuple(sorted(dict(path_options or {}).items()))
-    path = _path(trajectory_id, dict(path_options))
+    path = path_from(trajectory_id, **dict(path_options))
     span = path.duration if duration is None else float(duration)
     check_samples(span / period + 1, f"each run ({span:.4g} s at a period of {period:g} s)",
                   "raise --period or shorten --duration", MAX_CONTROL_STEPS)
@@ -596,8 +596,8 @@ def plot_study(result: StudyResult, path=None, title: str | None = None):
     x axis, medians dashed) and the peak torques (box plots over the range of the
     peaks; the motor limit dashed when near them, else named in the legend as off the
     axis).  Saved to ``path`` (PNG, PDF or SVG) when given; returns the Figure."""
-    from ..plotting import _pyplot, clear_legends, save
-    plt = _pyplot()
+    from ..plotting import clear_legends, pyplot, save
+    plt = pyplot()
     groups = result.groups()
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.5 + 0.25 * len(groups)),
                            constrained_layout=True)

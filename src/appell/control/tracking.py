@@ -75,7 +75,7 @@ def tracking_experiment(robot, trajectory, controller: str, *, mismatch: float =
     metrics["seed"] = seed
     notes = list(reference.notes)
     if getattr(spec, "trailers", ()):
-        from ..robots.spec import jackknife_notes
+        from ..robots.parts import jackknife_notes
         notes += jackknife_notes(spec, result.motion.q_names, result.motion.t, result.motion.q)
     if result.saturated.any():
         notes.append(f"{controller} saturates: a torque was clipped at "

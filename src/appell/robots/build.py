@@ -19,7 +19,7 @@ from ..symbolic.system import (APPLIED, INPUT, Body, Force, Hitch, MechanicalSys
                                Parameter, RollingContact, Support, Torque, gravity_vector)
 from ..errors import ModelError
 from ..symbolic.budget import what_swelled
-from .spec import RobotSpec, Trailer, Wheel
+from .parts import RobotSpec, Trailer, Wheel
 from .statics import evaluate, support_loads
 
 X, Y, Z = (sp.Matrix(v) for v in ([1, 0, 0], [0, 1, 0], [0, 0, 1]))
@@ -182,7 +182,7 @@ def payload_values(spec: RobotSpec, mass: float, center_of_mass=(0.0, 0.0, 0.0),
     """Parameter values that put a payload in a robot's slot (:func:`~appell.robots.spec.
     with_payload`): its figures and the normal loads the statics give with it, for
     ``CompiledModel.with_parameters``: a payload at run time, nothing derived again."""
-    from .spec import broken_triangle, payload_slot_values
+    from .parts import broken_triangle, payload_slot_values
     values = payload_slot_values(mass, center_of_mass, inertia)
     if set(values) - set(spec.parameters):
         raise ModelError(f"{spec.name}: no payload slot (appell.robots.spec.with_payload)")

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from .spec import RobotSpec
+from .parts import RobotSpec
 
 NAMES = {(3, 0): "omnidirectional", (2, 0): "differential-drive type",
          (2, 1): "one steerable wheel, two mobility", (1, 1): "car-like",

@@ -15,26 +15,12 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..errors import AppellError
+from .errors import DIVERGED, SimulationError, StallError
 from .integrators import rk4
 
 Controller = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
-DIVERGED = 1e9
 #: How the dry-friction terms sign(w) of F are handled (see simulate).
 FRICTION = ("stick-slip", "smooth", "sign")
-
-
-class SimulationError(AppellError):
-    """The state became non-finite or diverged."""
-
-
-class StallError(SimulationError):
-    """The adaptive integrator stalled at time ``t`` (after ``evaluations`` right-hand sides)."""
-
-    def __init__(self, t: float, evaluations: int, advice: str):
-        self.t, self.evaluations = t, evaluations
-        super().__init__(f"the integrator stalled at t = {t:.6g} s after {evaluations} "
-                         "evaluations (a wheel speed crossing zero or held near rest makes "
-                         f"the rolling resistance's sign(speed) chatter); {advice}")
 
 
 @dataclass(frozen=True, eq=False)

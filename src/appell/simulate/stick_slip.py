@@ -28,6 +28,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..errors import AppellError
+from .errors import SimulationError
 from .integrators import rk4_step
 
 STUCK = 0
@@ -126,7 +127,6 @@ def decide(compiled, q, u, tau, modes, hold):
 @contextmanager
 def _diverged_at(t):
     """A singular or non-finite evaluation as the simulation's own error, with its time."""
-    from .run import SimulationError
     try:
         yield
     except (AppellError, np.linalg.LinAlgError) as exc:

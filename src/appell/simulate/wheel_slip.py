@@ -658,7 +658,7 @@ def _roll(reduced, fm, model, x, t0, t_end, wanted, tau_at, evaluate, modes, rto
 def _check_finite(t: float, *arrays) -> None:
     """A state, input or acceleration that is not finite or beyond DIVERGED stops the
     run with the time (not a traceback from deep in the linear algebra)."""
-    from .run import DIVERGED, SimulationError
+    from .errors import DIVERGED, SimulationError
     for a in arrays:
         if not np.all(np.isfinite(a)) or np.max(np.abs(a), initial=0.0) > DIVERGED:
             raise SimulationError(f"the wheel-slip run diverged at t = {t:.6g} s: a state, "

@@ -108,6 +108,11 @@ def _pose(chain: tuple) -> sp.ImmutableMatrix:
     return sp.ImmutableMatrix(T)
 
 
+def clear_pose_cache() -> None:
+    """Forget the chains multiplied out (:func:`appell.symbolic.simplify.clear_caches`)."""
+    _pose.cache_clear()
+
+
 def position(chain: Chain, point=(0, 0, 0)) -> sp.Matrix:
     """World position of a point given in the chain's end frame."""
     return (pose(chain) * sp.Matrix([*point, 1]))[:3, 0]

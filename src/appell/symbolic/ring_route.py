@@ -35,44 +35,44 @@ from sympy.polys.rings import PolyRing
 
 from .kinematics import angular_velocity, body_angular_velocity, position
 from .maggi import six_times_without_antisymmetric, speeds_in_independent
-from .simplify import (_atomic_angles, _Converter, _hide_opaque, _NotPolynomial, _ring,
-                       _trig_dummies, from_ring)
+from .simplify import (NotPolynomial, RingConverter, atomic_angles, from_ring, hide_opaque,
+                       integer_ring, trig_dummies)
 from .structure import NONE
 from .system import Force
 
 
 class _Ring:
     """The ring of one model, and the conversions and derivatives in it; ``opaque``: the
-    placeholders of sign(...) and other atoms (:func:`appell.symbolic.simplify._hide_opaque`)."""
+    placeholders of sign(...) and other atoms (:func:`appell.symbolic.simplify.hide_opaque`)."""
 
     def __init__(self, exprs, coords, extra=(), opaque=None):
-        exprs = [_atomic_angles(e) for e in exprs]
+        exprs = [atomic_angles(e) for e in exprs]
         trig = set().union(*(e.atoms(sp.sin, sp.cos) for e in exprs))
         functions = set().union(*(e.atoms(sp.Function) for e in exprs))
         if functions - trig or any(not t.args[0].is_Symbol for t in trig):
-            raise _NotPolynomial
+            raise NotPolynomial
         self.angles = sorted({t.args[0] for t in trig}, key=sp.default_sort_key)
         symbols = (set().union(*(e.free_symbols for e in exprs)) | set(coords.q)
                    | set(coords.qd) | set(extra))
-        trig_gens = [g for a in self.angles for g in _trig_dummies(a)]
+        trig_gens = [g for a in self.angles for g in trig_dummies(a)]
         # the simplifier's order of generators, so that its readable form is the same
         gens = _sort_gens(sorted(symbols | set(trig_gens), key=sp.default_sort_key))
         self.R = PolyRing(gens, QQ, lex)
         g = dict(zip(gens, self.R.gens))
         atoms = dict(g)
         for a in self.angles:
-            s, c = _trig_dummies(a)
+            s, c = trig_dummies(a)
             atoms[sp.sin(a)], atoms[sp.cos(a)] = g[s], g[c]
         self.gen = g
         self.position = position = {x: i for i, x in enumerate(gens)}
-        self.trig_index = {a: tuple(position[d] for d in _trig_dummies(a)) for a in self.angles}
-        self.converter = _Converter(self.R, atoms)
+        self.trig_index = {a: tuple(position[d] for d in trig_dummies(a)) for a in self.angles}
+        self.converter = RingConverter(self.R, atoms)
         self.opaque = opaque or {}
 
     def element(self, e):
-        n, d = self.converter.frac(_atomic_angles(sp.sympify(e)))
+        n, d = self.converter.frac(atomic_angles(sp.sympify(e)))
         if not d.is_ground:             # a denominator that is not a monomial
-            raise _NotPolynomial
+            raise NotPolynomial
         return n if d == self.R.one else n.mul_ground(1 / d.LC)
 
     def vector(self, v):
@@ -112,7 +112,7 @@ class _Ring:
         used = {i for i in range(self.R.ngens) if any(m[i] for m in q.keys())}
         angles = [a for a, pair in self.trig_index.items() if used & set(pair)]
         used = sorted(used.union(*(self.trig_index[a] for a in angles)))
-        Z = _ring(tuple(self.R.symbols[i] for i in used))
+        Z = integer_ring(tuple(self.R.symbols[i] for i in used))
         n = Z({tuple(m[i] for i in used): int(c) for m, c in q.items()})
         out = from_ring(n, Z.ground_new(int(k) * divisor), angles)
         return out.xreplace(self.opaque) if self.opaque else out
@@ -166,7 +166,7 @@ class _Projection:
         """dp/dt along q-dot = D u (and the intermediates' rates)."""
         ring = self.ring
         if any(m[i] for m in p.keys() for i in self.no_rate):   # as structure.rate: no rate
-            raise _NotPolynomial
+            raise NotPolynomial
         return ring.rate(p, self.coords, self.qd) + sum(
             (ring.partial(p, ring.position[z]) * w for z, w in self.z_rates.items()),
             self.zero)
@@ -219,7 +219,7 @@ def mass_and_coriolis(system, D: sp.Matrix, u, inter=NONE
             A = [[[ring.derivative(C[i][j], x) for x in u] for j in range(m)]
                  for i in range(m)]
             C, divisor = six_times_without_antisymmetric(A, us), 6
-    except _NotPolynomial:
+    except NotPolynomial:
         return None
     return ring.readable(M), ring.readable(C, divisor)
 
@@ -238,7 +238,7 @@ def reduced_forces(system, role: str, D: sp.Matrix, u, inter=NONE, sign: int = 1
         f = load.vector if isinstance(load, Force) else load.axis * load.magnitude
         hidden = []
         for x in f.xreplace(on):
-            e, found = _hide_opaque(x)
+            e, found = hide_opaque(x)
             opaque.update(found)
             hidden.append(e)
         vectors.append(hidden)
@@ -271,7 +271,7 @@ def reduced_forces(system, role: str, D: sp.Matrix, u, inter=NONE, sign: int = 1
                                for col, rcol in zip(columns, _T(per_u[load.reaction][1]))]
             for j in range(m):
                 out[j] += sum((v * x for v, x in zip(columns[j], f)), zero)
-    except _NotPolynomial:
+    except NotPolynomial:
         return None
     return ring.readable([[sign * x] for x in out])
 
@@ -303,6 +303,6 @@ def jacobian_and_bias(system) -> tuple[sp.Matrix, sp.Matrix] | None:
         J = [[ring.derivative(row, s) for s in coords.qd] for row in rows]
         gamma = [sum((ring.rate(x, coords, qd) * s for x, s in zip(row, qd)), zero)
                  for row in J]
-    except _NotPolynomial:
+    except NotPolynomial:
         return None
     return ring.readable(J), ring.readable([[g] for g in gamma])

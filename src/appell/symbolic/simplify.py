@@ -70,9 +70,9 @@ def _tidy(expr, readable):
     if not symbols:
         return sp.nsimplify(e) if e.has(sp.sin, sp.cos) else e
     functions = e.atoms(sp.Function)
-    e, opaque = _hide_opaque(e, functions)
+    e, opaque = hide_opaque(e, functions)
     trig = functions if not opaque else e.atoms(sp.sin, sp.cos)
-    e = _atomic_angles(e, trig)
+    e = atomic_angles(e, trig)
     if any(not t.args[0].is_Symbol for t in trig):
         trig = e.atoms(sp.sin, sp.cos)
     angles = sorted({t.args[0] for t in trig}, key=sp.default_sort_key)
@@ -81,10 +81,10 @@ def _tidy(expr, readable):
         return sp.factor_terms(sp.trigsimp(sp.expand(e))).xreplace(opaque)
     try:
         if not all(x.is_commutative for x in symbols):
-            raise _NotPolynomial
+            raise NotPolynomial
         # symbols only inside opaque arguments become unused generators: harmless
         return _tidy_ring(e, symbols | set(opaque), angles, opaque, readable)
-    except _NotPolynomial:
+    except NotPolynomial:
         return _tidy_expr(e, angles, opaque, readable)
 
 
@@ -93,15 +93,15 @@ _tidy_cached = functools.lru_cache(maxsize=8192)(_tidy)
 
 def clear_caches() -> None:
     """Forget cached results (benchmarks start each run cold), the kinematics' too."""
-    from .kinematics import _pose
+    from .kinematics import clear_pose_cache
     _tidy_cached.cache_clear()
-    _ring.cache_clear()
+    integer_ring.cache_clear()
     _factor_expr.cache_clear()
-    _pose.cache_clear()
+    clear_pose_cache()
 
 
 @functools.lru_cache(maxsize=None)
-def _trig_dummies(a):
+def trig_dummies(a):
     """The placeholders for sin(a), cos(a): the same ones every time."""
     return sp.Dummy(f"s_{a}"), sp.Dummy(f"c_{a}")
 
@@ -109,7 +109,7 @@ def _trig_dummies(a):
 _opaque_dummies: dict = {}
 
 
-def _hide_opaque(e, functions=None):
+def hide_opaque(e, functions=None):
     """Replace sign(...) and other non-trig functions by placeholders."""
     opaque = {}
     if functions is None:
@@ -128,7 +128,7 @@ def _hide_opaque(e, functions=None):
     return e, opaque
 
 
-def _atomic_angles(e, trig=None):
+def atomic_angles(e, trig=None):
     """sin(a + b), sin(2a) -> products of sin and cos of single angles."""
     if trig is None:
         trig = e.atoms(sp.sin, sp.cos)
@@ -140,35 +140,37 @@ def _atomic_angles(e, trig=None):
 
 # --- the polynomial-ring route ---------------------------------------------------------
 
-class _NotPolynomial(Exception):
+class NotPolynomial(Exception):
     """The expression is not rational over ZZ in its symbols, sines and cosines."""
 
 
 @functools.lru_cache(maxsize=1024)
-def _ring(gens):
+def integer_ring(gens):
+    """The polynomial ring over ZZ in ``gens``, lexicographic: one object per generators,
+    so that its elements from different expressions combine."""
     return PolyRing(gens, ZZ, lex)
 
 
 def _tidy_ring(e, symbols, angles, opaque, readable):
-    sc = [_trig_dummies(a) for a in angles]
+    sc = [trig_dummies(a) for a in angles]
     trig_gens = [s for s, _ in sc] + [c for _, c in sc]
-    R = _ring(_sort_gens(sorted(symbols | set(trig_gens), key=sp.default_sort_key)))
+    R = integer_ring(_sort_gens(sorted(symbols | set(trig_gens), key=sp.default_sort_key)))
     index = {g: i for i, g in enumerate(R.symbols)}
     atoms = {g: R.gens[i] for g, i in index.items()}
     for a, (s, c) in zip(angles, sc):
         atoms[sp.sin(a)] = atoms[s]
         atoms[sp.cos(a)] = atoms[c]
-    n, d = _Converter(R, atoms).frac(e)
+    n, d = RingConverter(R, atoms).frac(e)
     return from_ring(n, d, angles, readable).xreplace(opaque)
 
 
 def from_ring(n, d, angles, readable: bool = True):
     """The canonical expression of n / d, elements of a ring over ZZ (n Laurent, d an
     ordinary polynomial) whose generators include the trigonometric placeholders of
-    ``angles`` (:func:`_trig_dummies`), ordered as :func:`_tidy_ring` orders them."""
+    ``angles`` (:func:`trig_dummies`), ordered as :func:`_tidy_ring` orders them."""
     R = n.ring
     index = {g: i for i, g in enumerate(R.symbols)}
-    sc = [_trig_dummies(a) for a in angles]
+    sc = [trig_dummies(a) for a in angles]
     trig_gens = [s for s, _ in sc] + [c for _, c in sc]
     if not n:
         return sp.Integer(0)
@@ -180,7 +182,7 @@ def from_ring(n, d, angles, readable: bool = True):
     if not num:
         return sp.Integer(0)
     if not den:                 # the denominator vanishes identically
-        raise _NotPolynomial
+        raise NotPolynomial
     back = {**{s: sp.sin(a) for a, (s, _) in zip(angles, sc)},
             **{c: sp.cos(a) for a, (_, c) in zip(angles, sc)}}
     trig_idx = [index[g] for g in trig_gens]
@@ -203,7 +205,7 @@ def from_ring(n, d, angles, readable: bool = True):
     return out.xreplace(back)
 
 
-class _Converter:
+class RingConverter:
     """Expression -> (n, d) with value n/d: n a Laurent polynomial (negative exponents
     allowed), d an ordinary polynomial without monomial factors (often just 1)."""
 
@@ -235,7 +237,7 @@ class _Converter:
         if e.is_Pow:
             b, k = e.args
             if not k.is_Integer:
-                raise _NotPolynomial
+                raise NotPolynomial
             n, d = self.frac(b)
             k = int(k)
             if k < 0:
@@ -245,11 +247,11 @@ class _Converter:
             return R.ground_new(int(e)), one
         if e.is_Rational:
             return R.ground_new(int(e.p)), R.ground_new(int(e.q))
-        raise _NotPolynomial
+        raise NotPolynomial
 
     def _inverse(self, n, d):
         if not n:               # 1/0: leave it to the expression route
-            raise _NotPolynomial
+            raise NotPolynomial
         if len(n) == 1:
             (m, c), = n.items()
             num = d.mul_monom(tuple(-k for k in m))
@@ -421,7 +423,7 @@ def _irreducible_factors(q):
 # --- the expression route, for what the ring cannot hold -----------------------------
 
 def _tidy_expr(e, angles, opaque, readable):
-    sc = [_trig_dummies(a) for a in angles]
+    sc = [trig_dummies(a) for a in angles]
     s = {a: si for a, (si, _) in zip(angles, sc)}
     c = {a: ci for a, (_, ci) in zip(angles, sc)}
     e = e.xreplace({**{sp.sin(a): s[a] for a in angles}, **{sp.cos(a): c[a] for a in angles}})

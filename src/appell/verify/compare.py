@@ -69,13 +69,13 @@ def max_difference(a, b, *, values=None, points=20, digits=50, seed=0,
         for k in range(points):
             subs = random_point(symbols, values, seed + k)
             subs.update(intermediate_values(intermediates, subs, digits + 10))
-            for v in f(*(_mp(subs[a]) for a in args)):
+            for v in f(*(mpmath_number(subs[a]) for a in args)):
                 v = mpmath.mpmathify(v)
                 worst = max(worst, abs(v) if mpmath.isfinite(v) else mpmath.inf)
     return float(worst)
 
 
-def _mp(value):
+def mpmath_number(value):
     """A SymPy number as an mpmath one at the working precision (a rational exactly)."""
     if value.is_Rational:
         return mpmath.mpf(int(value.p)) / int(value.q)

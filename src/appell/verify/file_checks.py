@@ -46,8 +46,8 @@ _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 def robot_document(source) -> dict:
     """The TOML document of a robot file (a path) or a built-in (its name), read with
     tomllib; a RobotFileError when there is none."""
-    from ..robots.spec import _read
-    text, _ = _read(source)
+    from ..robots.spec import read_robot_text
+    text, _ = read_robot_text(source)
     return tomllib.loads(text)
 
 

@@ -37,7 +37,7 @@ import sympy as sp
 from sympy.physics.mechanics import (KanesMethod, Point, ReferenceFrame, RigidBody,
                                      dynamicsymbols, inertia)
 
-from ..robots.spec import RobotSpec, Wheel
+from ..robots.parts import RobotSpec, Wheel
 from ..symbolic.simplify import canonical, tidy as _tidy  # simplification only
 from .compare import model_points, numerically_equal, symbolically_equal
 
@@ -323,7 +323,7 @@ def kane_numeric_difference(model, spec: RobotSpec, *, stacked: _Stacked | None 
     """Largest difference of M and Q - C u - F from Kane's at random states, Kane's
     elimination of the dependent speeds and accelerations done numerically (for robots
     whose KanesMethod output is too large to simplify)."""
-    from .compare import _mp
+    from .compare import mpmath_number
     k = stacked or _kane_stacked(spec)
     forcing = model.Q - model.C * sp.Matrix(model.u) - model.F
     worst, functions = 0.0, None
@@ -333,7 +333,7 @@ def kane_numeric_difference(model, spec: RobotSpec, *, stacked: _Stacked | None 
             args = sorted(point, key=str)
             functions = [sp.lambdify(args, A, "mpmath", cse=True) for A in (model.M, forcing)]
         with mpmath.workdps(digits):
-            at = [_mp(point[a]) for a in args]
+            at = [mpmath_number(point[a]) for a in args]
             M_a, f_a = (mpmath.matrix(fn(*at)) for fn in functions)
             worst = max(worst, float(mpmath.mnorm(M_a - M_k, 1)),
                         float(mpmath.mnorm(f_a - f_k, 1)))

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
-from ..robots.spec import RobotSpec
+from ..robots.parts import RobotSpec
 from ..symbolic.model import DynamicModel, derive
 from . import file_checks as fc
 from .compare import model_equal
