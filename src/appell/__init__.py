@@ -5,9 +5,38 @@
     >>> model.M, model.C, model.F, model.Q      # SymPy matrices
 """
 from .errors import AppellError, ModelError, RobotFileError
-from .robots import RobotSpec, build_system, builtin_robots, load_robot
-from .symbolic.model import DynamicModel, derive
 
 __version__ = "0.1.0"
 __all__ = ["AppellError", "DynamicModel", "ModelError", "RobotFileError", "RobotSpec",
            "build_system", "builtin_robots", "derive", "load_robot"]
+
+
+def _load(name: str) -> dict:
+    """The names that need SymPy, imported on first use (PEP 562): ``import appell`` and
+    ``appell --version`` cost no SymPy.  Plain import statements, not ``import_module``,
+    so that the import graph (tests/test_imports.py) sees them."""
+    if name in ("DynamicModel", "derive"):
+        from .symbolic.model import DynamicModel, derive
+        return {"DynamicModel": DynamicModel, "derive": derive}
+    if name == "RobotSpec":
+        from .robots.parts import RobotSpec
+        return {"RobotSpec": RobotSpec}
+    if name == "build_system":
+        from .robots.build import build_system
+        return {"build_system": build_system}
+    if name in ("builtin_robots", "load_robot"):
+        from .robots.spec import builtin_robots, load_robot
+        return {"builtin_robots": builtin_robots, "load_robot": load_robot}
+    return {}
+
+
+def __getattr__(name: str):
+    loaded = _load(name)
+    if name not in loaded:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals().update(loaded)            # the next access is a plain attribute
+    return loaded[name]
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

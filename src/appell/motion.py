@@ -60,11 +60,19 @@ def parse_torques(text: str, input_names, flag: str = "--torques"):
 
 def parse_initial(text: str, compiled) -> tuple[np.ndarray, np.ndarray]:
     """'beta=0.3,alpha1_dot=2' -> (q0, u0); everything else 0."""
+    return initial_values(text, compiled.name, compiled.coordinate_names,
+                          compiled.speed_names)
+
+
+def initial_values(text: str, robot: str, coordinate_names, speed_names
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`parse_initial` by the names alone: a robot file's, before it is derived."""
     from .options import number_list
-    q0, u0 = np.zeros(compiled.n), np.zeros(compiled.m)
+    n, m = len(coordinate_names), len(speed_names)
+    q0, u0 = np.zeros(n), np.zeros(m)
     items = list(filter(None, (s.strip() for s in text.split(","))))
-    if len(items) > compiled.n + compiled.m:
-        raise AppellError(f"--initial: {len(items)} values for {compiled.n + compiled.m} "
+    if len(items) > n + m:
+        raise AppellError(f"--initial: {len(items)} values for {n + m} "
                           "coordinates and speeds")
     for item in items:
         name, eq, value = item.partition("=")
@@ -72,15 +80,20 @@ def parse_initial(text: str, compiled) -> tuple[np.ndarray, np.ndarray]:
         if not eq:
             raise AppellError(f"--initial: {item[:40]!r} is not NAME=VALUE")
         v = number_list(value, f"--initial {name[:40]}", 1)[0]
-        if name in compiled.coordinate_names:
-            q0[compiled.coordinate_names.index(name)] = v
-        elif name in compiled.speed_names:
-            u0[compiled.speed_names.index(name)] = v
+        if name in coordinate_names:
+            q0[coordinate_names.index(name)] = v
+        elif name in speed_names:
+            u0[speed_names.index(name)] = v
         else:
             raise AppellError(f"--initial: {name[:40]!r} is not a coordinate or independent "
-                              f"speed of {compiled.name} ({', '.join(compiled.coordinate_names)}; "
-                              f"{', '.join(compiled.speed_names)})")
+                              f"speed of {robot} ({', '.join(coordinate_names)}; "
+                              f"{', '.join(speed_names)})")
     return q0, u0
+
+
+def speed_names(spec) -> tuple[str, ...]:
+    """The independent speeds' names as the model has them (``alpha1_dot``)."""
+    return tuple(f"{s}_dot" for s in spec.independent_speeds)
 
 
 def motor_lines(motors, motion) -> list[str]:
@@ -188,7 +201,9 @@ def run_simulate(args) -> str:
     from .arguments import robot_spec
     from .options import MAX_ROBOT_STEPS, check_memory, whole_steps
     from .simulate import simulate
+    from .simulate.batch import check_draw
     from .simulate.errors import StallError
+    from .simulate.run import command_table
     targets = _targets(args)
     if args.batch is not None and (targets["plot"] or targets["contacts"]):
         raise AppellError("--plot and --contacts are for single runs; use --output with --batch")
@@ -196,7 +211,7 @@ def run_simulate(args) -> str:
     steps = whole_steps(args.duration, args.dt, "--duration", "--dt")
     drive, flag, command = _command(args)
     if args.wheel_slip:
-        _check_wheel_slip(args, drive, flag)
+        _check_wheel_slip(args, drive, flag, spec)
     elif args.brake:
         raise AppellError("--brake is for --wheel-slip runs")
     motors = ()
@@ -218,17 +233,25 @@ def run_simulate(args) -> str:
                               "lower --batch, raise --dt or shorten --duration")
         per_robot = 8 * (6 * len(spec.coordinate_names) + 3 * len(spec.parameters) + 8) + 400
         check_memory(args.batch * per_robot, f"--batch {args.batch}", "lower --batch")
+        if args.draw is not None and not args.vary:
+            raise AppellError("--draw names what --vary draws: give --vary too")
+        if args.vary:
+            check_draw(spec, args.draw)
+    # every argument checked before the derivation: the start values by name, a table read
+    initial_values(args.initial, spec.name, spec.coordinate_names, speed_names(spec))
+    commands = command_table(torques, _input_names(spec)) if isinstance(torques, Path) \
+        else torques
     model, compiled = _prepare(args, spec)
     q0, u0 = parse_initial(args.initial, compiled)
     if args.wheel_slip:
-        return _simulate_wheel_slip(args, targets, model, compiled, torques, q0, u0)
+        return _simulate_wheel_slip(args, targets, model, compiled, torques, q0, u0, commands)
     dry = compiled.layout.friction_terms > 0
     if dry and args.friction == "smooth":
         compiled = compiled.with_parameters(sign_smoothing_speed=args.sign_smoothing)
     if args.batch is not None:
         return _simulate_batch(args, targets, model, compiled, torques, q0, u0, steps)
     try:
-        motion = simulate(compiled, q0, u0, torques, args.duration, method=args.method,
+        motion = simulate(compiled, q0, u0, commands, args.duration, method=args.method,
                           dt=args.dt, drive=drive, motors=motors, friction=args.friction)
     except StallError as exc:           # the advice in the CLI's own words
         raise StallError(exc.t, exc.evaluations, "use --friction stick-slip (the default) "
@@ -246,7 +269,7 @@ def run_simulate(args) -> str:
     return _finish(args, targets, model, compiled, motion, head, motors=motors)
 
 
-def _check_wheel_slip(args, drive: str, flag: str) -> None:
+def _check_wheel_slip(args, drive: str, flag: str, spec) -> None:
     if drive != "torque":
         raise AppellError(f"--wheel-slip takes --torques, not {flag}")
     if args.batch is not None:
@@ -257,23 +280,30 @@ def _check_wheel_slip(args, drive: str, flag: str) -> None:
     if args.friction != "stick-slip":
         raise AppellError("--wheel-slip smooths the rolling resistance (--sign-smoothing): "
                           f"drop --friction {args.friction}")
+    names = spec.coordinate_names
+    for b in _brakes(args):
+        if b not in names:
+            raise AppellError(f"--brake: {b[:40]!r} is not a coordinate of {spec.name} "
+                              f"({', '.join(names)})")
 
 
-def _simulate_wheel_slip(args, targets, model, compiled, torques, q0, u0) -> str:
+def _brakes(args) -> tuple[str, ...]:
+    return tuple(filter(None, (b.strip() for b in args.brake.split(","))))
+
+
+def _simulate_wheel_slip(args, targets, model, compiled, torques, q0, u0, commands) -> str:
+    """The --wheel-slip run; ``torques`` as given (constants or a path), ``commands`` read."""
     from .contact.report import ContactForces
     from .plotting import plot_motion
     from .simulate.run import SimulationResult
     from .simulate.wheel_slip import full_model, simulate_wheel_slip
     names = compiled.coordinate_names
-    brakes = tuple(filter(None, (b.strip() for b in args.brake.split(","))))
+    brakes = _brakes(args)                 # checked against the robot file's coordinates
     fm = full_model(model, compiled.parameters, args.sign_smoothing)
     qd0 = compiled.qdot(q0, u0)
     for b in brakes:
-        if b not in names:
-            raise AppellError(f"--brake: {b[:40]!r} is not a coordinate of {compiled.name} "
-                              f"({', '.join(names)})")
         qd0[names.index(b)] = 0.0
-    run = simulate_wheel_slip(model, compiled, q0, qd0, torques, args.duration, dt=args.dt,
+    run = simulate_wheel_slip(model, compiled, q0, qd0, commands, args.duration, dt=args.dt,
                               sign_smoothing=args.sign_smoothing, brakes=brakes, fm=fm)
     u_index = [model.system.coords.qd.index(s) for s in model.u]
     motion = SimulationResult(run.t, run.q, run.qd[:, u_index], run.tau, names,
@@ -333,8 +363,6 @@ def _simulate_batch(args, targets, model, compiled, torques, q0, u0, steps: int)
 
     from .files import Outputs, csv_text
     from .simulate import chosen_parameters, draw_parameters, simulate_batch
-    if args.draw is not None and not args.vary:
-        raise AppellError("--draw names what --vary draws: give --vary too")
     varied = chosen_parameters(model, args.draw) if args.vary else ()
     P = draw_parameters(compiled, varied, args.vary, args.batch, args.seed, model=model)
     clock = time.perf_counter()
@@ -390,8 +418,10 @@ def _trajectory(args, spec):
         raise AppellError(f"--trajectory {args.trajectory}: --facing applies to paths, not "
                           "to wheel-angle trajectories")
     if turning:
+        from .inverse.dynamics import check_facing
         from .paths import path_from
         trajectory = path_from(trajectory, **turning)
+        check_facing(spec, trajectory)
         words += f", facing {trajectory.start:g} rad turning at {trajectory.rate:g} rad/s"
     return kind, trajectory, words
 

@@ -422,7 +422,9 @@ def run_study(robot="amigobot", trajectory="figure8",
     """
     t0 = time.perf_counter()
     from .. import load_robot
+    from ..inverse.dynamics import check_facing
     from ..paths import path_from
+    from ..simulate.batch import check_draw
     tasks = study_tasks(controllers, samples, mismatch, seed, gains_grid)
     controllers = _controllers(controllers)
     settings = gains_settings(gains_grid)
@@ -444,6 +446,9 @@ def run_study(robot="amigobot", trajectory="figure8",
     spec = load_robot(robot_id)               # fail early on a wrong robot or path name
     path_options = tuple(sorted(dict(path_options or {}).items()))
     path = path_from(trajectory_id, **dict(path_options))
+    check_facing(spec, path)                  # and what would fail every run, before deriving
+    if options.get("draw") is not None:
+        check_draw(spec, options["draw"])
     span = path.duration if duration is None else float(duration)
     check_samples(span / period + 1, f"each run ({span:.4g} s at a period of {period:g} s)",
                   "raise --period or shorten --duration", MAX_CONTROL_STEPS)

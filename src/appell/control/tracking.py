@@ -53,15 +53,23 @@ def tracking_experiment(robot, trajectory, controller: str, *, mismatch: float =
     """Build everything from names and run it (see the module docstring)."""
     from .. import derive
     from ..numeric import compile_model
+    from ..robots.parts import RobotSpec
     spec = _spec(robot) if isinstance(robot, str) else robot
     if hasattr(spec, "__fspath__"):
         from .. import load_robot
         spec = load_robot(spec)
+    if reference is None:              # a wrong path or option refused before deriving
+        from ..inverse.dynamics import check_facing
+        path = _path(trajectory, path_options or {})
+        if isinstance(spec, RobotSpec):
+            check_facing(spec, path)
+    if mismatch and draw is not None and isinstance(spec, RobotSpec):
+        from ..simulate.batch import check_draw
+        check_draw(spec, draw)
     model = model or derive(spec)
     compiled = compiled or compile_model(model)
     limits = dict(getattr(spec, "limits", {}))
     if reference is None:
-        path = _path(trajectory, path_options or {})
         reference = feasible_reference(compiled, path, limits, period=period, duration=duration)
     plant, drawn = plant_with_mismatch(model, compiled, mismatch, seed, draw) if mismatch else \
         (compiled, {})

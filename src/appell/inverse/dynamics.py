@@ -127,9 +127,23 @@ def _check_facing(compiled, path, pose_idx) -> None:
     rng = np.random.default_rng(0)
     q = rng.uniform(-np.pi, np.pi, compiled.n)
     if np.linalg.matrix_rank(speed_matrix(compiled, q)[pose_idx], tol=1e-9) < 3:
-        raise AppellError(f"--facing needs a holonomic base (such as mecanum4 or kiwi3, on "
-                          f"Swedish wheels): {compiled.name}'s wheels roll without sliding "
-                          "sideways, so its heading follows the direction it drives in")
+        raise _facing_refused(compiled.name)
+
+
+def check_facing(spec, path) -> None:
+    """The refusal of :func:`inverse_path` for a path with a heading of its own on a base
+    that is not holonomic, from the robot file's wheels (its Campion degree of mobility,
+    :func:`appell.robots.mobility.mobility`) before anything is derived."""
+    from ..paths.planar import Facing
+    from ..robots.mobility import mobility
+    if isinstance(path, Facing) and mobility(spec).degree_of_mobility < 3:
+        raise _facing_refused(spec.name)
+
+
+def _facing_refused(name: str) -> AppellError:
+    return AppellError(f"--facing needs a holonomic base (such as mecanum4 or kiwi3, on "
+                       f"Swedish wheels): {name}'s wheels roll without sliding "
+                       "sideways, so its heading follows the direction it drives in")
 
 
 def _time_grid(duration: float, dt: float) -> np.ndarray:

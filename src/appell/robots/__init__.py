@@ -1,5 +1,31 @@
 """Robot files: schema, validation, the built-in library, and spec -> mechanical system."""
-from .build import build_system
-from .spec import RobotSpec, builtin_robots, load_robot, parse_robot
 
 __all__ = ["RobotSpec", "build_system", "builtin_robots", "load_robot", "parse_robot"]
+
+
+def _load(name: str) -> dict:
+    """The package's API, imported on first use (PEP 562): the light modules under it
+    (:mod:`appell.robots.aria`, which the ``appell`` parser reads) cost no SymPy."""
+    if name == "RobotSpec":
+        from .parts import RobotSpec
+        return {"RobotSpec": RobotSpec}
+    if name == "build_system":
+        from .build import build_system
+        return {"build_system": build_system}
+    if name in ("builtin_robots", "load_robot", "parse_robot"):
+        from .spec import builtin_robots, load_robot, parse_robot
+        return {"builtin_robots": builtin_robots, "load_robot": load_robot,
+                "parse_robot": parse_robot}
+    return {}
+
+
+def __getattr__(name: str):
+    loaded = _load(name)
+    if name not in loaded:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals().update(loaded)            # the next access is a plain attribute
+    return loaded[name]
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

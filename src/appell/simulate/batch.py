@@ -151,14 +151,32 @@ def chosen_parameters(model, text, option: str = "--draw") -> tuple[str, ...]:
     follows the draw through the statics), nor a name the model does not have."""
     if text is None:
         return inertial_parameters(model)
+    loads = {s.normal_load.name for s in model.system.supports}
+    return _named(text, model.name, list(model.parameters), loads, option)
+
+
+def check_draw(spec, text, option: str = "--draw") -> None:
+    """The refusals of :func:`chosen_parameters` for the names ``text`` gives, from the
+    robot file (a RobotSpec) before it is derived: its parameters and its normal loads
+    are the model's."""
+    if text is None:
+        return
+    loads = {w.normal_load for w in spec.all_wheels} | {c.normal_load
+                                                        for c in spec.passive_castors}
+    _named(text, spec.name, [*spec.parameters, *sorted(loads - set(spec.parameters))],
+           loads, option)
+
+
+def _named(text, robot: str, parameters: list, loads: set, option: str) -> tuple[str, ...]:
+    """The names of ``text`` among ``parameters`` (the normal ``loads`` refused), in the
+    same words for a model and for its robot file."""
     items = text.split(",") if isinstance(text, str) else text
     names = tuple(dict.fromkeys(n.strip() for n in items if n.strip()))
-    loads = {s.normal_load.name for s in model.system.supports}
-    unknown = [n for n in names if n not in model.parameters]
+    unknown = [n for n in names if n not in parameters]
     if unknown or not names:
         raise AppellError(f"{option}: {', '.join(n[:40] for n in unknown) or '(none)'} is not a "
-                          f"parameter of {model.name} (its parameters: "
-                          f"{', '.join(n for n in model.parameters if n not in loads)})")
+                          f"parameter of {robot} (its parameters: "
+                          f"{', '.join(n for n in parameters if n not in loads)})")
     fixed = [n for n in names if n in loads]
     if fixed:
         raise AppellError(f"{option}: {', '.join(fixed)} is a normal load, which follows the "

@@ -65,8 +65,10 @@ def torque_input(torques, input_names) -> Controller:
     and one column per input, interpolated linearly (held at the ends).
     """
     k = len(input_names)
+    if isinstance(torques, CommandTable):      # read already (command_table)
+        return torques
     if isinstance(torques, (str, Path)):
-        return _table(Path(torques), input_names)
+        return command_table(Path(torques), input_names)
     if callable(torques):
         import inspect
         try:
@@ -109,7 +111,9 @@ class CommandTable:
         return self.values[i - 1] + w * (self.values[i] - self.values[i - 1])
 
 
-def _table(path: Path, names) -> CommandTable:
+def command_table(path: Path, names) -> CommandTable:
+    """The CSV table at ``path`` (a column ``t``, increasing, and one per name) as a
+    CommandTable: what :func:`torque_input` makes of a path, read once and early."""
     from ..tables import check_increasing, read_table
     table = read_table(path, ["t", *names], "torque table")
     check_increasing(table, "t")
