@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import appell
-from appell.numeric import CacheWarning, CompilerWarning, codegen, compile_model, compiled
+from appell.numeric import CacheWarning, CompilerWarning, c_emitter, compile_model, compiled
 from appell.numeric import cache as compile_cache
 
 _cc = shlex.split(os.environ.get("CC") or "cc")
@@ -132,7 +132,7 @@ def test_an_existing_private_directory_of_the_user_is_used(model, tmp_path):
 def test_the_sidecar_records_both_hashes(built, model):
     _, lib = built
     lines = lib.with_name(lib.name + ".sha256").read_text().splitlines()
-    source = codegen.c_source(model)
+    source = c_emitter.c_source(model)
     assert lines == ["appell-cache 1",
                      f"source {hashlib.sha256(source.encode()).hexdigest()}",
                      f"library {sha256(lib)}"]
@@ -332,7 +332,7 @@ def test_a_library_that_verifies_but_does_not_load_is_rebuilt(built, model):
     cache, lib = built
     garbage = b"\x7fELF" + bytes(range(256)) * 64
     lib.write_bytes(garbage)
-    source = codegen.c_source(model)
+    source = c_emitter.c_source(model)
     lib.with_name(lib.name + ".sha256").write_text(
         f"appell-cache 1\nsource {hashlib.sha256(source.encode()).hexdigest()}\n"
         f"library {hashlib.sha256(garbage).hexdigest()}\n")
@@ -352,7 +352,7 @@ def test_a_library_without_appells_functions_is_rebuilt(built, model, tmp_path):
     empty.write_text("int appell_unrelated(void) { return 1; }\n")
     subprocess.run([*_cc, "-shared", "-fPIC", "-o", str(lib), str(empty)], check=True)
     os.chmod(lib, 0o700)
-    source = codegen.c_source(model)
+    source = c_emitter.c_source(model)
     lib.with_name(lib.name + ".sha256").write_text(
         f"appell-cache 1\nsource {hashlib.sha256(source.encode()).hexdigest()}\n"
         f"library {sha256(lib)}\n")

@@ -15,6 +15,7 @@ from appell.numeric import (
     CompiledModel,
     CompilerWarning,
     Data,
+    c_emitter,
     codegen,
     compile_model,
     compiled,
@@ -365,7 +366,7 @@ def test_backend_c_without_a_compiler_raises(derived, tmp_path, monkeypatch):
 
 def test_sources_are_printed_from_cse(derived):
     model = derived("amigobot_castor")
-    c = codegen.c_source(model)
+    c = c_emitter.c_source(model)
     for signature in ("void appell_mass(const double *q, const double *p, double *M)",
                       ("int appell_forward(const double *q, const double *u, const double *tau, "
                        "const double *p, double *qdot, double *udot)"),

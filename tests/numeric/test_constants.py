@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import appell
-from appell.numeric import CacheWarning, CompilerWarning, codegen, compile_model
+from appell.numeric import CacheWarning, CompilerWarning, c_emitter, compile_model
 from appell.robots.data import __path__ as ROBOT_DATA
 from appell.robots.expressions import RESERVED_NAMES, parse_expression
 
@@ -52,7 +52,7 @@ def test_every_constant_prints_as_strict_c99(tmp_path):
     double nearest the exact one."""
     texts = [*SAMPLES.values(), *MACRO_CONSTANTS]
     exprs = [parse_expression(t, {}) for t in texts]
-    printed = [codegen.c_expression(e) for e in exprs]
+    printed = [c_emitter.c_expression(e) for e in exprs]
     assert not [p for p in printed if "M_" in p]
     body = "".join(f"    v[{i}] = {p};\n" for i, p in enumerate(printed))
     program = tmp_path / "constants.c"
@@ -83,7 +83,7 @@ def robot_with_slope(tmp_path, text: str):
 @pytest.mark.parametrize("name", sorted(SAMPLES))
 def test_a_slope_with_each_grammar_name_compiles_in_c(tmp_path, name):
     model = robot_with_slope(tmp_path, SAMPLES[name])
-    source = codegen.c_source(model)
+    source = c_emitter.c_source(model)
     assert "M_" not in source.replace("APPELL_M", "")
     with warnings.catch_warnings():
         warnings.simplefilter("error", CompilerWarning)

@@ -20,7 +20,7 @@ import pytest
 import sympy as sp
 
 from appell.escaping import comment_text, latex_text, plain_text
-from appell.numeric import codegen, compile_model
+from appell.numeric import c_emitter, codegen, compile_model
 from appell.printing import to_json, to_latex, to_text
 
 EVIL = ('x */ __attribute__((constructor)) static void evil(void) '
@@ -99,8 +99,8 @@ def test_plain_text_shows_control_characters():
 # Generated C
 
 def test_generated_c_holds_the_text_only_in_comments(hostile, derived):
-    src = codegen.c_source(hostile)
-    plain = codegen.c_source(derived("amigobot"))
+    src = c_emitter.c_source(hostile)
+    plain = c_emitter.c_source(derived("amigobot"))
     assert c_code_without_comments(src) == c_code_without_comments(plain)   # same code
     assert "??" not in src and "PWNED" in src                 # the text is there, defused
     comments = re.findall(r"/\*.*?\*/", src, flags=re.S)

@@ -9,7 +9,8 @@
 A :class:`CompiledModel` is constant (names, parameter values, functions);
 a :class:`Data` holds the buffers results are written into, Pinocchio-style.
 """
-from .codegen import Layout, c_source, numpy_source
+from .c_emitter import c_source
+from .codegen import Layout, numpy_source
 from .compiled import CacheWarning, CompiledModel, CompilerWarning, Data, compile_model
 
 __all__ = ["CacheWarning", "CompiledModel", "CompilerWarning", "Data", "Layout", "c_source",

@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import AppellError
-from . import codegen
+from . import c_emitter, codegen
 from .cache import CacheWarning, NoCompiler, cache_directory, load_library
 
 __all__ = ["CacheWarning", "CompiledModel", "CompilerWarning", "Data", "cache_directory",
@@ -58,13 +58,13 @@ def _ffi():
         except ImportError as e:  # pragma: no cover - cffi is a dependency
             raise NoCompiler(f"cffi is not installed ({e})") from None
         ffi = cffi.FFI()
-        ffi.cdef(codegen.c_declarations())
+        ffi.cdef(c_emitter.c_declarations())
         _ffi_instance = ffi
     return _ffi_instance
 
 
 def _load_c(model, cache_dir) -> _CFunctions:
-    source = codegen.c_source(model)
+    source = c_emitter.c_source(model)
     lay = codegen.layout(model)
     lib, path = load_library(_ffi(), source, lay.name, cache_dir)
     dims = _ffi().new("int[4]")
