@@ -1,7 +1,7 @@
 """Source code from a derived model: Python (math) and C99, same functions, same layout.
 
 Pure functions of a :class:`~appell.symbolic.model.DynamicModel`; nothing here
-compiles or loads anything (that is :mod:`appell.numeric.compiled`).  Every
+compiles or loads anything (that is :mod:`appell.numeric.backends`).  Every
 expression goes through ``sympy.cse`` and is printed by SymPy's own code
 printers (``PythonCodePrinter``, ``C99CodePrinter``).
 

@@ -22,8 +22,6 @@ Python; ``backend="c"`` raises :class:`~appell.AppellError`.
 """
 from __future__ import annotations
 
-import hashlib
-import linecache
 import warnings
 from pathlib import Path
 from typing import NamedTuple
@@ -31,57 +29,19 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import AppellError
-from . import c_emitter, codegen
-from .cache import CacheWarning, NoCompiler, cache_directory, load_library
+from . import codegen
+from .backends import float_vector, load_c, load_python
+from .cache import CacheWarning, NoCompiler, cache_directory
 
 __all__ = ["CacheWarning", "CompiledModel", "CompilerWarning", "Data", "cache_directory",
            "compile_model"]
 
 BACKENDS = ("auto", "c", "numpy")
 _warned: set[str] = set()       # fallback warnings already given
-_ffi_instance = None
 
 
 class CompilerWarning(RuntimeWarning):
     """No usable C compiler: the (much slower) generated Python is used instead."""
-
-
-# ----------------------------------------------------------------------------
-# Building and loading the C library
-
-
-def _ffi():
-    global _ffi_instance
-    if _ffi_instance is None:
-        try:
-            import cffi
-        except ImportError as e:  # pragma: no cover - cffi is a dependency
-            raise NoCompiler(f"cffi is not installed ({e})") from None
-        ffi = cffi.FFI()
-        ffi.cdef(c_emitter.c_declarations())
-        _ffi_instance = ffi
-    return _ffi_instance
-
-
-def _load_c(model, cache_dir) -> _CFunctions:
-    source = c_emitter.c_source(model)
-    lay = codegen.layout(model)
-    lib, path = load_library(_ffi(), source, lay.name, cache_dir)
-    dims = _ffi().new("int[4]")
-    lib.appell_dims(dims)
-    if tuple(dims) != (lay.n, lay.m, lay.k, lay.n_parameters):
-        raise NoCompiler(f"the compiled library {path} does not match the model")
-    return _CFunctions(_ffi(), lib, path, source)
-
-
-def _load_python(model) -> _PyFunctions:
-    source = codegen.numpy_source(model)
-    digest = hashlib.sha256(source.encode()).hexdigest()[:12]
-    filename = f"<appell-generated {codegen.comment_text(codegen.layout(model).name)} {digest}>"
-    linecache.cache[filename] = (len(source), None, source.splitlines(True), filename)
-    namespace: dict = {}
-    exec(compile(source, filename, "exec"), namespace)
-    return _PyFunctions(namespace, source)
 
 
 def _warn_once(message: str) -> None:
@@ -89,77 +49,6 @@ def _warn_once(message: str) -> None:
         _warned.add(message)
         warnings.warn(f"appell.numeric: {message}; falling back to the NumPy backend "
                       "(generated Python, much slower than C)", CompilerWarning, stacklevel=3)
-
-
-# ----------------------------------------------------------------------------
-# Backends: the same calls on the generated C or the generated Python
-
-
-class _CFunctions:
-    """The loaded C library. Arguments are cffi pointers into float64 arrays."""
-    backend = "c"
-
-    def __init__(self, ffi, lib, path: Path, source: str):
-        self.ffi, self.lib, self.library_path, self.source = ffi, lib, path, source
-        ctype = ffi.typeof("double[]")
-        from_buffer = ffi.from_buffer
-        self.arg = self.handle = lambda a: from_buffer(ctype, a)
-
-        def prepare(cache, slot, x, size, what):
-            """A pointer to x's data; the last array of each slot is remembered in
-            ``cache`` (a Data's), so passing the same array again costs nothing."""
-            if cache is not None and cache[slot] is x:
-                return cache[slot + 1]
-            a = _vec(x, size, what)
-            ptr = from_buffer(ctype, a)
-            if cache is not None and a is x:
-                cache[slot], cache[slot + 1] = x, ptr
-            return ptr
-        self.prepare = prepare
-        self.qdot, self.mass, self.bias = lib.appell_qdot, lib.appell_mass, lib.appell_bias
-        self.friction = lib.appell_friction
-        self.inputs, self.input_map = lib.appell_inputs, lib.appell_input_map
-        self.forward, self.forward_batch = lib.appell_forward, lib.appell_forward_batch
-        self.inverse, self.inverse_inputs = lib.appell_inverse, lib.appell_inverse_inputs
-        self.qddot, self.rk4_batch = lib.appell_qddot, lib.appell_rk4_batch
-        self.rk4_modes_batch = lib.appell_rk4_modes_batch
-        self.forward_modes = lib.appell_forward_modes
-        self.threads = lib.appell_threads
-
-    def batch_arg(self, a):
-        return self.arg(a)
-
-
-class _PyFunctions:
-    """The generated Python. Inputs as lists, outputs as flat NumPy views."""
-    backend = "numpy"
-    library_path = None
-
-    def __init__(self, ns: dict, source: str):
-        self.source = source
-        self.qdot, self.mass, self.bias = ns["appell_qdot"], ns["appell_mass"], ns["appell_bias"]
-        self.friction = ns["appell_friction"]
-        self.inputs, self.input_map = ns["appell_inputs"], ns["appell_input_map"]
-        self.forward, self.forward_batch = ns["appell_forward"], ns["appell_forward_batch"]
-        self.inverse, self.inverse_inputs = ns["appell_inverse"], ns["appell_inverse_inputs"]
-        self.qddot, self.rk4_batch = ns["appell_qddot"], ns["appell_rk4_batch"]
-        self.threads = lambda n: 1
-
-    @staticmethod
-    def arg(a):
-        return a.tolist()
-
-    @staticmethod
-    def prepare(cache, slot, x, size, what):
-        return _vec(x, size, what).tolist()
-
-    @staticmethod
-    def batch_arg(a):
-        return a.reshape(-1).tolist()
-
-    @staticmethod
-    def handle(a):
-        return a.reshape(-1)
 
 
 # ----------------------------------------------------------------------------
@@ -200,15 +89,6 @@ class Data:
     def __repr__(self):
         lay = self._layout
         return f"Data(n={lay.n}, m={lay.m}, k={lay.k}, backend={self._functions.backend!r})"
-
-
-def _vec(x, size: int, what: str) -> np.ndarray:
-    a = np.asarray(x, dtype=np.float64)
-    if a.shape != (size,):
-        raise ValueError(f"{what}: expected shape ({size},), got {a.shape}")
-    if not a.flags.c_contiguous:
-        a = np.ascontiguousarray(a)
-    return a
 
 
 def _check_out(a, dtype, shape, what: str) -> None:
@@ -475,8 +355,8 @@ class CompiledModel:
         """q-ddot = D(q) u-dot + D-dot(q, u) u: the accelerations of every coordinate."""
         f, lay = self._functions, self._layout
         out = np.empty(lay.n)
-        f.qddot(f.arg(_vec(q, lay.n, "q")), f.arg(_vec(u, lay.m, "u")),
-                f.arg(_vec(udot, lay.m, "udot")), self._p, f.handle(out))
+        f.qddot(f.arg(float_vector(q, lay.n, "q")), f.arg(float_vector(u, lay.m, "u")),
+                f.arg(float_vector(udot, lay.m, "udot")), self._p, f.handle(out))
         return out
 
     def threads(self, n: int = 0) -> int:
@@ -545,8 +425,8 @@ class CompiledModel:
         mode = np.zeros(nc1, dtype=np.int32)
         mode[:lay.friction_terms] = modes
         qdot, udot, sigma = np.empty(lay.n), np.empty(lay.m), np.empty(nc1)
-        if f.forward_modes(f.arg(_vec(q, lay.n, "q")), f.arg(_vec(u, lay.m, "u")),
-                           f.arg(_vec(tau, lay.k, "tau")) if lay.k else f.arg(np.zeros(1)),
+        if f.forward_modes(f.arg(float_vector(q, lay.n, "q")), f.arg(float_vector(u, lay.m, "u")),
+                           f.arg(float_vector(tau, lay.k, "tau")) if lay.k else f.arg(np.zeros(1)),
                            self._p, f.ffi.from_buffer("int[]", mode), f.handle(qdot),
                            f.handle(udot), f.handle(sigma)):
             raise AppellError(f"{self.name}: the accelerations are singular or not finite "
@@ -671,11 +551,11 @@ def compile_model(model, backend: str = "auto", cache_dir=None) -> CompiledModel
     values += [0.0] * (lay.n_parameters - len(values))     # sign smoothing: exact sign
     if backend in ("auto", "c"):
         try:
-            functions = _load_c(model, cache_dir)
+            functions = load_c(model, cache_dir)
         except NoCompiler as e:
             if backend == "c":
                 raise AppellError(f"backend='c' is not available: {e}") from None
             _warn_once(str(e))
         else:
             return CompiledModel(lay, values, functions)
-    return CompiledModel(lay, values, _load_python(model))
+    return CompiledModel(lay, values, load_python(model))
