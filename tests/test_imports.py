@@ -16,12 +16,15 @@ circle between modules.
 from __future__ import annotations
 
 import ast
+import importlib
+import re
 import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / "src"
 
 
 def module_files(root: Path, package: str) -> dict[str, Path]:
@@ -230,6 +233,31 @@ def test_no_module_imports_another_modules_private_names():
     found = [use for use in private_imports(SRC, "appell")
              if (use.module, use.name) not in PENDING]
     assert not found, "private names used across modules:\n" + "\n".join(map(str, found))
+
+
+def test_the_names_the_documents_give_still_resolve():
+    """A module split keeps every dotted name the README and docs cite (``appell.robots.
+    spec.with_slope``) importable from where they cite it."""
+    refs = set()
+    for path in [ROOT / "README.md", ROOT / "BENCHMARKS.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        for m in re.finditer(r"`[^`\n]*?\b(appell(?:\.[A-Za-z_]\w*)+)", path.read_text("utf-8")):
+            refs.add(m.group(1))
+    assert len(refs) > 30 and "appell.robots.spec.with_slope" in refs
+    missing = []
+    for ref in sorted(refs):
+        parts = ref.split(".")
+        for i in range(len(parts), 0, -1):      # the longest prefix that is a module
+            try:
+                obj = importlib.import_module(".".join(parts[:i]))
+                break
+            except ImportError:
+                continue
+        try:
+            for name in parts[i:]:
+                obj = getattr(obj, name)
+        except AttributeError:
+            missing.append(ref)
+    assert not missing, f"cited in the documents, not importable: {missing}"
 
 
 # -- the walker can fail ------------------------------------------------------------------
