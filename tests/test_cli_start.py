@@ -91,6 +91,20 @@ def test_import_appell_is_light_and_its_api_still_there():
         appell.nothing                  # noqa: B018  (the attribute access is the test)
 
 
+@pytest.mark.parametrize("script", [
+    "import appell; print(appell.robots.spec.MAX_FILE_BYTES, appell.symbolic.model.derive)",
+    "import appell.robots as r; print(r.spec.load_robot, r.build.build_system)",
+    "from appell import *; print(load_robot, RobotSpec, DynamicModel, build_system)",
+])
+def test_what_import_appell_gave_is_still_there(script):
+    """``import appell`` used to import the robots and symbolic packages with the API:
+    their modules are attributes as before, imported when first asked for."""
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.count("<function") >= 2 or "1048576" in result.stdout
+
+
 # -- argument errors come before the derivation --------------------------------------------
 
 @pytest.fixture

@@ -27,6 +27,14 @@ def _load(name: str) -> dict:
     if name in ("builtin_robots", "load_robot"):
         from .robots.spec import builtin_robots, load_robot
         return {"builtin_robots": builtin_robots, "load_robot": load_robot}
+    if name in ("robots", "symbolic"):
+        # ``import appell`` used to import these two with the API, so ``appell.robots.spec``
+        # after a plain ``import appell`` still works: the API's modules imported, the
+        # packages are set (not ``from . import robots``, which would ask this function)
+        import sys
+        for api in ("derive", "load_robot", "build_system"):
+            globals().update(_load(api))
+        return {name: sys.modules[f"{__name__}.{name}"]}
     return {}
 
 

@@ -16,6 +16,13 @@ def _load(name: str) -> dict:
         from .spec import builtin_robots, load_robot, parse_robot
         return {"builtin_robots": builtin_robots, "load_robot": load_robot,
                 "parse_robot": parse_robot}
+    if name in ("build", "spec"):
+        # imported with the package until it became lazy: ``appell.robots.spec`` as before
+        # (not ``from . import spec``, which would ask this very function)
+        import sys
+        for api in ("build_system", "load_robot"):
+            globals().update(_load(api))
+        return {name: sys.modules[f"{__name__}.{name}"]}
     return {}
 
 
