@@ -5,8 +5,9 @@
     >>> model.M, model.C, model.F, model.Q      # SymPy matrices
 """
 from .errors import AppellError, ModelError, RobotFileError
+from .version import __version__ as _version
 
-__version__ = "0.1.0"
+__version__ = _version   # its home is appell.version, which imports nothing
 __all__ = ["AppellError", "DynamicModel", "ModelError", "RobotFileError", "RobotSpec",
            "build_system", "builtin_robots", "derive", "load_robot"]
 

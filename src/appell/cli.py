@@ -15,10 +15,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import __version__
 from .arguments import robot_spec
 from .errors import AppellError
 from .options import MAX_SEED, finite, fraction, integer, nonnegative, positive, positive_at_most
+from .version import __version__
 
 METHODS = ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA", "rk4")
 #: Physical bounds of the options (a wheeled robot's world), so that no option can push
