@@ -13,7 +13,7 @@ import sympy as sp
 
 import appell
 from appell.numeric import cache as file_cache
-from appell.numeric import codegen, compile_model
+from appell.numeric import c_emitter, codegen, compile_model
 from appell.numeric.cache import CacheWarning
 from appell.printing import FORMATS
 from appell.robots.spec import with_payload, with_slope
@@ -90,7 +90,7 @@ def test_a_stored_model_loads_as_the_derived_one(name, cache, monkeypatch):
     if name == "tractor_trailer":
         assert again.intermediates                 # the chain's named subexpressions
     # downstream: the same generated code and printed model
-    assert codegen.c_source(again) == codegen.c_source(derived)
+    assert c_emitter.c_source(again) == c_emitter.c_source(derived)
     assert codegen.numpy_source(again) == codegen.numpy_source(derived)
     for fmt in ("text", "json", "latex"):
         assert FORMATS[fmt](again) == FORMATS[fmt](derived)
@@ -162,12 +162,12 @@ def test_the_key_is_the_content_not_the_file_name(tmp_path):
 
 def test_a_cached_model_keeps_its_c_source(cache, monkeypatch):
     spec = appell.load_robot("amigobot")
-    source = codegen.c_source(fresh(spec, monkeypatch))
+    source = c_emitter.c_source(fresh(spec, monkeypatch))
     appell.derive(spec)
     compile_model(appell.derive(spec), backend="numpy")
     first = compile_model(loaded(spec, monkeypatch), backend="c", cache_dir=cache)
     assert first._functions.source == source
-    monkeypatch.setattr(codegen, "c_source", lambda model: pytest.fail("generated again"))
+    monkeypatch.setattr(c_emitter, "c_source", lambda model: pytest.fail("generated again"))
     second = compile_model(loaded(spec, monkeypatch), backend="c", cache_dir=cache)
     assert second._functions.source == source
 

@@ -15,26 +15,12 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..errors import AppellError
+from .errors import DIVERGED, SimulationError, StallError
 from .integrators import rk4
 
 Controller = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
-DIVERGED = 1e9
 #: How the dry-friction terms sign(w) of F are handled (see simulate).
 FRICTION = ("stick-slip", "smooth", "sign")
-
-
-class SimulationError(AppellError):
-    """The state became non-finite or diverged."""
-
-
-class StallError(SimulationError):
-    """The adaptive integrator stalled at time ``t`` (after ``evaluations`` right-hand sides)."""
-
-    def __init__(self, t: float, evaluations: int, advice: str):
-        self.t, self.evaluations = t, evaluations
-        super().__init__(f"the integrator stalled at t = {t:.6g} s after {evaluations} "
-                         "evaluations (a wheel speed crossing zero or held near rest makes "
-                         f"the rolling resistance's sign(speed) chatter); {advice}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,8 +65,10 @@ def torque_input(torques, input_names) -> Controller:
     and one column per input, interpolated linearly (held at the ends).
     """
     k = len(input_names)
+    if isinstance(torques, CommandTable):      # read already (command_table)
+        return torques
     if isinstance(torques, (str, Path)):
-        return _table(Path(torques), input_names)
+        return command_table(Path(torques), input_names)
     if callable(torques):
         import inspect
         try:
@@ -123,7 +111,9 @@ class CommandTable:
         return self.values[i - 1] + w * (self.values[i] - self.values[i - 1])
 
 
-def _table(path: Path, names) -> CommandTable:
+def command_table(path: Path, names) -> CommandTable:
+    """The CSV table at ``path`` (a column ``t``, increasing, and one per name) as a
+    CommandTable: what :func:`torque_input` makes of a path, read once and early."""
     from ..tables import check_increasing, read_table
     table = read_table(path, ["t", *names], "torque table")
     check_increasing(table, "t")

@@ -41,13 +41,13 @@ import os
 import re
 import warnings
 import weakref
-from importlib import metadata
 from pathlib import Path
 
 import sympy as sp
 
 from ..numeric.cache import (CacheMiss, CacheWarning, NoCompiler, private_directory,
                              read_entry, write_entry)
+from ..version import __version__
 from .expression_json import Encoder, Unencodable, Unreadable, decode_nodes
 from .structure import Intermediates
 
@@ -473,12 +473,7 @@ def _fingerprint(packages: tuple[str, ...]) -> str:
 
 
 def _version() -> str:
-    if "version" not in _fingerprints:
-        try:
-            _fingerprints["version"] = metadata.version("appell")
-        except metadata.PackageNotFoundError:
-            _fingerprints["version"] = "unknown"
-    return _fingerprints["version"]
+    return __version__
 
 
 def _slug(name: str) -> str:
