@@ -30,7 +30,7 @@ from sympy.core.function import AppliedUndef
 
 __all__ = ["Encoder", "Unencodable", "Unreadable", "decode_nodes"]
 
-MAX_NODES = 4_000_000       # pioneer3dx's model has about 20 000
+MAX_NODES = 1_000_000       # pioneer3dx's model has a few hundred (shared ones once)
 MAX_DEPTH = 10_000          # nesting of a node; the models' is below 100
 MAX_DIGITS = 4000           # of an Integer or a Rational's terms (Python's int() stops at 4300)
 MAX_PRECISION = 100_000     # bits of a Float

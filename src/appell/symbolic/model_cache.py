@@ -55,8 +55,8 @@ __all__ = ["ModelEntry", "cached_robot", "enabled", "generated_source", "kept_ma
            "model_entry"]
 
 FORMAT = 1
-MAX_MODEL_BYTES = 128 * 1024 * 1024     # pioneer3dx's model takes about 1 MB
-MAX_SOURCE_BYTES = 128 * 1024 * 1024
+MAX_MODEL_BYTES = 32 * 1024 * 1024      # pioneer3dx's model takes 3 kB, its spec 13 kB
+MAX_SOURCE_BYTES = 64 * 1024 * 1024     # its C source 30 kB
 #: DynamicModel's fields the cache holds, by kind; name, system and parameters come from
 #: the robot's system, rebuilt on every load (cheap, and the same objects downstream).
 SYMBOLS = ("q", "qd", "u", "u_dot", "inputs", "friction")
