@@ -19,6 +19,13 @@ def test_facing_on_a_differential_drive_needs_a_holonomic_base(tmp_path):
 
 
 def test_aria_params_says_what_it_wrote(tmp_path):
+    # the emulator's model derived and compiled first, into the session's cache: its start
+    # is then a warm one, well within --duration and the stop's grace however loaded the
+    # machine (the suite's cache starts empty, as the user's does not)
+    import appell as api
+    from appell.numeric import compile_model
+    from appell.robots.spec import with_payload
+    compile_model(api.derive(with_payload(api.load_robot("mecanum4"))))
     out = appell("emulate", "mecanum4", "--aria-params", "mecanum4.p", "--duration", "0.5",
                  "--port", "0", cwd=tmp_path)
     assert out.returncode == 0, out.stderr

@@ -100,6 +100,11 @@ def test_study_says_its_runs():
 
 @pytest.mark.parametrize("quiet", [False, True])
 def test_emulate_quiet_silences_its_start(quiet):
+    # warmed first (the session's cache): the start is then well within --duration's grace
+    import appell as api
+    from appell.numeric import compile_model
+    from appell.robots.spec import with_payload
+    compile_model(api.derive(with_payload(api.load_robot("amigobot"))))
     result = appell("emulate", "amigobot", "--port", "0", "--duration", "5",
                     *(["--quiet"] if quiet else []))
     assert result.returncode == 0, result.stderr
