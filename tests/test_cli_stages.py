@@ -111,3 +111,25 @@ def test_emulate_quiet_silences_its_start(quiet):
     assert "listening" in result.stdout
     assert ("appell: deriving amigobot…" in result.stderr) is not quiet
     assert ("appell: compiling amigobot…" in result.stderr) is not quiet
+
+
+def test_a_library_call_is_silent_and_a_command_leaves_it_so(tmp_path):
+    """``appell.derive()`` from a program writes nothing on its stderr, even after an
+    in-process ``appell`` command (which says its stages) has run."""
+    code = f"""
+import os, sys
+os.environ["APPELL_CACHE_DIR"] = {str(tmp_path / "cache")!r}
+import appell
+from appell.cli import main
+appell.derive(appell.load_robot("amigobot"))
+sys.stderr.write("--\\n")
+main(["derive", "amigobot", "--output", {str(tmp_path / "m.json")!r}])
+sys.stderr.write("--\\n")
+appell.derive(appell.load_robot("amigobot_castor"))
+"""
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=900)
+    assert run.returncode == 0, run.stderr
+    before, during, after = run.stderr.split("--\n")
+    assert before == "" and after == "", run.stderr
+    assert stages(during), run.stderr            # the command itself did say its stages

@@ -8,9 +8,10 @@ from appell import progress
 
 @pytest.fixture(autouse=True)
 def loud():
+    was = progress.quiet()
     progress.set_quiet(False)
     yield
-    progress.set_quiet(False)
+    progress.set_quiet(was)
 
 
 def test_a_stage_writes_one_line_with_its_time_on_stderr(capsys):

@@ -499,7 +499,8 @@ def main(argv: list[str] | None = None) -> int:
     args, unknown = parser.parse_known_args(argv)
     if unknown:                                # the subcommand's own usage, not the top's
         parser.subcommands[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
-    from .progress import set_quiet
+    from .progress import quiet, set_quiet
+    was_quiet = quiet()             # the library is silent; a command says its stages
     set_quiet(getattr(args, "quiet", False))
     try:
         commands = {"derive": _derive, "verify": _verify, "simulate": _simulate,
@@ -518,6 +519,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("appell: interrupted", file=sys.stderr)
         return 130
+    finally:
+        set_quiet(was_quiet)
 
 
 if __name__ == "__main__":

@@ -11,8 +11,9 @@
 A stage's line is begun when the stage starts, so that a silent command says what it is
 waiting for, and finished with its time (or its outcome). A line broken by other output (a
 nested stage, a warning) is written whole again when its stage ends. Nothing goes to
-standard output: a command's data there stays as it was. ``set_quiet(True)`` (``--quiet``)
-silences all of it. Standard library only: importing this costs nothing.
+standard output: a command's data there stays as it was. A library call is quiet; the
+``appell`` command calls ``set_quiet(False)`` unless given ``--quiet``. Standard library
+only: importing this costs nothing.
 """
 from __future__ import annotations
 
@@ -21,7 +22,9 @@ import time
 from contextlib import contextmanager
 
 PREFIX = "appell: "
-_state = {"quiet": False, "open": None}     # open: the stage whose line is begun, unended
+# Quiet until a command says otherwise: a program calling appell.derive() gets no lines on
+# its standard error; the ``appell`` command turns them on (and ``--quiet`` off again).
+_state = {"quiet": True, "open": None}     # open: the stage whose line is begun, unended
 
 
 def set_quiet(quiet: bool) -> None:
