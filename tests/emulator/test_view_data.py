@@ -33,7 +33,10 @@ def _drive(world, ticks, v=0.3, w=0.0):
 
 def _twin(world):
     """Where the view draws the odometric pose: its origin composed with the reading."""
-    r = frame(SimpleNamespace(world=world, latest_scans={}), None)["robots"][0]
+    timing = {"realtime_factor": 1.0, "overruns": 0, "dropped_s": 0.0}
+    whole = frame(SimpleNamespace(world=world, latest_scans={}, timing=lambda: timing), None)
+    assert whole["timing"] == timing                 # how the physics keeps up, as told
+    r = whole["robots"][0]
     return G.compose(r["odometry_origin"], r["odometry"]), r
 
 

@@ -12,7 +12,10 @@ Numbers are written with 6 significant digits (``%.6g``), magnitudes below 1e-9 
 units: a nanometre per second, a nanonewton) as ``0``, and the time ``t`` in seconds to
 the millisecond.  After the odometric pose, the world pose where odometry was last
 reset (ORIGIN), which a replay draws it from.  The last columns are each sonar transducer's latest range (max range
-before its first reading), which a replay draws (``appell replay``).  A row of the
+before its first reading), which a replay draws (``appell replay``).  Then how the
+physics kept up (OVERRUNS): the times it fell behind the clock so far and the seconds of
+clock time it dropped (never simulated: ``t`` is the physics time, so its rows go on
+10 ms apart across a drop, and these two columns say where the run lost real time).  A row of the
 AmigoBot takes about 150 bytes on average, one robot standing and one moving (measured by
 tests/emulator/test_runlog.py), so the log grows by 25-65 MB per robot-hour at the
 default 10 ms (100 rows per second), 2.5-6.5 MB at ``every=100`` and 0.25-0.65 MB at
@@ -34,6 +37,8 @@ EVERY = 10          # physics ticks (ms) between rows, by default
 #: the columns of the world pose where the odometry's (0, 0, 0) lies (it moves when the
 #: odometry is reset: a new session, SETO, SIM_SET_POSE), which a replay composes with it
 ORIGIN = ("odometry_origin_x_m", "odometry_origin_y_m", "odometry_origin_theta_rad")
+#: the emulator's count of physics overruns and the s of clock time they dropped, so far
+OVERRUNS = ("emulator_overruns", "emulator_dropped_s")
 BLOCK_TICKS = 1000  # physics ticks (1 s) between writes, at least one row
 TINY = 1e-9         # magnitudes below it are written as 0
 
@@ -70,7 +75,8 @@ class RunLog:
                            *ORIGIN,
                            *[f"{k}_{w}_N" for w in self.wheels for k in ("T", "T0")],
                            *[f"N_{s.name}_N" for s in world.model.system.supports],
-                           *[f"sonar_{n}_m" for n in range(self.sonar_units)]])
+                           *[f"sonar_{n}_m" for n in range(self.sonar_units)],
+                           *OVERRUNS])
         self.every = every
         self.block = max(1, BLOCK_TICKS // self.every)
         self.rows = [[] for _ in world.robots]
@@ -79,7 +85,8 @@ class RunLog:
         self.worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="appell-log")
         self.pending = []
 
-    def tick(self) -> None:
+    def tick(self, overruns: int = 0, dropped: float = 0.0) -> None:
+        """A physics step done; ``overruns`` and ``dropped``: the emulator's so far."""
         self.ticks += 1
         if self.ticks % self.every:
             return
@@ -90,7 +97,8 @@ class RunLog:
             sonar = tuple(robot.sonar.latest) if robot.sonar is not None else ()
             self.rows[i].append((w.time, tuple(fw.wheel_setpoints), w.side_speeds(i),
                                  w.x[i].copy(), w.tau[i].copy(),
-                                 (odo.x, odo.y, odo.theta, *robot.odometry_origin), sonar))
+                                 (odo.x, odo.y, odo.theta, *robot.odometry_origin), sonar,
+                                 (overruns, dropped)))
         if len(self.rows[0]) >= self.block:
             self.flush()
 
@@ -112,13 +120,15 @@ class RunLog:
             motion = SimulationResult(t, X[:, :n], X[:, n:], tau, cm.coordinate_names,
                                       cm.speed_names, cm.input_names)
             forces = contact_forces(w.model, cm, motion)
-            for k, (t_k, commanded, measured, x, torques, odometry, latest) in enumerate(rows):
+            for k, (t_k, commanded, measured, x, torques, odometry, latest,
+                    (overruns, dropped)) in enumerate(rows):
                 friction = [v for j in range(len(self.wheels))
                             for v in (forces.longitudinal[k, j], forces.lateral[k, j])]
                 sonar = [v if math.isfinite(v) else self.sonar_none for v in latest]
                 values = [*commanded, *measured, *torques, *x[w.pose], *odometry, *friction,
                           *forces.normal[k], *sonar]
-                self.out.writerow([f"{t_k:.3f}", i, *map(number, values)])
+                self.out.writerow([f"{t_k:.3f}", i, *map(number, values), overruns,
+                                   number(round(dropped, 3))])
         self.file.flush()
 
     def close(self) -> None:

@@ -2,8 +2,16 @@
 
 One asyncio event loop runs everything: a listener per robot (successive ports),
 a connection handler per client (handshake, commands), the physics loop
-(firmware and model at 1 kHz, kept in step with the wall clock) and the SIP
-clock (every open connection of a robot gets a SIP every 100 ms).  Malformed
+(firmware and model at 1 kHz, kept in step with the clock) and the SIP clock
+(every open connection of a robot gets a SIP every 100 ms).  The clock is the loop's
+(:mod:`appell.emulator.clock`): the wall clock in service, virtual time in the tests.
+
+When the physics falls behind the clock by more than MAX_CATCH_UP (an overloaded
+machine, a debugger), the lag is dropped rather than caught up: the physics time (the
+world's, which the SIPs' uC time, the odometry, the run log's ``t`` and the watchdog
+go by) stays the time actually simulated, and the emulator counts the overruns and
+the seconds dropped, says so on stderr (a warning line at most every WARN_EVERY s)
+and in the run log's last columns and the live view's frames.  Malformed
 input is dropped and counted, never raised: the parser resynchronizes on FA FB.
 Several clients may talk to one robot; each has its own handshake.
 """
@@ -28,6 +36,7 @@ log = logging.getLogger("appell.emulator")
 SIP_PERIOD = 0.1             # s
 IDLE_LIMIT = 30.0            # s: a client that never speaks is dropped after this
 MAX_CATCH_UP = 0.1           # s of physics done at once after a stall; more is skipped
+WARN_EVERY = 10.0            # s between two warnings that the physics fell behind
 DEG = math.pi / 180
 #: the share of real time the physics may take (the rest: SIPs, clients, the view); a
 #: world whose step costs more is refused at start-up rather than run late
@@ -129,8 +138,13 @@ class Emulator:
         self.servers: list[asyncio.base_events.Server] = []
         self.ignored = 0
         self.refused = 0             # connections closed for bytes that were not packets
-        self.overruns = 0
+        self.overruns = 0            # times the physics fell behind and dropped the lag
+        self.dropped = 0.0           # s of clock time never simulated, over all overruns
+        self._told = (0, 0.0)        # the overruns and seconds dropped said on stderr
+        self._told_at = -math.inf
         self.started = 0.0
+        self._clock = time.monotonic             # the running loop's, from start()
+        self._world_start = 0.0
         self.logger = None
         if log_path is not None:
             from .runlog import RunLog
@@ -142,12 +156,18 @@ class Emulator:
     async def start(self) -> None:
         """Listen, start the clocks and the view; a failure (a port taken) undoes it all,
         the run log's temporary included."""
-        why = capacity_error(physics_cost(self.world), self.count, self.world.spec.name)
-        if why is not None:
-            if self.logger is not None:
-                self.logger.discard()
-            raise AppellError(why)
-        self.started = time.monotonic() - self.world.time      # its clock reads world time
+        from .clock import VirtualTimeLoop
+        loop = asyncio.get_running_loop()
+        # on virtual time the physics costs nothing: whether it keeps up is no question
+        if not isinstance(loop, VirtualTimeLoop):
+            why = capacity_error(physics_cost(self.world), self.count, self.world.spec.name)
+            if why is not None:
+                if self.logger is not None:
+                    self.logger.discard()
+                raise AppellError(why)
+        self._clock = loop.time
+        self._world_start = self.world.time
+        self.started = self._clock() - self.world.time      # its clock reads world time
         try:
             if self.port == 0:
                 await self._listen_anywhere()
@@ -195,6 +215,7 @@ class Emulator:
         return [s.sockets[0].getsockname()[1] for s in self.servers]
 
     async def stop(self, keep_log: bool = True) -> None:
+        self._tell_behind(final=True)
         for r in self.world.robots:
             if r.contacts:
                 log.info("robot %d: %d contacts with walls or robots (%d physics steps "
@@ -215,7 +236,29 @@ class Emulator:
             self.logger.discard()
 
     def now(self) -> float:
-        return time.monotonic() - self.started
+        """The clock, in s from when the world's time was 0."""
+        return self._clock() - self.started
+
+    @property
+    def realtime_factor(self) -> float:
+        """Physics time simulated per second of the clock since the start (1: in step)."""
+        elapsed = self.now() - self._world_start
+        return (self.world.time - self._world_start) / elapsed if elapsed > 0 else 1.0
+
+    def timing(self) -> dict:
+        """How the physics keeps up: the run log's and the view's figures."""
+        return {"realtime_factor": round(self.realtime_factor, 4),
+                "overruns": self.overruns, "dropped_s": round(self.dropped, 3)}
+
+    def _tell_behind(self, final: bool = False) -> None:
+        """The warning that physics time was dropped, at most one line every WARN_EVERY
+        s (and the rest when the emulator stops)."""
+        overruns, dropped = self.overruns - self._told[0], self.dropped - self._told[1]
+        if not overruns or not final and self.now() - self._told_at < WARN_EVERY:
+            return
+        log.warning("warning: fell behind real time by %.2f s (%d overrun%s); physics time "
+                    "dropped", dropped, overruns, "" if overruns == 1 else "s")
+        self._told, self._told_at = (self.overruns, self.dropped), self.now()
 
     # -- clients ----------------------------------------------------------------------
     async def _serve(self, robot: int, reader: asyncio.StreamReader,
@@ -429,27 +472,28 @@ class Emulator:
 
     # -- the clocks -------------------------------------------------------------------
     async def _physics(self) -> None:
-        """Firmware and model at 1 kHz, in step with the wall clock."""
+        """Firmware and model at 1 kHz, in step with the clock."""
         w = self.world
         while True:
-            behind = self.now() - w.time
+            behind = self.now() - self.dropped - w.time
             if behind > MAX_CATCH_UP:                  # stalled (debugger, overload): skip
                 self.overruns += 1
-                w.time = self.now() - PHYSICS_DT
+                self.dropped += behind - PHYSICS_DT
                 behind = PHYSICS_DT
+                self._tell_behind()
             # the sonar fires for robots a client listens to (readings nobody gets are waste)
             w.sensing = (None if self.watched
                          else {conn.robot for conn in self.connections if conn.open})
             # in slices of PHYSICS_SLICE of wall time, the loop let in between: a SIP due
             # while the world catches up goes out on time
-            until = time.monotonic() + PHYSICS_SLICE
-            for _ in range(int(behind / PHYSICS_DT)):
+            until = self._clock() + PHYSICS_SLICE
+            for _ in range(int(behind / PHYSICS_DT + 1e-9)):
                 w.step(PHYSICS_DT)
                 if self.logger is not None:
-                    self.logger.tick()
-                if time.monotonic() > until:
+                    self.logger.tick(self.overruns, self.dropped)
+                if self._clock() > until:
                     await asyncio.sleep(0)
-                    until = time.monotonic() + PHYSICS_SLICE
+                    until = self._clock() + PHYSICS_SLICE
             if w.wheel_slip:
                 self._tell_slips()
             await asyncio.sleep(0.002)
@@ -485,6 +529,7 @@ class Emulator:
                         packets[conn.robot] = P.sip(self._sip_state(conn.robot))
                     self._send(conn, packets[conn.robot])
                     conn.sips += 1
+            self._tell_behind()
             await self._scans()
 
     async def _scans(self) -> None:
@@ -560,7 +605,7 @@ class Emulator:
             battery=13.0, stall_left=stall_left, stall_right=stall_right,
             motors_enabled=fw.motors_enabled, estop=fw.estop, moving=fw.moving,
             rotvel=rotation, lateral_velocity=lateral,
-            sonar_on=sonar is not None and sonar.enabled,
+            sonar_on=sonar is not None and sonar.enabled, uc_time=w.time,
             sonar=tuple(sonar.take()) if sonar is not None else ())
 
 

@@ -115,7 +115,8 @@ def frame(emulator, friction_use) -> dict:
         if friction_use is not None:
             entry["friction_use"] = [_r(u, 3) for u in friction_use[i]]
         robots.append(entry)
-    return {"t": _r(w.time, 3), "robots": robots}
+    # how the physics keeps up with the clock (the page says when it falls behind)
+    return {"t": _r(w.time, 3), "robots": robots, "timing": emulator.timing()}
 
 
 def friction_use(world) -> np.ndarray:

@@ -1,0 +1,191 @@
+"""The emulator's clocks: the wall clock in service, a simulated one in its tests.
+
+The emulator (:mod:`appell.emulator.server`) keeps no time of its own: it reads the
+clock of the asyncio loop it runs in (``loop.time()``) and sleeps on that loop's timers.
+On an ordinary loop that is the machine's monotonic clock.  On a
+:class:`VirtualTimeLoop` it is virtual time, which passes only when the loop has
+nothing to do: then it jumps to the next timer.  The physics, the SIPs and every
+timeout of the emulator then depend on the bytes exchanged and their order, never on
+how fast the machine runs, so that a test decides the same on an idle and on a
+loaded machine.
+
+What makes it sound:
+
+- Time jumps only when no callback is ready and the selector, polled with timeout 0,
+  has no event.  On Linux, bytes sent over loopback are in the peer's receive queue when
+  ``send`` returns (the loopback device delivers them in the sender's context), so a
+  client's command is read before the emulator's time moves on; a virtual loop is for
+  loopback clients.
+- A test drives it from its own thread through a :class:`SimulatedClock`: virtual time
+  may run up to a *limit* the test grants (``advance``, ``sleep``), and no further, so
+  that however long the test's thread takes to look at a SIP and answer, the emulator
+  waits for it, frozen at the SIP's instant.  A client whose packets the loop itself
+  reads (``attach``) stops the time the moment a packet for the queue the test waits
+  on arrives: the test answers at the instant a real client would.
+- Work costs no virtual time unless someone says what it costs (:meth:`charge`): a test
+  may charge a physics step or a parsed byte a fixed price, to make the emulator fall
+  behind, or to check that an attacker's input cannot starve a good client, measured in
+  the work the emulator does, whatever the machine.
+
+Tests that run ``appell emulate`` as a subprocess and talk to it in real time are left
+to what does not depend on time (the CLI's lines, its refusals, the handshake); the
+timed ones run the emulator in-process on a virtual loop (``tests/emulator/simulated.py``).
+A "lockstep" CLI option was not made: a subprocess cannot see whether its client is
+still thinking about the last SIP, so its virtual time could not wait for it.
+"""
+from __future__ import annotations
+
+import asyncio
+import math
+import selectors
+import threading
+
+#: s of real time a frozen loop waits for input before it looks again at its limit
+REAL_WAIT = 0.05
+#: s of real time the driving thread waits for the loop to get where it was let go
+#: (only a hung emulator takes that long: it is a guard, not a bound on the work)
+PATIENCE = 300.0
+
+
+class _AutojumpSelector(selectors.BaseSelector):
+    """A selector whose waits are virtual: the real one is only ever polled, or waited
+    on while the loop is frozen at its limit."""
+
+    def __init__(self):
+        self._real = selectors.DefaultSelector()
+        self.loop: VirtualTimeLoop | None = None
+
+    def register(self, fileobj, events, data=None):
+        return self._real.register(fileobj, events, data)
+
+    def unregister(self, fileobj):
+        return self._real.unregister(fileobj)
+
+    def modify(self, fileobj, events, data=None):
+        return self._real.modify(fileobj, events, data)
+
+    def get_map(self):
+        return self._real.get_map()
+
+    def close(self):
+        self._real.close()
+
+    def select(self, timeout=None):
+        events = self._real.select(0)
+        if events or timeout == 0:
+            return events
+        return self.loop._idle(self._real, timeout)
+
+
+class VirtualTimeLoop(asyncio.SelectorEventLoop):
+    """An event loop on virtual time (seconds from ``start``) that jumps to its next
+    timer whenever it is idle, up to ``limit`` (infinite: free running)."""
+
+    def __init__(self, start: float = 0.0, limit: float = math.inf):
+        selector = _AutojumpSelector()
+        super().__init__(selector)
+        selector.loop = self
+        self._now = float(start)
+        self.limit = limit
+        self.jumps = 0
+        self.cond = threading.Condition()
+        self.idle = False                 # frozen at its limit with nothing to do
+        self.waiting = None               # the queue a driving thread waits on
+
+    def time(self) -> float:
+        return self._now
+
+    def charge(self, seconds: float) -> None:
+        """Make the work being done cost ``seconds`` of virtual time."""
+        if seconds > 0:
+            self._now += seconds
+
+    def _idle(self, real, timeout):
+        with self.cond:
+            target = self._now + (math.inf if timeout is None else timeout)
+            if self.limit > self._now and math.isfinite(min(target, self.limit)):
+                self._now = min(target, self.limit)
+                self.jumps += 1
+                self.idle = False
+                return []
+            self.idle = True
+            self.cond.notify_all()
+        # frozen (or nothing will ever be due): wait for input or a new limit in real time
+        return real.select(REAL_WAIT if math.isfinite(self.limit) else None)
+
+    def delivered(self, box) -> None:
+        """Something was put in ``box`` (a queue) by a callback of this loop: if a driving
+        thread waits on it, time stops here until that thread lets it go again."""
+        with self.cond:
+            if self.waiting is box:
+                self.limit = self._now
+            self.cond.notify_all()
+
+
+class SimulatedClock:
+    """A :class:`VirtualTimeLoop` running in a thread of its own, frozen until the
+    thread that drives it (a test) lets its time run: ``advance``, ``sleep``, ``wait``."""
+
+    def __init__(self, start: float = 0.0):
+        self.loop = VirtualTimeLoop(start, limit=start)
+        self.thread = threading.Thread(target=self.loop.run_forever, daemon=True,
+                                       name="appell-virtual-clock")
+        self.thread.start()
+
+    def now(self) -> float:
+        return self.loop.time()
+
+    def run(self, coro, timeout: float = PATIENCE):
+        """Run ``coro`` on the loop (it may not wait on virtual time) and return its result."""
+        return asyncio.run_coroutine_threadsafe(coro, self.loop).result(timeout)
+
+    def wait(self, until: float, box=None) -> bool:
+        """Let virtual time run to ``until``; return when the loop is idle there (False),
+        or as soon as ``box`` (a queue the loop fills) holds something (True), time
+        stopped at that instant."""
+        loop = self.loop
+        with loop.cond:
+            loop.waiting = box
+            loop.limit = max(until, loop.time())
+            loop.idle = False
+        loop.call_soon_threadsafe(_nothing)          # wake a frozen loop
+        with loop.cond:
+            try:
+                if not loop.cond.wait_for(
+                        lambda: (box is not None and not box.empty())
+                        or (loop.idle and loop.time() >= until), PATIENCE):
+                    raise TimeoutError(f"the virtual clock did not get to t = {until} s "
+                                       f"in {PATIENCE} s of real time (a hung loop?)")
+                return box is not None and not box.empty()
+            finally:
+                loop.limit = loop.time()
+                loop.waiting = None
+
+    def advance(self, seconds: float) -> None:
+        """Let ``seconds`` of virtual time pass (everything due meanwhile done)."""
+        self.wait(self.now() + seconds)
+
+    sleep = advance
+
+    def attach(self, sock, on_readable) -> None:
+        """Call ``on_readable()`` in the loop whenever ``sock`` has bytes to read."""
+        self.loop.call_soon_threadsafe(self.loop.add_reader, sock.fileno(), on_readable)
+        self.advance(0)                              # attached before anything is sent
+
+    def detach(self, sock) -> None:
+        fd = sock.fileno()
+        if fd >= 0:
+            self.loop.call_soon_threadsafe(self.loop.remove_reader, fd)
+
+    def close(self) -> None:
+        loop = self.loop
+        with loop.cond:
+            loop.limit = math.inf
+        loop.call_soon_threadsafe(loop.stop)
+        self.thread.join(10)
+        if not self.thread.is_alive():
+            loop.close()
+
+
+def _nothing() -> None:
+    pass
