@@ -7,6 +7,13 @@ imports the emulator, so the tests check the server against the spec rather than
 against its own codec.  Blocking sockets; one reader thread per client
 time-stamps every packet as it arrives (``time.monotonic()``) and queues it.
 
+Or, given a ``clock`` (a simulated one: ``tests/emulator/simulated.py``), every time of
+the client is that clock's: the clock's loop reads the socket and stamps the packets,
+and the client's waits (``read_packet``, ``sips_for``, ``sleep``...) let the clock's
+time run instead of the wall clock's.  A clock has ``now()``, ``sleep(s)``,
+``wait(until, box)`` (let time run to ``until``, or until the queue ``box`` holds
+something), ``attach(sock, on_readable)``, ``detach(sock)`` and ``delivered(box)``.
+
     c = AriaClient("127.0.0.1", 8101)
     info = c.handshake()            # SYNC0, SYNC1, SYNC2 -> name, type, subtype
     c.open()                        # SIPs start
@@ -380,8 +387,9 @@ class AriaClient:
     """One TCP connection to a robot.  A daemon thread reads and time-stamps packets."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8101, timeout: float = 5.0,
-                 connect: bool = True):
+                 connect: bool = True, clock=None):
         self.host, self.port, self.timeout = host, port, timeout
+        self.clock = clock
         self.sock: socket.socket | None = None
         self.parser = FrameParser()
         self.packets: queue.Queue[Packet | None] = queue.Queue()
@@ -399,9 +407,41 @@ class AriaClient:
         self.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self.sock.settimeout(None)
         self.closed.clear()
+        if self.clock is not None:
+            self.clock.attach(self.sock, self._on_readable)
+            return
         self._thread = threading.Thread(target=self._read_loop, daemon=True,
                                         name=f"aria-client-{self.port}")
         self._thread.start()
+
+    def now(self) -> float:
+        """The client's time: its clock's, or the wall clock's."""
+        return time.monotonic() if self.clock is None else self.clock.now()
+
+    def sleep(self, seconds: float) -> None:
+        if self.clock is None:
+            time.sleep(seconds)
+        else:
+            self.clock.sleep(seconds)
+
+    def _on_readable(self) -> None:
+        """(Simulated clock) the bytes the socket has, read in the clock's loop."""
+        try:
+            data = self.sock.recv(65536, socket.MSG_DONTWAIT)
+        except BlockingIOError:
+            return
+        except OSError:
+            data = b""
+        t = self.clock.now()
+        if not data:
+            self.clock.detach(self.sock)
+            self.closed.set()
+            self.packets.put(None)
+        for pkt in self.parser.feed(data):
+            pkt.t = t
+            self.received += 1
+            self.packets.put(pkt)
+        self.clock.delivered(self.packets)
 
     def _read_loop(self) -> None:
         sock = self.sock
@@ -421,8 +461,13 @@ class AriaClient:
             self.closed.set()
             self.packets.put(None)
 
+    def _detach(self) -> None:
+        if self.clock is not None and self.sock is not None and self.sock.fileno() >= 0:
+            self.clock.detach(self.sock)
+
     def disconnect(self) -> None:
         """Close the socket politely (FIN) without sending CLOSE."""
+        self._detach()
         if self.sock is not None:
             try:
                 self.sock.shutdown(socket.SHUT_RDWR)
@@ -434,6 +479,7 @@ class AriaClient:
 
     def abort(self) -> None:
         """Abrupt disconnect: SO_LINGER 0, so the close sends a RST."""
+        self._detach()
         if self.sock is not None:
             try:
                 self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER,
@@ -505,8 +551,13 @@ class AriaClient:
     # receiving -------------------------------------------------------------------------
     def read_packet(self, timeout: float | None = None) -> Packet:
         """The next packet of any kind; ProtocolError on timeout or a closed connection."""
+        timeout = self.timeout if timeout is None else timeout
         try:
-            pkt = self.packets.get(timeout=self.timeout if timeout is None else timeout)
+            if self.clock is not None and self.packets.empty():
+                self.clock.wait(self.clock.now() + timeout, self.packets)
+                pkt = self.packets.get_nowait()
+            else:
+                pkt = self.packets.get(timeout=timeout)
         except queue.Empty:
             raise ProtocolError(f"no packet within {timeout or self.timeout} s") from None
         if pkt is None:
@@ -517,9 +568,9 @@ class AriaClient:
     def expect(self, ids, timeout: float | None = None) -> Packet:
         """The next packet whose ID is in ``ids``; other packets are skipped."""
         ids = {ids} if isinstance(ids, int) else set(ids)
-        deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
+        deadline = self.now() + (self.timeout if timeout is None else timeout)
         while True:
-            left = deadline - time.monotonic()
+            left = deadline - self.now()
             if left <= 0:
                 raise ProtocolError(f"no packet with ID in {sorted(ids)} in time")
             pkt = self.read_packet(left)
@@ -551,9 +602,9 @@ class AriaClient:
     def sips_for(self, seconds: float) -> list[Sip]:
         """All SIPs that arrive in the next ``seconds``."""
         out = []
-        deadline = time.monotonic() + seconds
+        deadline = self.now() + seconds
         while True:
-            left = deadline - time.monotonic()
+            left = deadline - self.now()
             if left <= 0:
                 return out
             try:
@@ -569,10 +620,10 @@ class AriaClient:
         """The first SIP for which ``predicate(sip)`` holds; ProtocolError on timeout.
         ``pulse``: send PULSE every 0.5 s meanwhile, as ARIA does while it waits (the
         robot's watchdog stops it 2 s after the last command)."""
-        deadline = time.monotonic() + timeout
-        last_pulse = time.monotonic()
+        deadline = self.now() + timeout
+        last_pulse = self.now()
         while True:
-            now = time.monotonic()
+            now = self.now()
             left = deadline - now
             if left <= 0:
                 raise ProtocolError("condition not met in time")
@@ -593,7 +644,7 @@ class AriaClient:
                     pkt = self._sync_reply(step_timeout)
                     if pkt.id in (SIP_STOPPED, SIP_MOVING):      # already open
                         self.send(CLOSE)
-                        time.sleep(0.2)
+                        self.sleep(0.2)
                         self.drain()
                         raise _Restart
                     if pkt.id != sync:

@@ -1,22 +1,23 @@
-"""Integration tests of ``appell emulate`` against an independent protocol client.
+"""Integration tests of the emulator against an independent protocol client.
 
-The server runs as the CLI in a subprocess; the client (``aria_client``, beside this
-file) is written from ``docs/emulator-protocol.md`` alone and imports nothing of
-``appell.emulator``, so these tests check the emulator against the spec rather than
-against its own codec.  One shared server with several robots serves most tests, each
-test on a robot (a port) of its own, so that no test sees another's state; the run-log
-tests share a server of their own, whose scripted run goes on in a background thread
-while the other tests run.
+The client (``aria_client``, beside this file) is written from
+``docs/emulator-protocol.md`` alone and imports nothing of ``appell.emulator``, so these
+tests check the emulator against the spec rather than against its own codec.  The
+timed tests run the emulator in this process on a simulated clock
+(``simulated.SimulatedEmulator``): real TCP on loopback, but the emulator's time (its
+physics, SIPs, watchdog, packet timeouts) and the client's (its waits and the arrival
+time of every packet) are one virtual clock, which runs only while the test waits and
+stops when a packet it waits for arrives.  So they decide the same on an idle and on a
+loaded machine, and a SIP's arrival time is exact: SIPs come every 100 ms to the
+microsecond.  One shared server with several robots serves most tests, each test on a
+robot (a port) of its own, so that no test sees another's state; the run-log tests
+have a server of their own.  What only the CLI does (its ready line, --port 0,
+--duration, --aria-params, --view) runs as ``appell emulate`` in a subprocess, with
+timeouts that only a hung process reaches.
 
 Expected motion (MobileSim's AmigoBot profile, the emulator's defaults): translational
 acceleration 0.3 m/s^2, deceleration 0.75 m/s^2, rotational acceleration 0.87 rad/s^2,
-watchdog 2 s, SIPs every 100 ms.  Times are taken on the client (SIP arrival), so
-tolerances allow for one SIP period of sampling and a loaded 2-core machine.
-
-On a loaded machine a SIP can arrive a period or two late (the server or the client's
-reader thread waits for a core): checks of the SIP stream bound the typical interval
-tightly (the median) and single late arrivals loosely (``LATE``), so that a wrong
-period or a stalled server fails and a busy machine does not.
+watchdog 2 s, SIPs every 100 ms.  Tolerances allow for one SIP period of sampling.
 """
 from __future__ import annotations
 
@@ -26,23 +27,23 @@ import math
 import socket
 import sys
 import threading
-import time
 from pathlib import Path
 
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 import aria_client as A  # noqa: E402
+from simulated import SimulatedEmulator  # noqa: E402
 
 ROBOTS = 31                 # robots of the shared server: one (or two) per test
 ACCEL, DECEL, ROT_ACCEL = 0.3, 0.75, 0.87
-LATE = 0.5                  # s: the longest gap between SIPs a loaded machine may cause
+EXACT = 1e-6                # s: a SIP interval on the simulated clock is 100 ms, this close
 
 
 # -- fixtures -------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def server():
-    emu = A.EmulatorProcess(robots=ROBOTS)
+    emu = SimulatedEmulator(robots=ROBOTS)
     emu.free = itertools.count()
     yield emu
     emu.stop()
@@ -78,9 +79,9 @@ def keep_sending(client, send, seconds, every=0.5):
     """Call send() now and every ``every`` s (as ARIA repeats VEL/RVEL) for ``seconds``;
     the SIPs that arrived meanwhile."""
     sips = []
-    end = time.monotonic() + seconds
+    end = client.now() + seconds
     while True:
-        left = end - time.monotonic()
+        left = end - client.now()
         if left <= 0:
             return sips
         send()
@@ -138,19 +139,33 @@ def test_ready_line_and_successive_ports(server):
     assert server.robot_name == "amigobot"
     assert server.count == ROBOTS
     assert server.ports == list(range(server.port, server.port + ROBOTS))
-    assert server.ready_line == (f"appell emulate: amigobot x {ROBOTS} listening on "
-                                 f"127.0.0.1:{server.port}-{server.port + ROBOTS - 1}")
+    cli = A.EmulatorProcess(robots=3)
+    try:
+        assert cli.ports == list(range(cli.port, cli.port + 3))
+        assert cli.ready_line == (f"appell emulate: amigobot x 3 listening on "
+                                  f"127.0.0.1:{cli.port}-{cli.port + 2}")
+        with cli.client(2) as c:                # and the last port serves a robot
+            assert c.handshake(step_timeout=30).subtype == "amigo-sh"
+    finally:
+        cli.stop()
 
 
 def test_port_0_gives_successive_free_ports():
-    """--port 0: the OS chooses the first port; the others follow it (not ports 1, 2...)."""
+    """--port 0: the OS chooses the first port; the others follow it (not ports 1, 2...);
+    --duration ends the emulator cleanly, its --log in place."""
     import subprocess
+    import tempfile
+    log = Path(tempfile.mkdtemp()) / "run.csv"
     proc = subprocess.run([sys.executable, "-m", "appell.cli", "emulate", "--port", "0",
-                           "--robots", "2", "--duration", "0.5", "--quiet"],
-                          capture_output=True, text=True, timeout=120)
+                           "--robots", "2", "--duration", "0.5", "--quiet", "--log", log],
+                          capture_output=True, text=True, timeout=300)
     line = proc.stdout.strip().splitlines()[0] if proc.stdout.strip() else ""
     m = A.READY.match(line)
     assert m, (proc.returncode, proc.stdout, proc.stderr[-1000:])
+    assert proc.returncode == 0, "--duration should end the emulator cleanly"
+    with open(log, newline="") as f:                 # and put its --log in place
+        rows = list(csv.DictReader(f))
+    assert rows and {r["robot"] for r in rows} == {"0", "1"}
     first, last = int(m.group(4)), int(m.group(5) or m.group(4))
     assert first >= 1024 and last == first + 1, line
 
@@ -206,14 +221,15 @@ def test_sips_every_100_ms_only_while_open(server):
         c.open()
         first = c.next_sip(3.0)
         sips = [first] + c.sips_for(2.0)
-        # 21 in 2 s at 100 ms; a late first or last arrival moves one in or out of the
-        # window, a stall on a loaded machine (< LATE) a few more
-        assert 16 <= len(sips) <= 25, len(sips)
+        # 21 in 2 s at 100 ms (the one due at the window's very end in or out of it by
+        # a rounding of the clock), each 100 ms after the last
+        assert 20 <= len(sips) <= 21, len(sips)
         dt = A.intervals([s.t for s in sips])
-        mean = (sips[-1].t - sips[0].t) / (len(sips) - 1)
-        assert abs(mean - 0.100) < 0.015, mean
-        assert abs(sorted(dt)[len(dt) // 2] - 0.100) < 0.010, sorted(dt)
-        assert max(dt) < LATE, max(dt)
+        assert all(abs(d - 0.100) < EXACT for d in dt), dt
+        # the robot's clock (uC time) is the physics time: it runs at the SIPs' pace, as
+        # far behind them as the physics loop's wake-ups every 2 ms (plus a step) make it
+        clock = A.intervals([s.tail["uc_time"] / 1e6 for s in sips])
+        assert all(abs(d - 0.100) <= 0.003 + EXACT for d in clock), clock
         s = sips[-1]
         assert s.id == A.SIP_STOPPED and s.motors_enabled and not s.estop
         assert (s.x, s.y, s.theta, s.left, s.right) == (0, 0, 0, 0, 0)
@@ -221,7 +237,7 @@ def test_sips_every_100_ms_only_while_open(server):
         assert "rotvel" in s.tail
         assert c.parser.bad_checksum == 0 and c.parser.garbage == 0
         c.send(A.CLOSE)
-        time.sleep(0.3)
+        c.sleep(0.3)
         c.drain()
         assert c.sips_for(0.5) == [], "SIPs after CLOSE"
     finally:
@@ -232,7 +248,7 @@ def test_sips_every_100_ms_only_while_open(server):
 def test_vel_300_for_2_s(robot):
     c = robot
     start = c.latest_sip()
-    t0 = time.monotonic()
+    t0 = c.now()
     sips = keep_sending(c, lambda: c.vel(300), 2.3)
     # 2 s at 300 mm/s less the 1 s ramp at 0.3 m/s^2: 600 - 150 = 450 mm (less the PID lag)
     x2 = at(sips, t0 + 2.0, "x") - start.x
@@ -256,7 +272,7 @@ def test_vel_300_for_2_s(robot):
 def test_rvel_45_turns(robot):
     c = robot
     start = c.latest_sip()
-    t0 = time.monotonic()
+    t0 = c.now()
     sips = keep_sending(c, lambda: c.rvel(45), 2.2)
     w, a = math.radians(45), ROT_ACCEL
     ramp = w / a                                           # 0.90 s
@@ -311,7 +327,7 @@ def test_estop_stops_at_once_stop_decelerates(robot):
     c = robot
     # STOP: the 0.75 m/s^2 profile, 0.4 s and about 60 mm from 300 mm/s
     before = _cruise(c)
-    t0 = time.monotonic()
+    t0 = c.now()
     c.stop()
     sips = c.sips_for(1.2)
     v = at(sips, t0 + 0.15, "left")
@@ -322,7 +338,7 @@ def test_estop_stops_at_once_stop_decelerates(robot):
     assert sips[-1].id == A.SIP_STOPPED
     # ESTOP: at once (the motors brake as hard as they can)
     before = _cruise(c)
-    t0 = time.monotonic()
+    t0 = c.now()
     c.estop()
     sips = c.sips_for(1.0)
     assert all(speed(s) < 0.03 for s in between(sips, t0 + 0.3, t0 + 1.0)), [
@@ -347,7 +363,7 @@ def test_watchdog_stops_the_robot_2_s_after_the_last_command(server):
     try:
         a.latest_sip()
         b.latest_sip()
-        t0 = time.monotonic()
+        t0 = a.now()
         a.vel(300)
         b.vel(300)
         pulses = keep_sending(b, b.pulse, 3.3)
@@ -413,7 +429,7 @@ def test_seto_zeros_the_odometry(robot):
     c = robot
     keep_sending(c, lambda: c.vel(300), 1.0)
     c.rvel(30)
-    time.sleep(0.5)
+    c.sleep(0.5)
     c.stop()
     moved = wait_stopped(c, 3.0)
     assert moved.x > 0.1 and abs(moved.theta) > math.radians(3)
@@ -469,7 +485,7 @@ def test_setv_seta_limit_the_profile(robot):
     c.setv(200)
     c.seta(600)
     c.latest_sip()
-    t0 = time.monotonic()
+    t0 = c.now()
     sips = keep_sending(c, lambda: c.vel(500), 1.2)
     assert abs(at(sips, t0 + 0.2, "left") - 0.12) < 0.04    # 0.6 m/s^2 ramp
     assert all(abs(s.left - 0.2) < 0.012 for s in between(sips, t0 + 0.7, t0 + 1.2))
@@ -501,7 +517,7 @@ def test_motion_commands_while_disabled(robot):
         problems.append(f"SIP IDs {[hex(s.id) for s in still]} for a robot standing still "
                         "with its motors off (0x32 expected)")
     c.enable(True)
-    t0 = time.monotonic()
+    t0 = c.now()
     after = keep_sending(c, lambda: c.vel(300), 0.6)
     fast = [(round(s.t - t0, 2), s.left) for s in after if s.left > ACCEL * (s.t - t0) + 0.05]
     if fast:
@@ -593,7 +609,7 @@ def test_move_goes_the_whole_distance_beside_a_rotation_command(robot, rotation)
 def test_a_pioneer_announces_itself_as_one():
     """The robot file's [emulator] table: ARIA loads params/p3dx-sh.p for a Pioneer 3-DX, and
     the config packet promises no sonar the emulator does not have."""
-    emu = A.EmulatorProcess(robot="pioneer3dx")
+    emu = SimulatedEmulator(robot="pioneer3dx")
     try:
         with emu.client(0) as c:
             info = c.connect_robot()
@@ -611,12 +627,18 @@ def test_a_mecanum_base_strafes_on_latvel_and_tells_aria_it_can(tmp_path):
     """LATVEL moves a holonomic base sideways: the SIP's LATVEL and pose say so, its wheel
     speeds (LVEL, RVEL) stay those of no forward motion; the config packet has the lateral
     limits, and --aria-params writes the parameter file that makes ARIA send LATVEL."""
+    import subprocess
     params = tmp_path / "mecanum4.p"
-    emu = A.EmulatorProcess(robot="mecanum4", extra=["--aria-params", params])
+    done = subprocess.run([sys.executable, "-m", "appell.cli", "emulate", "mecanum4",
+                           "--port", "0", "--duration", "0.2", "--quiet",
+                           "--aria-params", params], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    text = params.read_text()
+    assert "Subclass mecanum4" in text and "HasLatVel true" in text
+    assert "DiffConvFactor 0.00632911" in text          # 1 / 158 mm, the half-track
+    emu = SimulatedEmulator(robot="mecanum4")
     try:
-        text = params.read_text()
-        assert "Subclass mecanum4" in text and "HasLatVel true" in text
-        assert "DiffConvFactor 0.00632911" in text          # 1 / 158 mm, the half-track
         with emu.client(0) as c:
             info = c.connect_robot()
             assert info.subtype == "mecanum4"
@@ -625,7 +647,7 @@ def test_a_mecanum_base_strafes_on_latvel_and_tells_aria_it_can(tmp_path):
             assert cfg["LatVelTop"] == 800 and cfg["LatVelMax"] == 750
             assert cfg["LatAccel"] == 300 and cfg["LatDecel"] == 750
             start = c.latest_sip()
-            t0 = time.monotonic()
+            t0 = c.now()
             sips = keep_sending(c, lambda: c.latvel(-200), 2.5)
             cruise = between(sips, t0 + 1.2, t0 + 2.5)
             assert cruise
@@ -660,7 +682,7 @@ def test_sonar_ranges_in_the_sip_are_the_exact_distances(tmp_path):
     SONAR 0 stops them and clears the flag bits, SONAR 1 starts them again."""
     wall = tmp_path / "wall.map"
     wall.write_text('2D-Map\nCairn: RobotHome 0 0 0 "" ICON "Start"\nLINES\n1000 -2000 1000 2000\n')
-    emu = A.EmulatorProcess(robot=_sonar_robot(tmp_path, "axis", 0), extra=["--map", wall])
+    emu = SimulatedEmulator(robot=_sonar_robot(tmp_path, "axis", 0), world_map=wall)
     units = {0: (70, 100, 90), 1: (125, 75, 41), 2: (144, 30, 15), 3: (144, -30, -15),
              4: (120, -75, -41), 5: (70, -100, -90), 6: (-146, -58, -145),
              7: (-146, 58, 145)}          # ARIA amigo-sh.p: SonarUnit n x y heading
@@ -692,13 +714,13 @@ def test_sonar_ranges_in_the_sip_are_the_exact_distances(tmp_path):
 def test_an_avoiding_client_finds_its_way_between_obstacles():
     """The test client's AvoidFront over the network, 20 s in the obstacle course: it
     drives, turns away from what its sonar sees, and never stalls against anything."""
-    emu = A.EmulatorProcess(extra=["--map", "obstacles"])
+    emu = SimulatedEmulator(world_map="obstacles")
     try:
         with emu.client(0) as c:
             c.connect_robot()
             brain = A.AvoidFront()
-            sips, end = [], time.monotonic() + 20.0
-            while time.monotonic() < end:
+            sips, end = [], c.now() + 20.0
+            while c.now() < end:
                 for s in c.sips_for(0.1):
                     brain.update(s.sonars)
                     sips.append(s)
@@ -715,8 +737,8 @@ def test_an_avoiding_client_finds_its_way_between_obstacles():
 
 def _scan(client, packet_id, timeout=3.0) -> list[int]:
     """One whole scan of the simulated laser (ranges in mm) from its 0x60 or 0x61 packets."""
-    ranges, end = {}, time.monotonic() + timeout
-    while time.monotonic() < end:
+    ranges, end = {}, client.now() + timeout
+    while client.now() < end:
         pkt = client.read_packet(timeout)
         if pkt.id != packet_id:
             continue
@@ -738,7 +760,7 @@ def test_a_pioneer_has_the_simulated_laser_aria_asks_a_simulator_for():
     35 starts it; after every SIP the whole scan comes in packets of 32 readings, ray-cast
     in the obstacle course: a box 1.5 m ahead, the arena's walls 4 m to either side.
     SIM_STAT answers with SIMSTAT (the true pose)."""
-    emu = A.EmulatorProcess(robot="pioneer3dx", extra=["--map", "obstacles"])
+    emu = SimulatedEmulator(robot="pioneer3dx", world_map="obstacles")
     try:
         with emu.client(0) as c:
             c.connect_robot()
@@ -783,10 +805,9 @@ def test_unknown_commands_are_ignored(robot):
     c.latvel(300)                           # a differential drive cannot strafe
     c.lataccel(500)
     sips = c.sips_for(1.5)
-    dt = [round(d, 3) for d in A.intervals([s.t for s in sips])]
-    assert 11 <= len(sips) <= 19, (len(sips), dt)         # 15 at 100 ms
-    assert abs(sorted(dt)[len(dt) // 2] - 0.100) < 0.010, dt
-    assert max(dt) < LATE, dt
+    dt = A.intervals([s.t for s in sips])
+    assert 14 <= len(sips) <= 15, (len(sips), dt)         # 15 at 100 ms
+    assert all(abs(d - 0.100) < EXACT for d in dt), dt
     assert not c.closed.is_set()
     assert all(speed(s) < 0.001 for s in sips), [(s.left, s.right) for s in sips]
     assert all(s.lateral == 0 for s in sips)
@@ -802,12 +823,12 @@ def test_stalled_packet_is_dropped_after_100_ms(robot):
     c.latest_sip()
     vel = A.frame(A.VEL, A.int_arg(300))
     c.send_raw(vel[:5])
-    time.sleep(0.4)
+    c.sleep(0.4)
     c.send_raw(vel[5:])
     sips = c.sips_for(0.8)
     assert all(speed(s) < 0.001 for s in sips), "a packet stalled for 400 ms was taken"
     c.send_raw(vel[:5])
-    time.sleep(0.02)
+    c.sleep(0.02)
     c.send_raw(vel[5:])
     c.wait_sip(lambda s: s.left > 0.05, 2.0)
     c.stop()
@@ -832,7 +853,7 @@ def test_two_robots_on_successive_ports_are_independent(server):
         assert a1.x - a0.x > 0.15 and abs(angle_diff(a1.theta, a0.theta)) < math.radians(1)
         assert abs(b1.x - b0.x) < 0.01 and angle_diff(b1.theta, b0.theta) < -math.radians(15)
         a.estop()
-        time.sleep(0.3)
+        a.sleep(0.3)
         assert b.latest_sip().rotvel < -math.radians(20), "ESTOP of one robot stopped the other"
         assert not b.latest_sip().estop
     finally:
@@ -860,7 +881,7 @@ def test_reconnect_after_abrupt_disconnect(server):
         c = open_client(server, i)
         s = c.latest_sip()
         c.abort()
-    t_open = time.monotonic()
+    t_open = server.now()
     c = open_client(server, i)
     try:
         # no command after this OPEN: the watchdog stops the robot (2 s + 0.4 s braking)
@@ -884,7 +905,7 @@ def test_closed_by_client_while_server_writes(server):
     raw.sendall(A.frame(A.OPEN, A.int_arg(1)))
     for _ in range(20):                          # CONFIG packets it never reads
         raw.sendall(A.frame(A.CONFIG))
-    time.sleep(1.0)
+    server.sleep(1.0)
     raw.close()
     c = open_client(server, i)
     try:
@@ -894,9 +915,19 @@ def test_closed_by_client_while_server_writes(server):
 
 
 # -- the run log ---------------------------------------------------------------------------
-def _logged_scenario(path):
-    """One run with --log: 2.3 s of VEL 300, then STOP; the CSV rows and the SIPs received."""
-    emu = A.EmulatorProcess(robots=1, log=path, duration=5.0)
+@pytest.fixture(scope="module")
+def logged_run(tmp_path_factory):
+    """One run with a log: 2.3 s of VEL 300, then STOP; the CSV rows, the SIPs received
+    and the threads the log's blocks were written in."""
+    path = tmp_path_factory.mktemp("emulator-log") / "run.csv"
+    emu = SimulatedEmulator(robots=1, log_path=path)
+    logger, writers = emu.emulator.logger, []
+    write = logger._write
+
+    def recorded(blocks):
+        writers.append(threading.current_thread())
+        return write(blocks)
+    logger._write = recorded
     try:
         c = emu.client(0)
         c.connect_robot()
@@ -905,44 +936,12 @@ def _logged_scenario(path):
         c.stop()
         sips += c.sips_for(1.0)
         c.close()
-        rc = emu.wait(30)
+        emu.sleep(1.0)
     finally:
-        emu.kill()
+        emu.stop()
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
-    return {"rc": rc, "rows": rows, "sips": sips}
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _logged_run_in_background(request, tmp_path_factory):
-    """The logged run is a server of its own; it runs beside the other tests (it needs
-    about 8 s of wall time and little CPU) and the log tests collect its result."""
-    out = {}
-    if not any("logged_run" in item.fixturenames for item in request.session.items):
-        yield None, out                       # no log test selected
-        return
-    path = tmp_path_factory.mktemp("emulator-log") / "run.csv"
-
-    def run():
-        try:
-            out["result"] = _logged_scenario(path)
-        except BaseException as exc:          # handed to the tests that use it
-            out["error"] = exc
-    thread = threading.Thread(target=run, daemon=True, name="logged-run")
-    thread.start()
-    yield thread, out
-    thread.join(60)
-
-
-@pytest.fixture(scope="module")
-def logged_run(_logged_run_in_background):
-    thread, out = _logged_run_in_background
-    thread.join(90)
-    if thread.is_alive():
-        pytest.fail("the logged emulator run did not finish")
-    if "error" in out:
-        raise out["error"]
-    return out["result"]
+    return {"rows": rows, "sips": sips, "writers": writers, "loop": emu.clock.thread}
 
 
 def _mass() -> float:
@@ -961,13 +960,12 @@ def _columns(rows, prefix):
 
 
 def test_log_columns(logged_run):
-    assert logged_run["rc"] == 0, "--duration should end the emulator cleanly"
     rows = logged_run["rows"]
     assert len(rows) > 300
     cols = list(rows[0])
     for name in ("t", "robot", "cmd_right_m_s", "cmd_left_m_s", "right_m_s", "left_m_s",
                  "M1", "M2", "x_m", "y_m", "beta_rad", "odometry_x_m", "odometry_y_m",
-                 "odometry_theta_rad"):
+                 "odometry_theta_rad", "emulator_overruns", "emulator_dropped_s"):
         assert name in cols, (name, cols)
     assert len(_columns(rows, "T_")) == 2 and len(_columns(rows, "T0_")) == 2, cols
     assert _columns(rows, "N_"), cols
@@ -1021,20 +1019,23 @@ def test_log_normal_forces_stay_positive(logged_run):
 
 
 def test_logging_does_not_stall_the_server(logged_run):
-    """--log must not hold up the event loop: no hole in the log's 10 ms rows (a skipped
-    stretch of physics), no late SIP.
+    """--log must not hold up the event loop: the log's blocks (the friction recovery,
+    the CSV writing) are written in a thread of their own, never in the loop's, and the
+    run has no hole in its 10 ms rows, no late SIP and no overrun.
 
-    The log hands a block to its thread every second; if that work held up the loop,
-    every block (4 or more in this run) would leave a hole or a late SIP.  A loaded
-    machine can stall the server or the client once, for less than ``LATE``: one such
-    hole and one such late SIP are allowed, no more, and none longer."""
+    On the simulated clock work costs no time, so a block written in the loop would not
+    make a SIP late here: what the test checks is where the work runs (the wall-clock
+    cost of logging is ``benchmarks/emulator_timing.py --log``'s)."""
+    writers = logged_run["writers"]
+    assert len(writers) >= 4, writers              # a block a second, and the last one
+    assert logged_run["loop"] not in writers, "the run log was written in the event loop"
     t = [float(r["t"]) for r in logged_run["rows"]]
     holes = [(round(a, 3), round(b - a, 3)) for a, b in itertools.pairwise(t)
              if abs(b - a - 0.01) > 1e-6]
-    gaps = [round(d, 3) for d in A.intervals([s.t for s in logged_run["sips"]]) if d > 0.15]
-    assert (len(holes) <= 1 and len(gaps) <= 1
-            and all(length < LATE for _, length in holes) and all(g < LATE for g in gaps)), \
-        f"log holes (t, length): {holes}; SIP gaps: {gaps}"
+    gaps = [d for d in A.intervals([s.t for s in logged_run["sips"]]) if abs(d - 0.1) > EXACT]
+    assert not holes and not gaps, f"log holes (t, length): {holes}; SIP gaps: {gaps}"
+    assert {(r["emulator_overruns"], r["emulator_dropped_s"])
+            for r in logged_run["rows"]} == {("0", "0")}
 
 
 # -- the live view ------------------------------------------------------------------------------
@@ -1081,5 +1082,9 @@ def test_the_live_view_serves_the_page_the_world_and_the_state():
         assert any(r is not None for r in last["sonar"])
         assert [u for u in last["friction_use"] if u is not None]
         assert frames[-1]["t"] > frames[0]["t"]
+        # how the physics keeps up: in step on a machine this idle, and said
+        timing = frames[-1]["timing"]
+        assert set(timing) == {"realtime_factor", "overruns", "dropped_s"}
+        assert timing["realtime_factor"] > 0 and timing["overruns"] >= 0
     finally:
         emu.stop()

@@ -168,14 +168,23 @@ class SimulatedClock:
     sleep = advance
 
     def attach(self, sock, on_readable) -> None:
-        """Call ``on_readable()`` in the loop whenever ``sock`` has bytes to read."""
-        self.loop.call_soon_threadsafe(self.loop.add_reader, sock.fileno(), on_readable)
-        self.advance(0)                              # attached before anything is sent
+        """Call ``on_readable()`` in the loop whenever ``sock`` has bytes to read (from now
+        on: attached before this returns)."""
+        self.run(_call(self.loop.add_reader, sock.fileno(), on_readable))
 
     def detach(self, sock) -> None:
+        """No more calls for ``sock`` (before this returns: its number may be reused)."""
         fd = sock.fileno()
-        if fd >= 0:
-            self.loop.call_soon_threadsafe(self.loop.remove_reader, fd)
+        if fd < 0:
+            return
+        if threading.current_thread() is self.thread:
+            self.loop.remove_reader(fd)
+        else:
+            self.run(_call(self.loop.remove_reader, fd))
+
+    def delivered(self, box) -> None:
+        """(From the loop) something was put in ``box``: :meth:`VirtualTimeLoop.delivered`."""
+        self.loop.delivered(box)
 
     def close(self) -> None:
         loop = self.loop
@@ -189,3 +198,7 @@ class SimulatedClock:
 
 def _nothing() -> None:
     pass
+
+
+async def _call(fn, *args):
+    return fn(*args)
