@@ -8,8 +8,8 @@ and stops the moment a packet the test waits for arrives.  What the test sees th
 depends on the commands and their order, not on how busy the machine is.
 
 ``costs``: the virtual time a unit of the emulator's work takes (``step``: a physics
-step of the world; ``byte``: a byte a connection reads; ``test``: a ray-obstacle test of
-a laser scan), charged while the work is done; with none, work is free (the emulator
+step of the world; ``byte``: a byte a connection's parser is fed; ``packet``: a packet
+handled; ``test``: a ray-obstacle test of a laser scan), charged while the work is done; with none, work is free (the emulator
 never falls behind).  A test of a bound on the work an input causes charges that work,
 so that a loop that let one input hold the others up shows as late SIPs in virtual time
 on any machine.
@@ -89,6 +89,13 @@ class SimulatedEmulator:
                 loop.charge(costs["step"])
                 return step(*args, **kw)
             world.step = costly_step
+        if "packet" in costs:
+            handle = self.emulator._packet
+
+            def costly_packet(*args, **kw):
+                loop.charge(costs["packet"])
+                return handle(*args, **kw)
+            self.emulator._packet = costly_packet
 
     def client(self, robot: int = 0, **kw) -> A.AriaClient:
         return A.AriaClient(self.host, self.ports[robot], clock=self.clock, **kw)
