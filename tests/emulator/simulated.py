@@ -8,7 +8,8 @@ and stops the moment a packet the test waits for arrives.  What the test sees th
 depends on the commands and their order, not on how busy the machine is.
 
 ``costs``: the virtual time a unit of the emulator's work takes (``step``: a physics
-step of the world; ``byte``: a byte a connection's parser is fed; ``packet``: a packet
+step of the world, or ``"cpu"``: the CPU time the step took, which a busy machine
+barely changes, unlike its wall time; ``byte``: a byte a connection's parser is fed; ``packet``: a packet
 handled; ``test``: a ray-obstacle test of a laser scan), charged while the work is done; with none, work is free (the emulator
 never falls behind).  A test of a bound on the work an input causes charges that work,
 so that a loop that let one input hold the others up shows as late SIPs in virtual time
@@ -17,6 +18,7 @@ on any machine.
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -86,8 +88,14 @@ class SimulatedEmulator:
             step = world.step
 
             def costly_step(*args, **kw):
-                loop.charge(costs["step"])
-                return step(*args, **kw)
+                if costs["step"] != "cpu":
+                    loop.charge(costs["step"])
+                    return step(*args, **kw)
+                began = time.thread_time()
+                try:
+                    return step(*args, **kw)
+                finally:
+                    loop.charge(time.thread_time() - began)
             world.step = costly_step
         if "packet" in costs:
             handle = self.emulator._packet
