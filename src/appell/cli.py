@@ -126,7 +126,8 @@ def _parser() -> argparse.ArgumentParser:
                    "velocity, sonar): ARIA connects only to a subtype it has parameters for; "
                    "put it in ARIA's params directory as SUBTYPE.p")
     e.add_argument("--duration", type=TIME, help="stop after this many seconds")
-    e.add_argument("--quiet", action="store_true", help="do not log client events")
+    e.add_argument("--quiet", action="store_true", help="do not log client events nor "
+                   "the start-up's stages (warnings still)")
     r = sub.add_parser("replay", help="play a run log (appell emulate --log) back in the "
                        "live view")
     r.add_argument("log", metavar="LOG.csv", help="the run log")
@@ -377,20 +378,41 @@ def _emulate(args) -> int:
     import asyncio
     import logging
 
-    from .emulator.server import serve
+    from .emulator.listen import close, open_listeners
     from .emulator.stop import Stopper
     from .files import CSV, check_targets
+    from .progress import set_quiet, stage
     if args.port and args.port + args.robots - 1 > 65535:
         raise AppellError(f"--port {args.port} + --robots {args.robots} - 1 is not a valid "
                           "port (at most 65535)")
     targets = check_targets(args, {"log": CSV, "aria_params": (".p",)})
     log = targets["log"]
-    world_map = None
-    if args.map is not None:
-        from .emulator.maps import load_map
-        world_map = load_map(args.map)
+    set_quiet(args.quiet)
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
                         format="appell emulate: %(message)s", stream=sys.stderr)
+    # the ports first: one taken is said now, not after the model's derivation
+    last = f"-{args.port + args.robots - 1}" if args.robots > 1 else ""
+    where = (f"port {args.host}:{args.port}{last}" if args.port else
+             f"{args.robots} successive free port{'s' if args.robots > 1 else ''} on {args.host}")
+    listeners, view_listener = [], None
+    try:
+        with stage(f"opening {where}"):
+            listeners = open_listeners(args.host, args.port, args.robots)
+    except (OSError, UnicodeError) as exc:      # UnicodeError: a host name IDNA refuses
+        raise AppellError(f"cannot listen on {args.host}:{args.port}: "
+                          f"{getattr(exc, 'strerror', None) or exc}") from None
+    try:
+        if args.view:
+            try:
+                with stage(f"opening the live view's port 127.0.0.1:{args.view_port}"):
+                    view_listener = open_listeners("127.0.0.1", args.view_port, 1)[0]
+            except OSError as exc:
+                raise AppellError(f"cannot listen on 127.0.0.1:{args.view_port} (--view-port)"
+                                  f": {exc.strerror or exc}") from None
+        emu = _emulator(args, log, listeners, view_listener, stage)
+    except BaseException:
+        close([*listeners, *([view_listener] if view_listener else [])])
+        raise
 
     def ready(emu):
         if targets["aria_params"] is not None:
@@ -411,25 +433,43 @@ def _emulate(args) -> int:
               flush=True)
         if emu.view is not None:
             print(f"appell emulate: live view on {emu.view.url}", flush=True)
+
     async def run():
+        from .emulator.server import run as serve
         # SIGTERM, Ctrl-C and --duration stop the emulator whatever its loop is doing:
-        # clients closed, the log put in place
+        # clients closed, the log put in place (--duration counts from here, the world
+        # built: a long derivation does not eat it)
         stopper = Stopper().install(args.duration)
         try:
-            await serve(args.robot, args.robots, args.host, args.port, log, args.duration,
-                        ready, log_every=args.log_every, world_map=world_map, seed=args.seed,
-                        view=("127.0.0.1", args.view_port) if args.view else None,
-                        wheel_slip=args.wheel_slip, sonar_model=args.sonar)
+            await serve(emu, args.duration, ready)
         finally:
             stopper.uninstall()
     try:
         asyncio.run(run())
     except (asyncio.CancelledError, KeyboardInterrupt):
         print("appell emulate: stopped", file=sys.stderr)
-    except (OSError, UnicodeError) as exc:      # UnicodeError: a host name IDNA refuses
+    except (OSError, UnicodeError) as exc:
         raise AppellError(f"cannot listen on {args.host}:{args.port}: "
                           f"{getattr(exc, 'strerror', None) or exc}") from None
     return 0
+
+
+def _emulator(args, log, listeners, view_listener, stage):
+    """The emulator of ``appell emulate``'s arguments on its open sockets, its map loaded
+    and its world built (the model derived and compiled), each a stage line."""
+    from .emulator.server import Emulator
+    world_map = None
+    if args.map is not None:
+        from .emulator.maps import load_map
+        with stage(f"loading map {args.map}"):
+            world_map = load_map(args.map)
+    robots = f"{args.robots} robots" if args.robots > 1 else "the robot"
+    with stage(f"building the world: {robots}, their model and placement"):
+        return Emulator(args.robot, args.robots, args.host, args.port, log,
+                        log_every=args.log_every, world_map=world_map, seed=args.seed,
+                        view=("127.0.0.1", args.view_port) if args.view else None,
+                        wheel_slip=args.wheel_slip, sonar_model=args.sonar,
+                        listeners=listeners, view_listener=view_listener)
 
 
 def _replay(args) -> int:

@@ -115,12 +115,14 @@ class Connection:
 class Emulator:
     """``count`` robots of ``robot`` on ``host``:``port``, ``port`` + 1, ...; with
     ``log_path``, a run log (:class:`~appell.emulator.runlog.RunLog`) with a row per robot
-    every ``log_every`` ms."""
+    every ``log_every`` ms.  ``listeners``: the robots' listening sockets, opened already
+    (:mod:`appell.emulator.listen`); ``view_listener``: the live view's."""
 
     def __init__(self, robot="amigobot", count: int = 1, host: str = "127.0.0.1",
                  port: int = 8101, log_path=None, name: str = "appell", log_every: int = 10,
                  world_map=None, seed: int = 0, view=None, wheel_slip: bool = False,
-                 sonar_model: str | None = None):
+                 sonar_model: str | None = None, listeners=None, view_listener=None):
+        self.listeners = list(listeners or [])
         self.world = World(robot, count, world_map=world_map, seed=seed,
                            wheel_slip=wheel_slip, sonar_model=sonar_model)
         # one 1 ms step at a time: waking OpenMP's threads for it costs more than it saves
@@ -132,7 +134,7 @@ class Emulator:
         self.watched = False                        # someone looks at the live view
         if view is not None:                        # (host, port) of the live view
             from .view import EmulatorSource, View
-            self.view = View(EmulatorSource(self), *view)
+            self.view = View(EmulatorSource(self), *view, sock=view_listener)
         self.host, self.port, self.count, self.name = host, port, count, name
         self.connections: list[Connection] = []
         self.servers: list[asyncio.base_events.Server] = []
@@ -169,10 +171,7 @@ class Emulator:
         self._world_start = self.world.time
         self.started = self._clock() - self.world.time      # its clock reads world time
         try:
-            if self.port == 0:
-                await self._listen_anywhere()
-            else:
-                await self._listen(self.port)
+            await self._listen()
             self._tasks = [asyncio.create_task(self._physics()),
                            asyncio.create_task(self._sips())]
             if self.view is not None:
@@ -181,34 +180,22 @@ class Emulator:
             await self.stop(keep_log=False)
             raise
 
-    async def _listen(self, first: int) -> None:
-        """Robot i on port first + i (all or none: a failure closes what was opened)."""
+    async def _listen(self) -> None:
+        """Serve robot i on its listening socket (opened now if not given: all or none)."""
+        from .listen import close, open_listeners
+        if not self.listeners:
+            self.listeners = open_listeners(self.host, self.port, self.count)
         try:
-            for i in range(self.count):
+            for i, sock in enumerate(self.listeners):
                 self.servers.append(await asyncio.start_server(
-                    lambda r, w, i=i: self._serve(i, r, w), self.host, first + i))
-        except OSError:
+                    lambda r, w, i=i: self._serve(i, r, w), sock=sock))
+        except BaseException:
             for server in self.servers:
                 server.close()
             self.servers = []
+            close(self.listeners)
             raise
-        self.port = first
-
-    async def _listen_anywhere(self, attempts: int = 20) -> None:
-        """--port 0: successive free ports, starting where the OS puts the first robot."""
-        for _ in range(attempts):
-            probe = await asyncio.start_server(lambda r, w: None, self.host, 0)
-            first = probe.sockets[0].getsockname()[1]
-            probe.close()
-            await probe.wait_closed()
-            if first + self.count - 1 > 65535:
-                continue
-            try:
-                await self._listen(first)
-                return
-            except OSError:
-                continue
-        raise OSError(f"no {self.count} successive free ports found")
+        self.port = self.ports[0]
 
     @property
     def ports(self) -> list[int]:
@@ -626,12 +613,18 @@ async def serve(robot="amigobot", count=1, host="127.0.0.1", port=8101, log_path
     called once it listens.  ``log_every``: ms between the run log's rows per robot;
     ``wheel_slip``: the wheels may slide; ``sonar_model``: instead of the robot file's
     (:class:`~appell.emulator.world.World`)."""
-    import sys
-    # the log thread holds the GIL for at most 1 ms at a time (default 5 ms): SIPs stay on time
-    sys.setswitchinterval(0.001)
     emu = Emulator(robot, count, host, port, log_path, log_every=log_every,
                    world_map=world_map, seed=seed, view=view, wheel_slip=wheel_slip,
                    sonar_model=sonar_model)
+    return await run(emu, duration, ready)
+
+
+async def run(emu: Emulator, duration: float | None = None, ready=None) -> Emulator:
+    """Start ``emu`` (built already), call ``ready(emu)``, serve until cancelled or for
+    ``duration`` s, then stop it."""
+    import sys
+    # the log thread holds the GIL for at most 1 ms at a time (default 5 ms): SIPs stay on time
+    sys.setswitchinterval(0.001)
     await emu.start()
     try:
         if ready is not None:

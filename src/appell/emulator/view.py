@@ -227,8 +227,9 @@ class View:
     """The view's web server on the running loop; ``source`` gives what it shows
     (:class:`EmulatorSource`, or a replay's)."""
 
-    def __init__(self, source, host: str = "127.0.0.1", port: int = 8180):
+    def __init__(self, source, host: str = "127.0.0.1", port: int = 8180, sock=None):
         self.source, self.host, self.port = source, host, port
+        self.sock = sock                  # a listening socket opened already, if any
         self.sockets: dict = {}                  # WebSocket -> its client's address
         self.gate = Gate()
         self.hosts = allowed_hosts(host, port)
@@ -257,8 +258,12 @@ class View:
         await self.runner.setup()
         loop = asyncio.get_running_loop()
         # aiohttp's protocol behind the gate (TCPSite would hand it every connection)
-        self.server = await loop.create_server(self.gate.wrap(self.runner.server),
-                                               self.host, self.port)
+        if self.sock is not None:
+            self.server = await loop.create_server(self.gate.wrap(self.runner.server),
+                                                   sock=self.sock)
+        else:
+            self.server = await loop.create_server(self.gate.wrap(self.runner.server),
+                                                   self.host, self.port)
         self.port = self.server.sockets[0].getsockname()[1]   # the one bound (port 0: any)
         self.hosts = allowed_hosts(self.host, self.port)
         # what does not move, built once, off the loop: a big map takes a while
