@@ -1050,7 +1050,7 @@ def test_the_live_view_serves_the_page_the_world_and_the_state():
     import aiohttp
     emu = A.EmulatorProcess(extra=["--map", "office", "--view", "--view-port", "0"])
     try:
-        line = emu.lines.get(timeout=10)
+        line = emu.lines.get(timeout=120)
         url = re.search(r"live view on (http://127\.0\.0\.1:\d+/)", line).group(1)
 
         async def look():
@@ -1061,13 +1061,13 @@ def test_the_live_view_serves_the_page_the_world_and_the_state():
                     world = await r.json()
                 frames = []
                 async with s.ws_connect(url + "ws") as ws:
-                    hello = json.loads((await ws.receive(timeout=3)).data)
+                    hello = json.loads((await ws.receive(timeout=60)).data)
                     assert set(hello) >= {"trails", "trail_points"}    # then the frames
                     with emu.client(0) as c:
                         c.connect_robot()
                         c.sim_set_pose(2000, 500, 90)
                         for _ in range(600):          # the friction use takes seconds
-                            frames.append(json.loads((await ws.receive(timeout=3)).data))
+                            frames.append(json.loads((await ws.receive(timeout=60)).data))
                             if len(frames) > 10 and frames[-1]["robots"][0].get(
                                     "friction_use"):
                                 break

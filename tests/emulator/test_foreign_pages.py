@@ -46,7 +46,7 @@ def pose_of(emu) -> tuple[float, float]:
     with emu.client(0) as c:
         c.connect_robot()
         c.com_int(A.SIM_STAT, 1)
-        r = A.Reader(c.expect((0x62,), timeout=5).data)
+        r = A.Reader(c.expect((0x62,), timeout=60).data)
         r.string(), r.string(), r.u32(), r.u16(), r.u16(), r.u16()
         return r.i32() / 1000, r.i32() / 1000
 

@@ -85,8 +85,8 @@ def test_the_view_serves_the_replay(tmp_path):
                 async with s.get(view.url + "world.json") as r:
                     world = await r.json()
                 async with s.ws_connect(view.url + "ws") as ws:
-                    hello = json.loads((await ws.receive(timeout=3)).data)
-                    frames = [json.loads((await ws.receive(timeout=3)).data) for _ in range(5)]
+                    hello = json.loads((await ws.receive(timeout=60)).data)
+                    frames = [json.loads((await ws.receive(timeout=60)).data) for _ in range(5)]
         finally:
             await view.stop()
         return world, hello, frames

@@ -2,7 +2,8 @@
 
 Skipped, with the reason, where Playwright or a chromium binary is not installed
 (.ci/run installs both).  The page must load from the emulator alone (no request to any
-other host), draw the robot where the emulator puts it, and show its readings.
+other host), draw the robot where the emulator puts it, and show its readings.  Waits
+are for what the page shows (a pose, a number of frames), never for a time.
 """
 from __future__ import annotations
 
@@ -22,6 +23,9 @@ CHROMIUM = next((shutil.which(n) for n in ("chromium", "chromium-browser", "goog
                  if shutil.which(n)), None)
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no chromium binary on PATH "
                                 "(Debian: apt-get install chromium)")
+#: ms a page may take to get where a test waits for it: a bound on a hang, not on the
+#: machine's speed (a browser, the emulator and the suite share two cores)
+HANG = 120_000
 
 
 def _robot_painted(page, x, y, heading) -> bool:
@@ -39,7 +43,7 @@ def _robot_painted(page, x, y, heading) -> bool:
 def test_the_view_draws_the_robot_at_its_true_pose_in_a_real_browser():
     emu = A.EmulatorProcess(extra=["--map", "office", "--view", "--view-port", "0"])
     try:
-        line = emu.lines.get(timeout=10)
+        line = emu.lines.get(timeout=120)
         url = re.search(r"live view on (http://127\.0\.0\.1:\d+/)", line).group(1)
         with emu.client(0) as client, playwright.sync_playwright() as pw:
             client.connect_robot()
@@ -50,35 +54,36 @@ def test_the_view_draws_the_robot_at_its_true_pose_in_a_real_browser():
             page.on("request", lambda r: requests.append(r.url))
             page.goto(url)
             page.wait_for_function("window.appellView && window.appellView.frames > 3",
-                                   timeout=15000)
+                                   timeout=HANG)
             client.sim_set_pose(2000, 500, 90)
             page.wait_for_function("""() => {
                 const p = window.appellView.state.robots[0].pose;
                 return Math.abs(p[0] - 2) < 1e-6 && Math.abs(p[1] - 0.5) < 1e-6; }""",
-                timeout=10000)
-            page.wait_for_timeout(300)               # a frame or two drawn since
+                timeout=HANG)
+            _two_more_frames(page)
             assert _robot_painted(page, 2.0, 0.5, math.pi / 2)
             assert not _robot_painted(page, 0.0, 0.25, 0.0)     # not at the start any more
             client.sim_set_pose(6000, 300, 0)
             page.wait_for_function(
-                "Math.abs(window.appellView.state.robots[0].pose[0] - 6) < 1e-6", timeout=10000)
-            page.wait_for_timeout(300)
+                "Math.abs(window.appellView.state.robots[0].pose[0] - 6) < 1e-6", timeout=HANG)
+            _two_more_frames(page)
             assert _robot_painted(page, 6.0, 0.3, 0.0) and not _robot_painted(page, 2.0, 0.5,
                                                                               math.pi / 2)
             # readings appear: sonar ranges and friction use in the state, the panel's text
             page.wait_for_function(
-                "window.appellView.state.robots[0].sonar.some(r => r !== null)", timeout=10000)
+                "window.appellView.state.robots[0].sonar.some(r => r !== null)", timeout=HANG)
             page.wait_for_function(                 # its equations take seconds to build
                 "(window.appellView.state.robots[0].friction_use || []).length > 0",
-                timeout=60000)
-            page.wait_for_timeout(300)
+                timeout=HANG)
+            _two_more_frames(page)
             text = page.inner_text("#panel")
             assert "robot 0" in text and "torques" in text and "wheel_1" in text
+            assert re.search(r"real-time factor \d+\.\d\d", text), text    # the timing
             # the payload control: 1.5 kg put on robot 0 through the page's form
             page.fill("#p-mass", "1.5")
             page.fill("#p-x", "-0.02")
             page.click("#p-put")
-            page.wait_for_function("window.appellView.payload !== undefined", timeout=10000)
+            page.wait_for_function("window.appellView.payload !== undefined", timeout=HANG)
             assert page.evaluate("window.appellView.payload.ok")
             assert page.evaluate("window.appellView.payload.parameters.payload_mass") == 1.5
             assert "on: 1.5 kg" in page.inner_text("#p-result")
@@ -89,12 +94,19 @@ def test_the_view_draws_the_robot_at_its_true_pose_in_a_real_browser():
         emu.stop()
 
 
+def _two_more_frames(page) -> None:
+    """Wait until the page has drawn two frames more than it had (a time would be a
+    guess at the machine's speed)."""
+    seen = page.evaluate("window.appellView.frames")
+    page.wait_for_function("(n) => window.appellView.frames >= n", arg=seen + 2, timeout=HANG)
+
+
 def _launch(pw):
     return pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--no-sandbox"])
 
 
 def _view_url(process) -> str:
-    line = process.lines.get(timeout=10)
+    line = process.lines.get(timeout=120)
     return re.search(r"(http://127\.0\.0\.1:\d+/)", line).group(1)
 
 
@@ -123,8 +135,8 @@ def test_every_load_of_a_two_robot_view_goes_live_draws_both_and_their_trails():
                 page.wait_for_function("""() => {
                     const v = window.appellView, s = document.getElementById('status');
                     return v && v.frames > 2 && v.state.robots.length === 2
-                        && s.textContent === 'live'; }""", timeout=30000)
-                page.wait_for_timeout(300)
+                        && s.textContent === 'live'; }""", timeout=HANG)
+                _two_more_frames(page)
                 state = page.evaluate("window.appellView.state")
                 for r in state["robots"]:
                     assert _robot_painted(page, *r["pose"]), (load, r["pose"])
@@ -141,7 +153,7 @@ def test_every_load_of_a_two_robot_view_goes_live_draws_both_and_their_trails():
                     client.vel(300)
                     page.wait_for_function(
                         f"window.appellView.state.robots[0].pose[0] > {start[0] + 0.4}",
-                        timeout=30000)
+                        timeout=HANG)
                     client.vel(0)
                 if load >= 2:                          # the trail from before it opened
                     hello = page.evaluate("window.appellView.hello")
@@ -188,7 +200,7 @@ def test_a_replay_says_so_with_its_time_a_scale_bar_and_labels_apart(tmp_path):
             page = browser.new_page(viewport={"width": 1000, "height": 700})
             page.goto(url)
             page.wait_for_function("window.appellView && window.appellView.frames > 2",
-                                   timeout=30000)
+                                   timeout=HANG)
             status = page.inner_text("#status")
             assert re.fullmatch(r"replay of run\.csv, t = \d+\.\d s", status), status
             assert str(tmp_path) not in status and "live" not in status

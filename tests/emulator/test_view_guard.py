@@ -113,12 +113,16 @@ def test_a_websocket_opens_only_from_the_views_own_origin_and_a_few_per_client()
             full = r.status, await r.text()
         async with s.get(view.url + "viewers.json") as r:
             counts = json.loads(await r.read())
-        hello = await sockets[0].receive(timeout=5)         # the trails so far, then
-        first = await sockets[0].receive(timeout=5)         # the ones open get frames
+        hello = await sockets[0].receive(timeout=60)         # the trails so far, then
+        first = await sockets[0].receive(timeout=60)         # the ones open get frames
         assert json.loads(hello.data)["trails"] == []
         for ws in sockets:
             await ws.close()
-        await asyncio.sleep(0.05)
+        for _ in range(6000):          # until the view has seen them go (not a time: a count)
+            async with s.get(view.url + "viewers.json") as r:
+                if json.loads(await r.read())["open"] == 0:
+                    break
+            await asyncio.sleep(0.01)
         again = await s.ws_connect(view.url + "ws", origin=own)
         await again.close()
         return statuses, full, counts, json.loads(first.data)

@@ -11,11 +11,14 @@ loaded machine.
 
 What makes it sound:
 
-- Time jumps only when no callback is ready and the selector, polled with timeout 0,
-  has no event.  On Linux, bytes sent over loopback are in the peer's receive queue when
-  ``send`` returns (the loopback device delivers them in the sender's context), so a
-  client's command is read before the emulator's time moves on; a virtual loop is for
-  loopback clients.
+- Time jumps only when no callback is ready, the selector, polled with timeout 0, has
+  no event, and no byte is on its way between two sockets of the loop: for each
+  connection whose both ends the loop watches (the emulator's side and a client's it
+  reads, ``attach``), the bytes one end's program wrote (TCP_INFO's bytes acknowledged
+  and the send queue) against those the other end's kernel received.  Loopback usually
+  delivers a send before it returns, but not on a loaded machine (its softirq deferred,
+  a small write autocorked): without that check a SIP's arrival time would depend on the
+  load.  (Linux only; a virtual loop is for tests over loopback.)
 - A test drives it from its own thread through a :class:`SimulatedClock`: virtual time
   may run up to a *limit* the test grants (``advance``, ``sleep``), and no further, so
   that however long the test's thread takes to look at a SIP and answer, the emulator
@@ -35,13 +38,22 @@ still thinking about the last SIP, so its virtual time could not wait for it.
 """
 from __future__ import annotations
 
+import array
 import asyncio
+import fcntl
 import math
 import selectors
+import socket
+import struct
+import termios
 import threading
+import time
 
 #: s of real time a frozen loop waits for input before it looks again at its limit
 REAL_WAIT = 0.05
+#: s of real time the loop waits for bytes on their way before it jumps regardless (a
+#: peer that does not read would hold them back for ever)
+IN_FLIGHT_PATIENCE = 5.0
 #: s of real time the driving thread waits for the loop to get where it was let go
 #: (only a hung emulator takes that long: it is a guard, not a bound on the work)
 PATIENCE = 300.0
@@ -54,12 +66,26 @@ class _AutojumpSelector(selectors.BaseSelector):
     def __init__(self):
         self._real = selectors.DefaultSelector()
         self.loop: VirtualTimeLoop | None = None
+        self._ends: dict[int, tuple] = {}        # fd -> (its address, its peer's)
 
     def register(self, fileobj, events, data=None):
-        return self._real.register(fileobj, events, data)
+        key = self._real.register(fileobj, events, data)
+        self._ends[key.fd] = _ends(key.fd)
+        return key
 
     def unregister(self, fileobj):
-        return self._real.unregister(fileobj)
+        key = self._real.unregister(fileobj)
+        self._ends.pop(key.fd, None)
+        return key
+
+    def in_flight(self) -> bool:
+        """Whether bytes are on their way between two connected sockets of the loop."""
+        by_ends = {ends: fd for fd, ends in self._ends.items() if ends}
+        for fd, ends in self._ends.items():
+            peer = by_ends.get((ends[1], ends[0])) if ends else None
+            if peer is not None and _written(fd) > _received(peer):
+                return True
+        return False
 
     def modify(self, fileobj, events, data=None):
         return self._real.modify(fileobj, events, data)
@@ -74,6 +100,14 @@ class _AutojumpSelector(selectors.BaseSelector):
         events = self._real.select(0)
         if events or timeout == 0:
             return events
+        if self.in_flight():
+            patience = time.monotonic() + IN_FLIGHT_PATIENCE
+            while time.monotonic() < patience:
+                events = self._real.select(0.0005)
+                if events or not self.in_flight():
+                    break
+            if events:
+                return events
         return self.loop._idle(self._real, timeout)
 
 
@@ -198,6 +232,55 @@ class SimulatedClock:
 
 def _nothing() -> None:
     pass
+
+
+_TCP_INFO = struct.Struct("<B119xQQ")      # tcpi_state; tcpi_bytes_acked, _received
+_ESTABLISHED = 1
+
+
+def _tcp(fd: int):
+    """(state, bytes acknowledged, bytes received) of the TCP socket ``fd``, or None."""
+    sock = socket.socket(fileno=fd)
+    try:
+        return _TCP_INFO.unpack_from(sock.getsockopt(socket.IPPROTO_TCP, socket.TCP_INFO,
+                                                     _TCP_INFO.size))
+    except OSError:
+        return None
+    finally:
+        sock.detach()
+
+
+def _ends(fd: int):
+    """(address, peer's address) of a connected TCP socket ``fd``; None for another."""
+    sock = socket.socket(fileno=fd)
+    try:
+        if sock.type != socket.SOCK_STREAM or sock.family not in (socket.AF_INET,
+                                                                  socket.AF_INET6):
+            return None
+        return sock.getsockname(), sock.getpeername()
+    except OSError:
+        return None
+    finally:
+        sock.detach()
+
+
+def _written(fd: int) -> int:
+    """Bytes the program wrote into ``fd`` so far (acknowledged, or still queued); 0 once
+    it is not established."""
+    info = _tcp(fd)
+    if info is None or info[0] != _ESTABLISHED:
+        return 0
+    queued = array.array("i", [0])
+    try:
+        fcntl.ioctl(fd, termios.TIOCOUTQ, queued)
+    except OSError:
+        return 0
+    return info[1] - 1 + queued[0]              # bytes_acked counts the SYN
+
+
+def _received(fd: int) -> int:
+    info = _tcp(fd)
+    return info[2] if info is not None else 1 << 62
 
 
 async def _call(fn, *args):
