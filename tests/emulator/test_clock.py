@@ -99,6 +99,8 @@ def test_bytes_on_their_way_between_two_of_its_sockets_hold_the_clock():
             assert ready, (received, sent)       # (a bound on a hang only)
             received += len(b.recv(1 << 20))
         assert received == sent and not selector.in_flight()
+        a.send(b"y" * 10)                        # a new count: in flight until b has it
+        assert selector.in_flight() or len(b.recv(100)) == 10
     finally:
         for s in (a, b):
             loop.remove_reader(s.fileno())

@@ -51,9 +51,10 @@ import time
 
 #: s of real time a frozen loop waits for input before it looks again at its limit
 REAL_WAIT = 0.05
-#: s of real time the loop waits for bytes on their way before it jumps regardless (a
-#: peer that does not read would hold them back for ever)
-IN_FLIGHT_PATIENCE = 5.0
+#: s of real time the loop waits for bytes on their way before it takes them for bytes
+#: that will not move (a peer that does not read) and jumps regardless; it does not wait
+#: for those again until their count changes
+IN_FLIGHT_PATIENCE = 0.5
 #: s of real time the driving thread waits for the loop to get where it was let go
 #: (only a hung emulator takes that long: it is a guard, not a bound on the work)
 PATIENCE = 300.0
@@ -67,6 +68,8 @@ class _AutojumpSelector(selectors.BaseSelector):
         self._real = selectors.DefaultSelector()
         self.loop: VirtualTimeLoop | None = None
         self._ends: dict[int, tuple] = {}        # fd -> (its address, its peer's)
+        self._stuck: dict[tuple, tuple] = {}     # (fd, peer's fd) -> (written, received)
+        self.stuck = 0                           # times bytes were taken for not moving
 
     def register(self, fileobj, events, data=None):
         key = self._real.register(fileobj, events, data)
@@ -76,16 +79,39 @@ class _AutojumpSelector(selectors.BaseSelector):
     def unregister(self, fileobj):
         key = self._real.unregister(fileobj)
         self._ends.pop(key.fd, None)
+        self._stuck = {k: v for k, v in self._stuck.items() if key.fd not in k}
         return key
 
-    def in_flight(self) -> bool:
-        """Whether bytes are on their way between two connected sockets of the loop."""
+    def in_flight(self) -> dict:
+        """The connections of the loop (both ends its sockets) with bytes on their way:
+        (fd, peer's fd) -> (bytes written, bytes received); empty if none."""
         by_ends = {ends: fd for fd, ends in self._ends.items() if ends}
+        moving = {}
         for fd, ends in self._ends.items():
             peer = by_ends.get((ends[1], ends[0])) if ends else None
-            if peer is not None and _written(fd) > _received(peer):
-                return True
-        return False
+            if peer is None:
+                continue
+            counts = (_written(fd), _received(peer))
+            if counts[0] > counts[1] and self._stuck.get((fd, peer)) != counts:
+                moving[fd, peer] = counts
+        return moving
+
+    def _wait_in_flight(self):
+        """Wait (in real time) for the bytes on their way to arrive; events if any came."""
+        flying = self.in_flight()
+        if not flying:
+            return []
+        patience = time.monotonic() + IN_FLIGHT_PATIENCE
+        while time.monotonic() < patience:
+            events = self._real.select(0.0005)
+            if events:
+                return events
+            flying = self.in_flight()
+            if not flying:
+                return []
+        self._stuck.update(flying)        # they do not move: not waited for again
+        self.stuck += 1
+        return []
 
     def modify(self, fileobj, events, data=None):
         return self._real.modify(fileobj, events, data)
@@ -100,14 +126,9 @@ class _AutojumpSelector(selectors.BaseSelector):
         events = self._real.select(0)
         if events or timeout == 0:
             return events
-        if self.in_flight():
-            patience = time.monotonic() + IN_FLIGHT_PATIENCE
-            while time.monotonic() < patience:
-                events = self._real.select(0.0005)
-                if events or not self.in_flight():
-                    break
-            if events:
-                return events
+        events = self._wait_in_flight()
+        if events:
+            return events
         return self.loop._idle(self._real, timeout)
 
 
