@@ -223,15 +223,8 @@ def test_no_import_cycle_in_src():
     assert not found, "import cycles:\n" + "\n".join(describe(graph, c) for c in found)
 
 
-#: Uses kept for now, by (importing module, private name): the emulator is being changed
-#: on another branch; ``contact_functions`` is the public name it is to call.
-PENDING = {("appell.emulator.runlog", "appell.contact.report._functions"),
-           ("appell.emulator.view", "appell.contact.report._functions")}
-
-
 def test_no_module_imports_another_modules_private_names():
-    found = [use for use in private_imports(SRC, "appell")
-             if (use.module, use.name) not in PENDING]
+    found = list(private_imports(SRC, "appell"))
     assert not found, "private names used across modules:\n" + "\n".join(map(str, found))
 
 

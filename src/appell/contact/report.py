@@ -135,11 +135,6 @@ def contact_functions(model) -> tuple[FrictionEquations, NormalLoads]:
     return FrictionEquations(model), NormalLoads(model.system, symbols)
 
 
-# The emulator (appell.emulator.runlog, .view) still calls it by its former name; it
-# goes when they call contact_functions.
-_functions = contact_functions
-
-
 def static_normal_loads(model, values) -> dict[str, float]:
     """The normal loads at rest (castors straight back) for other parameter ``values``
     ({name: value}, the rest at the model's): what the robot file's statics would give."""

@@ -115,7 +115,8 @@ def frame(emulator, friction_use) -> dict:
         if friction_use is not None:
             entry["friction_use"] = [_r(u, 3) for u in friction_use[i]]
         robots.append(entry)
-    return {"t": _r(w.time, 3), "robots": robots}
+    # how the physics keeps up with the clock (the page says when it falls behind)
+    return {"t": _r(w.time, 3), "robots": robots, "timing": emulator.timing()}
 
 
 def friction_use(world) -> np.ndarray:
@@ -150,8 +151,8 @@ class EmulatorSource:
 
     def start(self, loop) -> None:
         # the friction equations take a few seconds to build: in the background, now
-        from ..contact.report import _functions
-        loop.run_in_executor(None, _functions, self.emulator.world.model)
+        from ..contact.report import contact_functions
+        loop.run_in_executor(None, contact_functions, self.emulator.world.model)
 
     def describe(self) -> dict:
         return {**world_description(self.emulator), "payload_control": True}
@@ -226,8 +227,9 @@ class View:
     """The view's web server on the running loop; ``source`` gives what it shows
     (:class:`EmulatorSource`, or a replay's)."""
 
-    def __init__(self, source, host: str = "127.0.0.1", port: int = 8180):
+    def __init__(self, source, host: str = "127.0.0.1", port: int = 8180, sock=None):
         self.source, self.host, self.port = source, host, port
+        self.sock = sock                  # a listening socket opened already, if any
         self.sockets: dict = {}                  # WebSocket -> its client's address
         self.gate = Gate()
         self.hosts = allowed_hosts(host, port)
@@ -256,8 +258,12 @@ class View:
         await self.runner.setup()
         loop = asyncio.get_running_loop()
         # aiohttp's protocol behind the gate (TCPSite would hand it every connection)
-        self.server = await loop.create_server(self.gate.wrap(self.runner.server),
-                                               self.host, self.port)
+        if self.sock is not None:
+            self.server = await loop.create_server(self.gate.wrap(self.runner.server),
+                                                   sock=self.sock)
+        else:
+            self.server = await loop.create_server(self.gate.wrap(self.runner.server),
+                                                   self.host, self.port)
         self.port = self.server.sockets[0].getsockname()[1]   # the one bound (port 0: any)
         self.hosts = allowed_hosts(self.host, self.port)
         # what does not move, built once, off the loop: a big map takes a while
