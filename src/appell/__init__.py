@@ -5,6 +5,7 @@
     >>> model.M, model.C, model.F, model.Q      # SymPy matrices
 """
 from .errors import AppellError, ModelError, RobotFileError
+from .lazy import lazy_api
 from .version import __version__ as _version
 
 __version__ = _version   # its home is appell.version, which imports nothing
@@ -15,7 +16,7 @@ __all__ = ["AppellError", "DynamicModel", "ModelError", "RobotFileError", "Robot
 def _load(name: str) -> dict:
     """The names that need SymPy, imported on first use (PEP 562): ``import appell`` and
     ``appell --version`` cost no SymPy.  Plain import statements, not ``import_module``,
-    so that the import graph (tests/test_imports.py) sees them."""
+    so that the import graph (tests/test_imports.py) sees them (appell.lazy)."""
     if name in ("DynamicModel", "derive"):
         from .symbolic.model import DynamicModel, derive
         return {"DynamicModel": DynamicModel, "derive": derive}
@@ -39,13 +40,4 @@ def _load(name: str) -> dict:
     return {}
 
 
-def __getattr__(name: str):
-    loaded = _load(name)
-    if name not in loaded:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    globals().update(loaded)            # the next access is a plain attribute
-    return loaded[name]
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_api(__name__, _load, __all__)

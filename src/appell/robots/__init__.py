@@ -1,5 +1,7 @@
 """Robot files: schema, validation, the built-in library, and spec -> mechanical system."""
 
+from ..lazy import lazy_api
+
 __all__ = ["RobotSpec", "build_system", "builtin_robots", "load_robot", "parse_robot"]
 
 
@@ -26,13 +28,4 @@ def _load(name: str) -> dict:
     return {}
 
 
-def __getattr__(name: str):
-    loaded = _load(name)
-    if name not in loaded:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    globals().update(loaded)            # the next access is a plain attribute
-    return loaded[name]
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_api(__name__, _load, __all__)
