@@ -454,8 +454,8 @@ def _emulator(args, log, listeners, view_listener, stage):
         from .emulator.maps import load_map
         with stage(f"loading map {args.map}"):
             world_map = load_map(args.map)
-    robots = f"{args.robots} robots" if args.robots > 1 else "the robot"
-    with stage(f"building the world: {robots}, their model and placement"):
+    robots = (f"{args.robots} robots, their" if args.robots > 1 else "the robot, its")
+    with stage(f"building the world: {robots} model and placement"):
         return Emulator(args.robot, args.robots, args.host, args.port, log,
                         log_every=args.log_every, world_map=world_map, seed=args.seed,
                         view=("127.0.0.1", args.view_port) if args.view else None,
