@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-STAGE = re.compile(r"appell: (.+)… (\d+\.\d s|failed)")
+STAGE = re.compile(r"appell: (.+)… (\d+\.\d s|cached|failed)")
 
 
 def _emulate(*args, timeout=300):
@@ -33,7 +33,9 @@ def test_the_stages_in_order_each_with_its_time():
         "deriving amigobot", "generating C for amigobot", "compiling amigobot",
         world], done.stderr
     assert f"appell: {world}…\n" in done.stderr       # begun before the model's stages
-    assert all(took.endswith(" s") for _, took in stages)
+    # the model's stages may be served by the suite's model cache; the rest take time
+    assert all(took.endswith(" s") or (took == "cached" and "amigobot" in what)
+               for what, took in stages), stages
     assert re.fullmatch(r"appell emulate: amigobot x 2 listening on 127\.0\.0\.1:\d+-\d+",
                         done.stdout.splitlines()[0]), done.stdout
 

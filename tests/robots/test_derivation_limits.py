@@ -147,11 +147,13 @@ _ROBOTS = appell.builtin_robots()
 def usage_of_builtins():
     from appell.symbolic.simplify import clear_caches
     out = {}
-    for name in _ROBOTS:
-        clear_caches()             # measured cold: a derivation earlier in the run is cached
-        with bd.budget(bounded=False) as usage:
-            appell.derive(appell.load_robot(name))
-        out[name] = usage
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("APPELL_CACHE", "off")   # derived, not loaded from the suite's model cache
+        for name in _ROBOTS:
+            clear_caches()         # measured cold: a derivation earlier in the run is cached
+            with bd.budget(bounded=False) as usage:
+                appell.derive(appell.load_robot(name))
+            out[name] = usage
     return out
 
 
