@@ -44,3 +44,12 @@ def derived():
 @pytest.fixture(scope="session")
 def amigobot():
     return _model("amigobot")
+
+
+def pytest_collection_modifyitems(config, items):
+    """The files that hold a test marked ``slow`` first (each file whole, so that its
+    module fixtures are made once; the order otherwise kept): with the suite spread over
+    the cores (pytest-xdist), a long test begun last would leave the other cores idle
+    while it ends; begun first, the short ones fill in around it."""
+    long = {item.path for item in items if item.get_closest_marker("slow") is not None}
+    items.sort(key=lambda item: item.path not in long)

@@ -25,6 +25,7 @@ def test_simulate_writes_the_issue_columns_and_a_plot(tmp_path):
     assert "energy: drive work" in out
 
 
+@pytest.mark.slow
 def test_simulate_wheel_slip_names_the_slip_intervals_it_simulated(tmp_path):
     """The README's run with --wheel-slip: the slide is simulated, not only warned about."""
     result = appell("simulate", "--torques", "0.05,0.02", "--duration", "7", "--wheel-slip",
@@ -61,6 +62,7 @@ def test_simulate_wheel_slip_with_locked_wheels_says_where_the_model_stops_holdi
     assert "castor_rear" in result.stdout and "lifts off from t = 0.000 s" in result.stdout
 
 
+@pytest.mark.slow
 def test_inverse_torques_drive_the_robot_along_the_figure_eight(tmp_path):
     """inverse -> torques.csv -> simulate --torques torques.csv retraces the path."""
     result = appell("inverse", "amigobot", "--trajectory", "figure8", "--output", "torques.csv",

@@ -72,6 +72,7 @@ def test_wheel_slip_says_its_stages():
                          "simulating 0.2 s with wheel slip"]
 
 
+@pytest.mark.slow
 def test_derive_inverse_and_track_say_they_derive():
     for args in (("derive", "tricycle"), ("inverse", "amigobot", "--trajectory", "line",
                                           "--duration", "1"),

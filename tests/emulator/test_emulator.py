@@ -610,6 +610,7 @@ def test_move_goes_the_whole_distance_beside_a_rotation_command(robot, rotation)
         assert abs(math.degrees(angle_diff(s.theta, math.radians(45)))) < 2
 
 
+@pytest.mark.slow
 def test_a_pioneer_announces_itself_as_one():
     """The robot file's [emulator] table: ARIA loads params/p3dx-sh.p for a Pioneer 3-DX, and
     the config packet promises no sonar the emulator does not have."""

@@ -85,6 +85,7 @@ def _drain(sockets, stop):
         time.sleep(0.005)
 
 
+@pytest.mark.slow
 def test_many_laser_clients_with_their_own_1000_reading_scans():
     emu = SimulatedEmulator("pioneer3dx", world_map="office",
                             costs={"test": TEST, "step": "cpu"})
@@ -156,6 +157,7 @@ def test_world_json_requested_again_and_again_on_a_big_map(tmp_path):
         emu.stop()
 
 
+@pytest.mark.slow
 def test_the_most_robots_the_start_up_check_lets_in_are_carried():
     """100 robots whose physics step costs the most the start-up check accepts
     (PHYSICS_SHARE of the 1 ms step), every sensor firing as for a viewer: the good
@@ -214,6 +216,7 @@ def test_a_map_of_one_point_twenty_thousand_times(tmp_path):
         emu.stop()
 
 
+@pytest.mark.slow
 def test_a_laser_in_a_map_of_a_million_walls(tmp_path):
     """The issue's Pioneer with a 10^6-wall map (walls 2 m apart over 2 km x 2 km) and a
     client asking a 1000-reading scan: the good client's SIPs, and the scans still come."""

@@ -116,6 +116,7 @@ def _no_overlap(boxes) -> bool:
                    for k, a in enumerate(boxes) for b in boxes[k + 1:])
 
 
+@pytest.mark.slow
 def test_every_load_of_a_two_robot_view_goes_live_draws_both_and_their_trails():
     """Four loads of the two-Pioneer office view: each leaves "connecting…", draws both
     robots where they are and the odometric twin on them (odometry composed with where

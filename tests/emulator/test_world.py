@@ -237,6 +237,7 @@ def _wander(world, seconds: float, sonar_on: bool = True):
     return robot.collisions, np.array(xs)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", ["echo", "beam", "axis"])
 def test_a_wandering_client_stays_off_the_corridor_walls_for_two_minutes(model):
     world = World("amigobot", 1, world_map=load_map("corridor"))
@@ -248,6 +249,7 @@ def test_a_wandering_client_stays_off_the_corridor_walls_for_two_minutes(model):
     assert np.sum(np.abs(np.diff(xs))) > 25
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["office", "obstacles"])
 def test_with_the_default_sonar_the_wandering_client_stays_off_every_wall(name):
     world = World("amigobot", 1, world_map=load_map(name))      # the echo model

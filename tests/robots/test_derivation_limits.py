@@ -84,6 +84,7 @@ def test_the_budget_alone_stops_a_tiny_angle_at_its_key():
     assert usage.total_nodes <= bd.MAX_TOTAL_NODES + bd.MAX_NODES
 
 
+@pytest.mark.slow
 def test_the_budget_measures_before_it_expands():
     s, c = sp.sin(sp.Rational(1, 10**9)), sp.cos(sp.Rational(1, 10**9))
     x, y = sp.symbols("x y")

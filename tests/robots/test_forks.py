@@ -22,6 +22,7 @@ def _text(name: str) -> str:
     return (files("appell.robots") / "data" / f"{name}.toml").read_text()
 
 
+@pytest.mark.slow
 def test_the_car_mass_matrix_is_lagrange_s_with_the_steering_knuckles(derived):
     """The bicycle model's kinetic energy, its dependent speeds solved here from the
     rolling constraints: the chassis (centre of mass xb ahead of A), the front axle's

@@ -146,6 +146,7 @@ def _driven_castor_robot(tmp_path):
     return appell.load_robot(path)
 
 
+@pytest.mark.slow
 def test_driven_castors_make_a_holonomic_base(tmp_path):
     spec = _driven_castor_robot(tmp_path)
     assert mobility(spec).type == (3, 0)

@@ -126,6 +126,7 @@ def test_the_type_is_the_tractors():
     assert mobility(appell.load_robot("tractor_trailer")).type == (2, 0)
 
 
+@pytest.mark.slow
 def test_a_train_of_trailers_in_a_file(tmp_path):
     """Two carts in a chain: the second is hitched to the first and gets its heading."""
     text = BUILTIN.read_text()

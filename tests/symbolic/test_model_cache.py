@@ -77,6 +77,7 @@ def assert_same_model(a, b, same_run=False):
 
 @pytest.mark.parametrize("name", ["amigobot", "amigobot_castor", "car", "tricycle",
                                   "mecanum4", "tractor_trailer"])
+@pytest.mark.slow
 def test_a_stored_model_loads_as_the_derived_one(name, cache, monkeypatch):
     spec = appell.load_robot(name)
     derived = fresh(spec, monkeypatch)
@@ -114,6 +115,7 @@ def test_the_appell_stage_is_kept_with_a_cached_model(name, cache, monkeypatch):
                for a, b in zip(x, y))
 
 
+@pytest.mark.slow
 def test_a_loaded_model_verifies_and_emulates_as_the_derived_one(cache, monkeypatch):
     import numpy as np
 

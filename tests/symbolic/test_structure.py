@@ -51,6 +51,7 @@ def two_trailers():
     return appell.derive(tractor_with_trailers(2))
 
 
+@pytest.mark.slow
 def test_a_chain_of_two_trailers_expands_to_the_canonical_model(two_trailers):
     """The structured model written out is exactly the one derived without naming."""
     model = two_trailers
@@ -62,6 +63,7 @@ def test_a_chain_of_two_trailers_expands_to_the_canonical_model(two_trailers):
         assert is_zero(getattr(full, name) - getattr(plain, name)), name
 
 
+@pytest.mark.slow
 def test_structured_model_agrees_with_lagrange_and_keeps_the_skew_symmetry(two_trailers):
     assert forward_dynamics_agree(two_trailers, points=3, digits=40) < 1e-25
     assert skew_symmetry_holds(two_trailers)
@@ -91,6 +93,7 @@ def test_absolute_and_relative_headings_give_the_same_motion():
         assert qd_a[i] == pytest.approx(qd_r[i] + qd_r[names.index("beta")], abs=1e-12)
 
 
+@pytest.mark.slow
 def test_three_trailers_coast_with_constant_kinetic_energy():
     """No torque and no rolling resistance: the constraints do no work."""
     model = appell.derive(tractor_with_trailers(3))

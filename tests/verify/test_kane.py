@@ -129,6 +129,7 @@ def test_kane_kinematics_are_independent_of_appell():
     assert not [m for m in imported if any(f in m for f in forbidden)], imported
 
 
+@pytest.mark.slow
 def test_kane_on_a_mechanical_system_agrees_with_appell():
     """KanesMethod on the same MechanicalSystem (appell.verify.kane_system): the castor robot
     and a tractor with one trailer, simplified to zero against appell's model."""
