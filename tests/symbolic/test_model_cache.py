@@ -34,13 +34,18 @@ def cache(tmp_path, monkeypatch):
     return path
 
 
-def fresh(spec, monkeypatch):
-    """``spec``'s model derived here (not loaded)."""
+def uncached(call, monkeypatch):
+    """``call()`` with the cache off: derived or parsed here, not loaded."""
     monkeypatch.setenv("APPELL_CACHE", "off")
     try:
-        return appell.derive(spec)
+        return call()
     finally:
         monkeypatch.delenv("APPELL_CACHE")
+
+
+def fresh(spec, monkeypatch):
+    """``spec``'s model derived here (not loaded)."""
+    return uncached(lambda: appell.derive(spec), monkeypatch)
 
 
 def loaded(spec, monkeypatch):
@@ -378,11 +383,7 @@ def test_the_suite_does_not_use_the_users_cache():
 
 
 def parsed(name, monkeypatch):
-    monkeypatch.setenv("APPELL_CACHE", "off")
-    try:
-        return appell.load_robot(name)
-    finally:
-        monkeypatch.delenv("APPELL_CACHE")
+    return uncached(lambda: appell.load_robot(name), monkeypatch)
 
 
 @pytest.mark.parametrize("name", appell.builtin_robots())
