@@ -389,3 +389,66 @@ def test_the_cache_directory_is_absolute(tmp_path, monkeypatch):
     assert compile_cache.cache_directory("rel/../-o") == tmp_path / "-o"
     monkeypatch.delenv("APPELL_CACHE_DIR")
     assert compile_cache.cache_directory().is_absolute()
+
+
+# ----------------------------------------------------------------------------
+# Two processes, one cache
+
+def _race(cache, rounds: int) -> list[str]:
+    """One thread renames pairs of two different contents into place while this one
+    reads them: the misses the reader saw (each pair appears whole, so none)."""
+    import threading
+    path = compile_cache.private_directory(cache) / "appell_race.model.json"
+    compile_cache.write_entry(path, b"a" * 4000)
+    done, misses = threading.Event(), []
+
+    def write():
+        for k in range(rounds):
+            compile_cache.write_entry(path, (b"a" if k % 2 else b"b") * (4000 + k % 7))
+        done.set()
+
+    writer = threading.Thread(target=write)
+    writer.start()
+    while not done.is_set():
+        try:
+            data = compile_cache.read_entry(path, 1 << 20)
+            assert set(data) <= {ord("a"), ord("b")} and len(set(data)) == 1
+        except compile_cache.CacheMiss as miss:
+            misses.append(str(miss))
+    writer.join()
+    return misses
+
+
+def test_an_entry_rewritten_beside_a_reader_is_never_read_against_the_other_sidecar(
+        tmp_path, monkeypatch):
+    """Two commands (or a suite's workers) store the same model with different timings:
+    a reader between one's two renames must not see its entry with the other's sidecar.
+    Without the lock, the same race shows mismatches (the check that this test can fail)."""
+    monkeypatch.setattr(compile_cache.os, "replace", _slow_replace(os.replace))
+    assert _race(tmp_path / "locked", 400) == []
+    monkeypatch.setattr(compile_cache, "fcntl", None)
+    assert any("does not match the checksum" in m for m in _race(tmp_path / "unlocked", 400))
+
+
+def _slow_replace(replace):
+    """os.replace that yields to other threads after a rename: the window between the
+    two renames of a pair, widened so the unlocked race shows on any machine."""
+    import time
+
+    def slow(src, dst):
+        replace(src, dst)
+        time.sleep(0.0005)
+    return slow
+
+
+@pytest.mark.parametrize("kind", ["fifo", "symlink", "directory"])
+def test_a_lock_file_that_is_not_a_regular_file_is_refused(tmp_path, kind):
+    cache = compile_cache.private_directory(tmp_path / "cache")
+    lock = cache / compile_cache.LOCK_NAME
+    {"fifo": lambda: os.mkfifo(lock, 0o600),
+     "symlink": lambda: os.symlink(tmp_path / "elsewhere", lock),
+     "directory": lambda: lock.mkdir()}[kind]()
+    with alarm(), pytest.raises(compile_cache.NoCompiler, match="appell.lock"):
+        compile_cache.write_entry(cache / "appell_x.model.json", b"x")
+    assert not (tmp_path / "elsewhere").exists()
+    assert not (cache / "appell_x.model.json").exists()

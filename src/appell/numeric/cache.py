@@ -24,12 +24,19 @@ Each file is read through a descriptor opened with ``O_NOFOLLOW | O_NONBLOCK`` a
 ``lstat`` found a regular file, up to a bound; the very file that was hashed is what
 ``dlopen`` opens (``/proc/self/fd`` where it exists).
 
+An entry and its sidecar are two files, renamed into place one after the other; two
+processes sharing the cache (two commands, a test suite's workers) could otherwise read
+one's entry with the other's sidecar, a mismatch that is no tampering.  A lock on the
+directory's ``appell.lock`` (``flock``: shared to read a pair, exclusive to rename one
+into place) makes each pair appear at once.  Where ``flock`` does not exist, no lock.
+
 The same directory and the same checks hold other entries (derived models, generated
 sources: :mod:`appell.symbolic.model_cache`) through :func:`read_entry` and
 :func:`write_entry`: bytes beside a sidecar of their SHA-256, a miss unless they match.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import re
@@ -43,6 +50,11 @@ from pathlib import Path
 
 from ..progress import stage
 
+try:
+    import fcntl
+except ImportError:                 # no flock (Windows): pairs are not locked
+    fcntl = None
+
 __all__ = ["CacheMiss", "CacheWarning", "NoCompiler", "cache_directory", "load_library",
            "private_directory", "read_entry", "write_entry"]
 
@@ -53,6 +65,7 @@ SUFFIX = ".dll" if sys.platform == "win32" else (".dylib" if sys.platform == "da
 MAX_SIDECAR = 4096                  # bytes; appell writes about 160
 MAX_LIBRARY = 512 * 1024 * 1024     # bytes; the largest generated model is far below
 _READ = 1 << 20
+LOCK_NAME = "appell.lock"
 
 compiler_invocations = 0        # how many times this process ran the C compiler
 _loaded: dict = {}              # (st_dev, st_ino) -> library loaded through /proc/self/fd
@@ -134,20 +147,21 @@ def read_entry(path: Path, limit: int) -> bytes:
     sidecar = _sidecar(path)
     for entry in (path, sidecar):
         _refuse_special(entry)
-    fd = _open_regular(path, limit)
-    try:
-        data = _read_bounded(fd, limit)
-    finally:
-        os.close(fd)
-    try:
-        fd = _open_regular(sidecar, MAX_SIDECAR)
-    except CacheMiss as miss:
-        raise CacheMiss(str(miss) or f"the cache entry {path} has no sidecar of "
-                        "checksums") from None
-    try:
-        recorded = _read_bounded(fd, MAX_SIDECAR)
-    finally:
-        os.close(fd)
+    with _pair_lock(path.parent, exclusive=False):
+        fd = _open_regular(path, limit)
+        try:
+            data = _read_bounded(fd, limit)
+        finally:
+            os.close(fd)
+        try:
+            fd = _open_regular(sidecar, MAX_SIDECAR)
+        except CacheMiss as miss:
+            raise CacheMiss(str(miss) or f"the cache entry {path} has no sidecar of "
+                            "checksums") from None
+        try:
+            recorded = _read_bounded(fd, MAX_SIDECAR)
+        finally:
+            os.close(fd)
     if recorded != _entry_sidecar_text(data).encode():
         raise CacheMiss(f"the cache entry {path} does not match the checksum written with it")
     return data
@@ -165,8 +179,9 @@ def write_entry(path: Path, data: bytes) -> None:
     try:
         _write_private(tmp, data, 0o600)
         _write_private(sum_tmp, _entry_sidecar_text(data).encode(), 0o600)
-        os.replace(tmp, path)
-        os.replace(sum_tmp, sidecar)
+        with _pair_lock(path.parent, exclusive=True):
+            os.replace(tmp, path)
+            os.replace(sum_tmp, sidecar)
     finally:
         for leftover in (tmp, sum_tmp):
             try:
@@ -278,6 +293,32 @@ def _sha256(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
+@contextlib.contextmanager
+def _pair_lock(directory: Path, exclusive: bool):
+    """Hold the cache directory's lock (shared, or ``exclusive``) for the block: the
+    renames of a pair, or the reading of one, happen whole.  The lock file is a regular
+    file of the user's, opened without following a link; anything else is refused."""
+    if fcntl is None:
+        yield
+        return
+    path = directory / LOCK_NAME
+    _refuse_special(path)
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
+                     | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0), 0o600)
+    except OSError as e:
+        raise NoCompiler(f"cannot open the cache's lock {path} ({e}); remove it, or use "
+                         "another cache directory (APPELL_CACHE_DIR)") from None
+    try:
+        problem = _unsafe(os.fstat(fd), "file")
+        if problem:
+            raise NoCompiler(f"the cache's lock {path} {problem}; remove it")
+        fcntl.flock(fd, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+        yield
+    finally:
+        os.close(fd)            # releases the lock
+
+
 def _sidecar(lib_path: Path) -> Path:
     return lib_path.with_name(lib_path.name + ".sha256")
 
@@ -293,6 +334,11 @@ def _entry_sidecar_text(data: bytes) -> str:
 def _open_verified(lib_path: Path, source: str) -> int:
     """A descriptor of the cached library if its bytes and source are what appell wrote
     (the sidecar's SHA-256 of both), else :class:`CacheMiss`.  The caller closes it."""
+    with _pair_lock(lib_path.parent, exclusive=False):
+        return _open_pair(lib_path, source)
+
+
+def _open_pair(lib_path: Path, source: str) -> int:
     fd = _open_regular(_sidecar(lib_path), MAX_SIDECAR)
     try:
         recorded = _read_bounded(fd, MAX_SIDECAR)
@@ -421,9 +467,10 @@ def _build(source: str, lib_path: Path) -> None:
             os.chmod(so_tmp, 0o700)
             library = so_tmp.read_bytes()
             _write_private(sum_tmp, _sidecar_text(source, _sha256(library)).encode(), 0o600)
-            os.replace(c_tmp, lib_path.with_suffix(".c"))
-            os.replace(so_tmp, lib_path)
-            os.replace(sum_tmp, _sidecar(lib_path))
+            with _pair_lock(lib_path.parent, exclusive=True):
+                os.replace(c_tmp, lib_path.with_suffix(".c"))
+                os.replace(so_tmp, lib_path)
+                os.replace(sum_tmp, _sidecar(lib_path))
         except OSError as e:
             raise NoCompiler(f"cannot write to the cache directory {lib_path.parent} "
                              f"({e})") from None
