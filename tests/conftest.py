@@ -20,14 +20,30 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "appell"))
 # derived models and generated sources go to a private directory of this session, which
 # the commands the tests run inherit.  It starts empty, so no test sees what an earlier
 # run left; within the session a model is derived once and loaded after, the same model
-# exactly (tests/symbolic/test_model_cache.py), whichever test comes first.
-_SESSION_CACHE = tempfile.mkdtemp(prefix="appell-test-cache-")
-os.environ["APPELL_CACHE_DIR"] = _SESSION_CACHE
+# exactly (tests/symbolic/test_model_cache.py), whichever test comes first.  The workers of
+# pytest-xdist share the one directory (the cache's lock makes each entry appear whole),
+# so a robot one worker derived is loaded by the other.
+_SESSION_CACHE = None
 os.environ.pop("APPELL_CACHE", None)
 
 
+def pytest_configure(config):
+    global _SESSION_CACHE
+    worker = getattr(config, "workerinput", None)
+    if worker is None:                          # the controller, or a run without xdist
+        _SESSION_CACHE = tempfile.mkdtemp(prefix="appell-test-cache-")
+    os.environ["APPELL_CACHE_DIR"] = worker["appell_cache"] if worker else _SESSION_CACHE
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_configure_node(node):
+    """pytest-xdist: each worker is told the controller's cache directory."""
+    node.workerinput["appell_cache"] = _SESSION_CACHE
+
+
 def pytest_unconfigure(config):
-    shutil.rmtree(_SESSION_CACHE, ignore_errors=True)
+    if _SESSION_CACHE is not None:
+        shutil.rmtree(_SESSION_CACHE, ignore_errors=True)
 
 
 @functools.lru_cache(maxsize=None)

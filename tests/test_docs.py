@@ -1,10 +1,12 @@
 """The README's and docs' code blocks, executed: the documentation cannot drift from the code.
 
-Each document's blocks run in order in one fresh working directory, so a file that one
-block writes (``amigobot.json``) is there for the next.  The directory starts with what a
-clone has beside the documents: the ``examples/`` folder (the minimal robot of
-docs/robot-file.md, a waypoint table), and nothing else, so a command that names a file the
-repository does not ship fails here as it would for a newcomer.
+Each step of a document (a command line of an ``sh`` block, a ``python`` block) is a test
+of its own, run in a fresh working directory after the earlier steps that write a file it
+reads (``appell derive ... -o amigobot.json`` before the block that opens
+``amigobot.json``), in their order.  The directory starts with what a clone has beside the
+documents: the ``examples/`` folder (the minimal robot of docs/robot-file.md, a waypoint
+table), and nothing else, so a command that names a file the repository does not ship
+fails here as it would for a newcomer.
 
 * ``sh`` blocks: every line that starts with ``appell`` runs through ``appell.cli.main``
   and must exit 0 with no traceback or warning; a ``> FILE`` redirection is honoured.
@@ -81,28 +83,76 @@ def _run(line: str, directory: Path, capsys) -> None:
         target.write_text(out, encoding="utf-8")
 
 
+def steps(document: str) -> list[tuple[str, str]]:
+    """(language, text) of every step of ``document``: each ``appell`` line of its sh
+    blocks (sizes made small), each python block whole."""
+    out = []
+    for lang, text in blocks(document):
+        if lang == "sh":
+            out += [("sh", line) for line in shell_commands(text)]
+        elif lang == "python":
+            out.append(("python", text))
+    return out
+
+
+def _reads_writes(lang: str, text: str, earlier: set[str]) -> tuple[list[str], list[str]]:
+    """The files a step reads and writes; a python block reads the files an earlier step
+    wrote whose names it quotes."""
+    if lang == "sh":
+        return _file_arguments(text)
+    return [name for name in earlier if re.search(rf"[\"']{re.escape(name)}[\"']", text)], []
+
+
+def prerequisites(document: str, k: int) -> list[int]:
+    """The earlier steps that write what step ``k`` reads, and theirs, in order."""
+    found, written = steps(document), {}
+    for j, (lang, text) in enumerate(found[:k]):
+        for name in _reads_writes(lang, text, set(written))[1]:
+            written[name] = j
+    need, todo = set(), [k]
+    while todo:
+        j = todo.pop()
+        lang, text = found[j]
+        for name in _reads_writes(lang, text, set(written))[0]:
+            if name in written and written[name] < j and written[name] not in need:
+                need.add(written[name])
+                todo.append(written[name])
+    return sorted(need)
+
+
 def _cases():
     for document in DOCUMENTS:
-        if any(lang in ("sh", "python") for lang, _ in blocks(document)):
-            yield document
+        for k, (lang, text) in enumerate(steps(document)):
+            label = text.split("\n", 1)[0] if lang == "sh" else f"python block {k}"
+            yield pytest.param(document, k, id=f"{document}#{k}: {label[:60]}")
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("document", list(_cases()))
-def test_every_code_block_runs(document, tmp_path, monkeypatch, capsys):
+@pytest.mark.parametrize("document, k", list(_cases()))
+def test_every_code_block_runs(document, k, tmp_path, monkeypatch, capsys):
     _setup(tmp_path)
     monkeypatch.chdir(tmp_path)
-    ran = 0
-    for number, (lang, text) in enumerate(blocks(document)):
+    found = steps(document)
+    for j in [*prerequisites(document, k), k]:
+        lang, text = found[j]
         if lang == "sh":
-            for line in shell_commands(text):
-                _run(line, tmp_path, capsys)
-                ran += 1
-        elif lang == "python":
-            exec(compile(text, f"{document} block {number}", "exec"), {"__name__": "__docs__"})
+            _run(text, tmp_path, capsys)
+        else:
+            exec(compile(text, f"{document} step {j}", "exec"), {"__name__": "__docs__"})
             capsys.readouterr()
-            ran += 1
-    assert ran > 0
+
+
+def test_a_step_runs_after_the_steps_that_write_what_it_reads():
+    """The README's block reading amigobot.json comes after the derive that writes it, and
+    the replay after the emulator's log: each is run with its prerequisite, nothing else."""
+    found = steps("README.md")
+    python = [k for k, (lang, text) in enumerate(found) if "amigobot.json" in text
+              and lang == "python"]
+    replay = [k for k, (lang, text) in enumerate(found) if text.startswith("appell replay")]
+    assert python and replay
+    for k, writes in ((python[0], "-o amigobot.json"), (replay[0], "--log emulated.csv")):
+        need = prerequisites("README.md", k)
+        assert [writes in found[j][1] for j in need] == [True], (k, need)
 
 
 def test_the_readme_commands_are_all_found():
