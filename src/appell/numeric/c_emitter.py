@@ -75,8 +75,19 @@ def _hoist_constants(exprs, p_base: sp.IndexedBase, k_base: sp.IndexedBase):
             table[e] = k_base[len(table)]
         return table[e]
 
+    known: dict[sp.Basic, bool] = {}
+
     def fixed(e) -> bool:
-        return all(i.base.label == p_base.label for i in e.atoms(sp.Indexed))
+        # bottom up, each node once: asked of every node on the way down, e.atoms()
+        # would walk each subtree again at every level above it (quadratic; 25 s of
+        # the three-trailer model's C)
+        if isinstance(e, sp.Indexed):       # an Atom to SymPy: asked first
+            return e.base.label == p_base.label
+        if e.is_Atom:
+            return True
+        if e not in known:
+            known[e] = all([fixed(a) for a in e.args])
+        return known[e]
 
     def hoist(e):
         if e.is_Atom or isinstance(e, sp.Indexed):

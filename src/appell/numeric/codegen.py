@@ -298,12 +298,18 @@ def _needed_intermediates(exprs, intermediates) -> list[int]:
     """Indices of the z[i] that ``exprs`` use, with those their definitions use."""
     if not intermediates:
         return []
-    used = lambda e: {int(x.indices[0]) for x in e.atoms(sp.Indexed) if x.base.label.name == "z"}
+    used = _intermediates_in
     need = set().union(*(used(e) for e in exprs))
     for i in reversed(range(len(intermediates))):
         if i in need:
             need |= used(intermediates[i])
     return sorted(need)
+
+
+@lru_cache(maxsize=4096)
+def _intermediates_in(e) -> frozenset:
+    """The i of every z[i] in ``e`` (asked of the same definitions by every block)."""
+    return frozenset(int(x.indices[0]) for x in e.atoms(sp.Indexed) if x.base.label.name == "z")
 
 
 def element_assignments(target: str, values) -> list[tuple[str, sp.Expr]]:
