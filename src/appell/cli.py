@@ -44,6 +44,17 @@ def _host(text: str) -> str:
     return text
 
 
+def _namespace(text: str) -> str:
+    """A ROS 2 name token: a letter, then letters, digits or single underscores (at most
+    64 characters), as ROS 2's names allow."""
+    import re
+    if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]{0,63}", text) or "__" in text \
+            or text.endswith("_"):
+        raise argparse.ArgumentTypeError("must be a ROS 2 name: a letter, then letters, "
+                                         "digits or single underscores (at most 64)")
+    return text
+
+
 def _robot(p) -> None:
     p.add_argument("robot", nargs="?", default="amigobot",
                    help="built-in robot name or path to a robot file (default: amigobot)")
@@ -126,6 +137,12 @@ def _parser() -> argparse.ArgumentParser:
                    "of the robot as served (size, speeds, conversion factors, lateral "
                    "velocity, sonar): ARIA connects only to a subtype it has parameters for; "
                    "put it in ARIA's params directory as SUBTYPE.p")
+    e.add_argument("--ros2", action="store_true", help="also serve each robot as a ROS 2 "
+                   "node with RosAria's interface (cmd_vel, pose, sonar, motors, ...; "
+                   "needs appell[ros2]; docs/ros2.md)")
+    e.add_argument("--namespace", type=_namespace, help="--ros2: the robots' namespaces are "
+                   "NAMESPACE0, NAMESPACE1, ... (default: none for one robot, robot0, ... "
+                   "for several)")
     e.add_argument("--duration", type=TIME, help="stop after this many seconds")
     e.add_argument("--quiet", action="store_true", help="do not log client events nor "
                    "say what the start-up is doing (deriving, compiling); warnings still")
@@ -376,6 +393,11 @@ def _emulate(args) -> int:
     if args.port and args.port + args.robots - 1 > 65535:
         raise AppellError(f"--port {args.port} + --robots {args.robots} - 1 is not a valid "
                           "port (at most 65535)")
+    if args.namespace is not None and not args.ros2:
+        raise AppellError("--namespace names the ROS 2 nodes: give --ros2 too")
+    if args.ros2:                   # what to install is said before any derivation
+        from .ros2.node import require
+        require()
     targets = check_targets(args, {"log": CSV, "aria_params": (".p",)})
     log = targets["log"]
     set_quiet(args.quiet)
@@ -405,7 +427,14 @@ def _emulate(args) -> int:
         close([*listeners, *([view_listener] if view_listener else [])])
         raise
 
+    bridge = None
+
     def ready(emu):
+        nonlocal bridge
+        if args.ros2:
+            from .ros2.node import RosBridge
+            bridge = RosBridge(emu, args.namespace)
+            bridge.start()
         if targets["aria_params"] is not None:
             from .files import Outputs
             from .robots.aria import parameter_file
@@ -435,6 +464,8 @@ def _emulate(args) -> int:
             await serve(emu, args.duration, ready)
         finally:
             stopper.uninstall()
+            if bridge is not None:
+                bridge.stop()
     try:
         asyncio.run(run())
     except (asyncio.CancelledError, KeyboardInterrupt):

@@ -97,7 +97,9 @@ def test_absolute_and_relative_headings_give_the_same_motion():
 def test_three_trailers_coast_with_constant_kinetic_energy():
     """No torque and no rolling resistance: the constraints do no work."""
     model = appell.derive(tractor_with_trailers(3))
-    numeric = compile_model(model).with_parameters(ft=0.0, f1=0.0, f2=0.0)
+    # the NumPy backend: the C of a model this size takes longer to generate and build
+    # (19 s) than its whole check; the C backend is checked against it on every robot
+    numeric = compile_model(model, backend="numpy").with_parameters(ft=0.0, f1=0.0, f2=0.0)
     from scipy.integrate import solve_ivp
     n = numeric.n
 

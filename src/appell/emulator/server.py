@@ -153,6 +153,10 @@ class Emulator:
             self.logger = RunLog(log_path, self.world, every=log_every)
         self._tasks: list[asyncio.Task] = []
         self._clients: set[asyncio.Task] = set()
+        #: interfaces other than the robot protocol (:mod:`appell.ros2`): each has
+        #: ``robots`` (the indices it serves) and ``on_sip(now, states)``, called every
+        #: SIP period with those robots' :class:`~appell.emulator.protocol.SipState`
+        self.sip_listeners: list = []
 
     # -- life cycle -------------------------------------------------------------------
     async def start(self) -> None:
@@ -470,7 +474,8 @@ class Emulator:
                 self._tell_behind()
             # the sonar fires for robots a client listens to (readings nobody gets are waste)
             w.sensing = (None if self.watched
-                         else {conn.robot for conn in self.connections if conn.open})
+                         else {conn.robot for conn in self.connections if conn.open}
+                         .union(*(lst.robots for lst in self.sip_listeners)))
             # in slices of PHYSICS_SLICE of wall time, the loop let in between: a SIP due
             # while the world catches up goes out on time
             until = self._clock() + PHYSICS_SLICE
@@ -507,15 +512,22 @@ class Emulator:
                 await asyncio.sleep(delay)
             else:
                 deadline = self.now()                  # fell behind: restart the schedule
-            packets = {}
+            states, packets = {}, {}
             for conn in self.connections:
                 if conn.open:
                     if conn.simstat:
                         self._send(conn, self._simstat(conn.robot))
                     if conn.robot not in packets:
-                        packets[conn.robot] = P.sip(self._sip_state(conn.robot))
+                        states[conn.robot] = self._sip_state(conn.robot)
+                        packets[conn.robot] = P.sip(states[conn.robot])
                     self._send(conn, packets[conn.robot])
                     conn.sips += 1
+            # the same SIP for the other interfaces (ROS 2): one reading of the sonar each
+            for listener in self.sip_listeners:
+                for i in listener.robots:
+                    if i not in states:
+                        states[i] = self._sip_state(i)
+                listener.on_sip(self.now(), {i: states[i] for i in listener.robots})
             self._tell_behind()
             await self._scans()
 
