@@ -62,6 +62,14 @@ def amigobot():
     return _model("amigobot")
 
 
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: a worker more than the cores.  Some tests wait on the wall clock while
+    another process works (a real ROS 2 program, Chromium, the CLI's subprocesses): the
+    extra worker keeps the cores busy meanwhile."""
+    return (os.cpu_count() or 1) + 1
+
+
 def pytest_collection_modifyitems(config, items):
     """The files that hold a test marked ``slow`` first (each file whole, so that its
     module fixtures are made once; the order otherwise kept): with the suite spread over
