@@ -164,3 +164,33 @@ def test_the_batch_loop_refuses_output_arrays_of_the_wrong_kind(amigo):
     with pytest.raises(ValueError, match="modes"):
         amigo.rk4_stick_slip_batch(x, np.full((3, 1), 2, np.int32), tau, 0.01, 1)
     assert np.all(x == 0.0)
+
+
+@pytest.mark.parametrize("backend", ["c", "numpy"])
+def test_a_stepper_steps_its_arrays_as_the_batch_loop_does(derived, backend):
+    """The emulator's stepper (checked once, then the loop called on the same arrays):
+    every step bit for bit the batch loop's, parameter rows changed in place included."""
+    try:
+        c = compile_model(derived("amigobot"), backend=backend)
+    except AppellError:
+        pytest.skip("no C compiler")
+    rng = np.random.default_rng(2)
+    x = np.zeros((4, c.n + c.m))
+    x[:, c.n:] = rng.uniform(-2, 2, (4, c.m))
+    tau = rng.uniform(-0.03, 0.03, (4, c.k))
+    params = np.tile(c.parameter_vector, (4, 1))
+    modes = np.full((4, max(c.layout.friction_terms, 1)), 2, np.int32)
+    status = np.zeros(4, np.int32)
+    twin = [a.copy() for a in (x, modes, tau, params, status)]
+    step = c.stick_slip_stepper(x, modes, tau, params, status)
+    for k in range(30):
+        if k == 10:                                     # a payload, as the world puts on
+            params[1, 0] *= 1.5
+            twin[3][1, 0] *= 1.5
+        tau[:] = twin[2][:] = rng.uniform(-0.03, 0.03, (4, c.k))
+        step(0.01, 1)
+        c.rk4_stick_slip_batch(twin[0], twin[1], twin[2], 0.01, 1, twin[3], twin[4])
+        assert np.array_equal(x, twin[0]) and np.array_equal(modes, twin[1])
+    with pytest.raises(ValueError, match="not copies"):
+        c.stick_slip_stepper(x, modes, np.asfortranarray(np.zeros((4, c.k, 1))[:, :, 0]),
+                             params, status)

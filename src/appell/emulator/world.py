@@ -44,6 +44,7 @@ from .tuning import (Gains, free_wheel_inertias, mode_inertias, sliding_gains,
 
 PHYSICS_DT = 1e-3        # s: the model is integrated at 1 kHz
 NEAR_FOR = 0.1           # s for which the walls near a robot and the close pairs are cached
+_NOWHERE = None          # a robot's pose last found clear, when it must be looked at again
 SLIP_CHECK = 10          # ticks between friction-cone checks of a rolling robot
 NEAR_CONE = 0.8          # friction use above which it is checked every tick
 ROLL_AGAIN = 5           # ticks without a sliding wheel before a robot rolls again
@@ -117,7 +118,7 @@ class World:
         self._nearby: list = [None] * count                     # walls near each robot
         self._nearby_until = np.full(count, -1.0)
         self._clearance = [(np.inf, 0.0, 0.0)] * count
-        self._clear_at = np.full((count, 3), np.nan)      # poses last found clear
+        self._clear_at = [_NOWHERE] * count        # poses last found clear
         self._edges_at, self._edges = None, None
         self._walled = bool(len(self.map.lines) or len(self.map.points))
         # the caches look this much further than the outline: two robots closing at their
@@ -201,6 +202,7 @@ class World:
         """A model with other values for every robot (their payloads are taken off)."""
         self._compiled = cm
         self.params = np.tile(cm.parameter_vector, (len(self.x), 1))
+        self._stepper = None
 
     def set_payload(self, i: int, mass: float, center_of_mass=(0.0, 0.0, 0.0),
                     inertia=(0.0, 0.0, 0.0)) -> dict[str, float]:
@@ -266,8 +268,10 @@ class World:
         for r, w, b in zip(self.robots, rates.tolist(), body):
             self.tau[r.index] = r.firmware.step(self.time, dt, w, r.odometry.theta, b)
         before = self.x.copy()
-        self.compiled.rk4_stick_slip_batch(self.x, self.modes, self.tau, dt, 1, self.params,
-                                           self.status)
+        if self._stepper is None:               # made again when the model changes
+            self._stepper = self.compiled.stick_slip_stepper(self.x, self.modes, self.tau,
+                                                             self.params, self.status)
+        self._stepper(dt, 1)
         if self.wheel_slip:
             self._slip(dt, before)
         self.time += dt
@@ -440,28 +444,32 @@ class World:
         A robot that has not moved since it was last found clear is clear (robots at rest
         cost nothing), and so is a pair whose bounding circles are apart."""
         poses = self.x[:, self.pose]
-        still = np.all(poses == self._clear_at, axis=1)
+        # plain floats: per robot and per step, NumPy's call overhead is the cost
+        rows = poses.tolist()
+        still = [p == c for p, c in zip(rows, self._clear_at)]
         out = set()
-        for i, pose in enumerate(poses if self._walled else ()):
-            walls, points = self._near_obstacles(i, pose)
-            if not (still[i] or self._clear(i, pose)) and G.polygon_touches(
-                    G.placed(self.outline, pose), walls, points, self.point_radius):
+        for i, pose in enumerate(rows if self._walled else ()):
+            if still[i]:
+                continue
+            walls, points = self._near_obstacles(i, poses[i])
+            if not self._clear(i, pose) and G.polygon_touches(
+                    G.placed(self.outline, poses[i]), walls, points, self.point_radius):
                 out.add(i)
-        if len(poses) > 1 and self.time > self._pairs_until:
+        if len(rows) > 1 and self.time > self._pairs_until:
             # the pairs that can meet in the next NEAR_FOR s
             gaps = np.hypot(*(poses[:, None, :2] - poses[None, :, :2]).transpose(2, 0, 1))
             self._pairs = np.argwhere(np.triu(gaps <= 2 * self.reach + self._margin, 1))
             self._pairs_until = self.time + NEAR_FOR
-        for i, j in self._pairs if len(poses) > 1 else ():
+        for i, j in self._pairs if len(rows) > 1 else ():
             if still[i] and still[j]:
                 continue
-            if math.hypot(poses[i, 0] - poses[j, 0], poses[i, 1] - poses[j, 1]) > 2 * self.reach:
+            if math.hypot(rows[i][0] - rows[j][0], rows[i][1] - rows[j][1]) > 2 * self.reach:
                 continue
             if G.polygon_touches(G.placed(self.outline, poses[i]), self._robot_edges()[j]):
                 out.update((int(i), int(j)))
-        self._clear_at = poses.copy()
+        self._clear_at = rows
         for i in out:
-            self._clear_at[i] = np.nan            # undone: look again after its next step
+            self._clear_at[i] = _NOWHERE          # undone: look again after its next step
         return sorted(out)
 
     def _gap(self, i: int, state) -> float:
@@ -496,7 +504,7 @@ class World:
         robot.firmware.halt()
         robot.firmware.heading = theta
         self._nearby_until[i] = self._pairs_until = -1.0      # it jumped: look again
-        self._clear_at[i] = np.nan
+        self._clear_at[i] = _NOWHERE
         self.overlapping[i] = True              # until a step finds it clear
 
     def new_session(self, i: int) -> None:

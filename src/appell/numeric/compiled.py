@@ -465,6 +465,38 @@ class CompiledModel:
                                  f.ffi.from_buffer("int[]", status),
                                  f.ffi.from_buffer("long long[]", switches))
 
+    def stick_slip_stepper(self, x, modes, tau, parameters, status):
+        """``step(dt, steps)``: :meth:`rk4_stick_slip_batch` on these very arrays, checked
+        once here (a loop that steps the same robots every millisecond, the emulator's,
+        spent more on the checks and pointers than on the step).  Every array must be
+        the one stepped (C-contiguous, of its dtype and shape: nothing copied), updated
+        in place by the caller and never replaced while the stepper is used."""
+        f, lay = self._functions, self._layout
+        count, tau_checked, params, status = self._batch_arguments(x, tau, parameters, status)
+        if tau_checked is not tau or (parameters is not None and params is not parameters):
+            raise ValueError("tau and parameters: the arrays themselves (float64, "
+                             "C-contiguous) are needed, not copies")
+        _check_out(modes, np.int32, (count, max(lay.friction_terms, 1)), "modes")
+        names = lay.parameters
+        if codegen.SIGN_SMOOTHING in names and self._values[names.index(codegen.SIGN_SMOOTHING)]:
+            raise AppellError(f"{self.name}: the stick-slip loop is exact: "
+                              "sign_smoothing_speed must be 0")
+        switches = np.zeros(count, dtype=np.int64)
+        if f.backend == "numpy":
+            return lambda dt, steps: self.rk4_stick_slip_batch(x, modes, tau, dt, steps,
+                                                               parameters, status, switches)
+        p, stride = (self._p, 0) if params is None else (f.batch_arg(params), lay.n_parameters)
+        ptrs = (f.arg(x.reshape(-1)), f.ffi.from_buffer("int[]", modes), f.batch_arg(tau), p,
+                stride, f.ffi.from_buffer("int[]", status),
+                f.ffi.from_buffer("long long[]", switches))
+        run = f.rk4_modes_batch
+        xp, mp, tp, pp, st, sp_, wp = ptrs
+
+        def step(dt: float, steps: int) -> int:
+            return run(count, steps, dt, xp, mp, tp, pp, st, sp_, wp)
+        step.arrays = (x, modes, tau, params, status, switches)     # kept alive with it
+        return step
+
     def _stick_slip_rows(self, x, modes, tau, dt, steps, params, status, switches) -> int:
         from ..simulate.stick_slip import ModeMachine, integrate_rk4
         lay = self._layout
