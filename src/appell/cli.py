@@ -55,6 +55,19 @@ def _namespace(text: str) -> str:
     return text
 
 
+def _speedup(text: str) -> float:
+    """--speedup: a factor in 0.01..1000, or ``max`` (math.inf: as fast as it computes)."""
+    if text.strip().lower() == "max":
+        return float("inf")
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0.01 <= value <= 1000:
+        raise argparse.ArgumentTypeError("must be a factor from 0.01 to 1000, or max")
+    return value
+
+
 def _robot(p) -> None:
     p.add_argument("robot", nargs="?", default="amigobot",
                    help="built-in robot name or path to a robot file (default: amigobot)")
@@ -143,6 +156,16 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--namespace", type=_namespace, help="--ros2: the robots' namespaces are "
                    "NAMESPACE0, NAMESPACE1, ... (default: none for one robot, robot0, ... "
                    "for several)")
+    e.add_argument("--speedup", type=_speedup, metavar="K", help="run the emulator's clock "
+                   "K times faster than real time (physics, SIPs, timeouts, --duration), or "
+                   "'max': as fast as the machine computes, on the emulator's own time (the "
+                   "same run on any machine)")
+    e.add_argument("--commands", metavar="CSV", help="drive the robots from a table of "
+                   "timed commands: columns t,robot,v,w (s, index, m/s, rad/s; v_lat on a "
+                   "holonomic base), each applied from its time on")
+    e.add_argument("--bag", metavar="DIR", help="record what the RosAria nodes publish "
+                   "(pose, ground_truth, battery, motors; stamped with the robot's clock) as "
+                   "a rosbag2 in MCAP, in the new directory DIR (needs appell[ros2])")
     e.add_argument("--duration", type=TIME, help="stop after this many seconds")
     e.add_argument("--quiet", action="store_true", help="do not log client events nor "
                    "say what the start-up is doing (deriving, compiling); warnings still")
@@ -393,11 +416,23 @@ def _emulate(args) -> int:
     if args.port and args.port + args.robots - 1 > 65535:
         raise AppellError(f"--port {args.port} + --robots {args.robots} - 1 is not a valid "
                           "port (at most 65535)")
-    if args.namespace is not None and not args.ros2:
-        raise AppellError("--namespace names the ROS 2 nodes: give --ros2 too")
+    if args.namespace is not None and not (args.ros2 or args.bag):
+        raise AppellError("--namespace names the ROS 2 nodes: give --ros2 or --bag too")
     if args.ros2:                   # what to install is said before any derivation
         from .ros2.node import require
         require()
+    speed = args.speedup or 1.0
+    commands = None
+    if args.commands is not None:
+        from .emulator.script import read_commands
+        from .robots import load_robot
+        from .robots.mobility import mobility
+        holonomic = mobility(load_robot(args.robot)).type[0] == 3   # no derivation
+        commands = read_commands(args.commands, args.robots, holonomic)
+    bag_path = None
+    if args.bag is not None:
+        from .ros2.bag import check_target
+        bag_path = check_target(args.bag)
     targets = check_targets(args, {"log": CSV, "aria_params": (".p",)})
     log = targets["log"]
     set_quiet(args.quiet)
@@ -427,14 +462,22 @@ def _emulate(args) -> int:
         close([*listeners, *([view_listener] if view_listener else [])])
         raise
 
-    bridge = None
+    bridge = recorder = None
 
     def ready(emu):
-        nonlocal bridge
+        nonlocal bridge, recorder
         if args.ros2:
             from .ros2.node import RosBridge
-            bridge = RosBridge(emu, args.namespace)
+            bridge = RosBridge(emu, args.namespace, sim_time=speed != 1.0)
             bridge.start()
+        if commands is not None:
+            from .emulator.script import CommandScript
+            emu.sip_listeners.append(CommandScript(emu, commands))
+        if bag_path is not None:
+            from .ros2.bag import BagRecorder
+            from .ros2.rosaria import names
+            recorder = BagRecorder(emu, bag_path, names(emu.count, args.namespace))
+            emu.sip_listeners.append(recorder)
         if targets["aria_params"] is not None:
             from .files import Outputs
             from .robots.aria import parameter_file
@@ -459,21 +502,37 @@ def _emulate(args) -> int:
         # SIGTERM, Ctrl-C and --duration stop the emulator whatever its loop is doing:
         # clients closed, the log put in place (--duration counts from here, the world
         # built: a long derivation does not eat it)
-        stopper = Stopper().install(args.duration)
+        # the forced stop's timer is on the wall clock: --duration in it, or none at 'max'
+        wall = None if args.duration is None or speed == float("inf") else args.duration / speed
+        stopper = Stopper().install(wall)
         try:
             await serve(emu, args.duration, ready)
         finally:
             stopper.uninstall()
             if bridge is not None:
                 bridge.stop()
+            if recorder is not None:
+                recorder.close()
+                print(f"appell emulate: wrote {bag_path} ({recorder.messages} messages)",
+                      file=sys.stderr)
     try:
-        asyncio.run(run())
+        with asyncio.Runner(loop_factory=_loop_factory(speed)) as runner:
+            runner.run(run())
     except (asyncio.CancelledError, KeyboardInterrupt):
         print("appell emulate: stopped", file=sys.stderr)
     except (OSError, UnicodeError) as exc:
         raise AppellError(f"cannot listen on {args.host}:{args.port}: "
                           f"{getattr(exc, 'strerror', None) or exc}") from None
     return 0
+
+
+def _loop_factory(speed: float):
+    """The emulator's event loop: the machine's clock, K times it, or its own time."""
+    import asyncio
+    if speed == 1.0:
+        return asyncio.new_event_loop
+    from .emulator.clock import ScaledTimeLoop, VirtualTimeLoop
+    return VirtualTimeLoop if speed == float("inf") else lambda: ScaledTimeLoop(speed)
 
 
 def _emulator(args, log, listeners, view_listener, stage):

@@ -82,9 +82,9 @@ class Script:
     """A RosAria node without ROS: at each SIP its driver ticks, and the script gives
     cmd_vel (forward, turn) as a function of the emulator's time (None: silence)."""
 
-    def __init__(self, emulator, speeds):
-        self.robots = [0]
-        self.driver = Driver(emulator.world, 0, emulator.world.time)
+    def __init__(self, emulator, speeds, index: int = 0):
+        self.robots = [index]
+        self.driver = Driver(emulator.world, index, emulator.world.time)
         self.speeds, self.emulator = speeds, emulator
         self.seen: list[tuple[float, float, float]] = []    # (t, odometry x, set point)
 
@@ -94,7 +94,7 @@ class Script:
         speed = self.speeds(t)
         if speed is not None:
             assert not self.driver.cmd_vel(speed, 0.0, 0.0, t).refused
-        reading = self.driver.reading(states[0], now)
+        reading = self.driver.reading(states[self.robots[0]], now)
         self.seen.append((t, reading.odometry.x, self.driver.firmware.v))
 
 

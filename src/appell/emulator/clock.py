@@ -1,4 +1,5 @@
-"""The emulator's clocks: the wall clock in service, a simulated one in its tests.
+"""The emulator's clocks: the wall clock in service, a simulated one in its tests, and
+either for a run faster than real time (``appell emulate --speedup``).
 
 The emulator (:mod:`appell.emulator.server`) keeps no time of its own: it reads the
 clock of the asyncio loop it runs in (``loop.time()``) and sleeps on that loop's timers.
@@ -33,7 +34,10 @@ What makes it sound:
 Tests that run ``appell emulate`` as a subprocess and talk to it in real time are left
 to what does not depend on time (the CLI's lines, its refusals, the handshake); the
 timed ones run the emulator in-process on a virtual loop (``tests/emulator/simulated.py``).
-A "lockstep" CLI option was not made: a subprocess cannot see whether its client is
+``--speedup K`` runs the emulator on a :class:`ScaledTimeLoop` (its clock K times the
+machine's), ``--speedup max`` on a free-running :class:`VirtualTimeLoop` (time jumps to
+the next timer whenever the work is done: as fast as the machine computes, and the same
+run on any machine).  A "lockstep" CLI option was not made: a subprocess cannot see whether its client is
 still thinking about the last SIP, so its virtual time could not wait for it.
 """
 from __future__ import annotations
@@ -306,3 +310,31 @@ def _received(fd: int) -> int:
 
 async def _call(fn, *args):
     return fn(*args)
+
+
+class ScaledTimeLoop(asyncio.SelectorEventLoop):
+    """An event loop whose clock runs ``factor`` times the machine's monotonic clock
+    (``appell emulate --speedup K``): the emulator's physics, SIPs and timeouts, all on
+    the loop's clock, run K times faster than real time (or slower, below 1)."""
+
+    def __init__(self, factor: float):
+        super().__init__(_ScaledSelector(1.0))
+        if not (math.isfinite(factor) and factor > 0):
+            self.close()
+            raise ValueError(f"the speed-up must be a positive number, not {factor}")
+        self._selector.factor = self.factor = float(factor)
+        self._origin = time.monotonic()
+
+    def time(self) -> float:
+        return self._origin + (time.monotonic() - self._origin) * self.factor
+
+
+class _ScaledSelector(selectors.DefaultSelector):
+    """The loop's timeouts are in its own time: the wait in real time is that / factor."""
+
+    def __init__(self, factor: float):
+        super().__init__()
+        self.factor = factor
+
+    def select(self, timeout=None):
+        return super().select(None if timeout is None else timeout / self.factor)

@@ -166,7 +166,9 @@ class Emulator:
         loop = asyncio.get_running_loop()
         # on virtual time the physics costs nothing: whether it keeps up is no question
         if not isinstance(loop, VirtualTimeLoop):
-            why = capacity_error(physics_cost(self.world), self.count, self.world.spec.name)
+            # a clock K times the machine's (--speedup K) leaves the physics 1/K of the time
+            cost = physics_cost(self.world) * getattr(loop, "factor", 1.0)
+            why = capacity_error(cost, self.count, self.world.spec.name)
             if why is not None:
                 if self.logger is not None:
                     self.logger.discard()

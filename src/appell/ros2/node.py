@@ -23,7 +23,7 @@ import threading
 from types import SimpleNamespace
 
 from ..errors import AppellError
-from .rosaria import WATCHDOG, Driver, Reading
+from .rosaria import WATCHDOG, Driver, Reading, names
 
 log = logging.getLogger("appell.emulator")
 
@@ -40,7 +40,7 @@ TYPES = {"Point32": "geometry_msgs.msg", "Twist": "geometry_msgs.msg",
          "PointCloud2": "sensor_msgs.msg", "PointField": "sensor_msgs.msg",
          "Bool": "std_msgs.msg", "Float64": "std_msgs.msg", "Empty": "std_srvs.srv",
          "SingleThreadedExecutor": "rclpy.executors", "DurabilityPolicy": "rclpy.qos",
-         "QoSProfile": "rclpy.qos"}
+         "QoSProfile": "rclpy.qos", "Time": "builtin_interfaces.msg"}
 
 
 def _ros() -> SimpleNamespace:
@@ -59,21 +59,15 @@ def require() -> None:
     _ros()
 
 
-def names(count: int, namespace: str | None) -> list[tuple[str, str]]:
-    """(node namespace, frame prefix) of each robot: none for a lone robot without
-    ``namespace``; ``robot0``, ``robot1``, ... (or ``<namespace>0``, ...) otherwise
-    (``namespace`` a ROS 2 name token, checked by the command line)."""
-    if count == 1 and namespace is None:
-        return [("", "")]
-    base = namespace if namespace is not None else "robot"
-    return [(f"/{base}{i}", f"{base}{i}/") for i in range(count)]
-
-
 class RosBridge:
     """Every robot of ``emulator`` as a RosAria node; :meth:`start` in the running loop,
     :meth:`stop` at the end.  It is one of the emulator's ``sip_listeners``."""
 
-    def __init__(self, emulator, namespace: str | None = None, timeout: float = WATCHDOG):
+    def __init__(self, emulator, namespace: str | None = None, timeout: float = WATCHDOG,
+                 sim_time: bool = False):
+        """``sim_time``: stamp the messages with the emulator's time (its clock is not
+        the machine's: --speedup), not the machine's clock."""
+        self.sim_time = sim_time
         self.ros = _ros()
         self.emulator = emulator
         self.robots = list(range(emulator.count))
@@ -167,7 +161,11 @@ class RosBridge:
 
     def _publish(self, i: int, reading: Reading) -> None:
         R, pubs, prefix = self.ros, self.pubs[i], self.names[i][1]
-        stamp = self.nodes[i].get_clock().now().to_msg()
+        if self.sim_time:
+            ns = int(round(self.emulator.world.time * 1e9))
+            stamp = R.Time(sec=ns // 10**9, nanosec=ns % 10**9)
+        else:
+            stamp = self.nodes[i].get_clock().now().to_msg()
         pubs["pose"].publish(self._odometry(reading.odometry, stamp, prefix + "odom",
                                             prefix + "base_link"))
         pubs["ground_truth"].publish(self._odometry(reading.truth, stamp, "map",

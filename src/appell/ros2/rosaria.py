@@ -99,6 +99,16 @@ def command(linear_x: float, linear_y: float, angular_z: float, *, top_v: float,
                    clamped=clamped)
 
 
+def names(count: int, namespace: str | None) -> list[tuple[str, str]]:
+    """(node namespace, frame prefix) of each robot: none for a lone robot without
+    ``namespace``; ``robot0``, ``robot1``, ... (or ``<namespace>0``, ...) otherwise
+    (``namespace`` a ROS 2 name token, checked by the command line)."""
+    if count == 1 and namespace is None:
+        return [("", "")]
+    base = namespace if namespace is not None else "robot"
+    return [(f"/{base}{i}", f"{base}{i}/") for i in range(count)]
+
+
 class Watchdog:
     """RosAria's cmd_vel watchdog: :meth:`expired` is true once ``timeout`` s have passed
     since the last command heard (and the robot is stopped then, once per silence);
