@@ -51,7 +51,7 @@ def test_a_study_group_without_spread_is_a_marked_point_inside_the_axis():
     and named, away from the axis' edge (it used to be a bare line on the frame)."""
     from types import SimpleNamespace
 
-    from appell.control.study import plot_study
+    from appell.control.study_plot import plot_study
     rows = {"computed-torque": [0.036, 0.041, 0.045, 0.0453],
             "adaptive": [0.0538] * 4}
     groups = [(c, [{"rms_position_error_m": 1e-4 * (k + 1), "peak_torque_Nm": v}

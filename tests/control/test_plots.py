@@ -24,7 +24,8 @@ from appell.control.plots import (
     plot_tracking,
     theta_definitions,
 )
-from appell.control.study import StudyResult, plot_study
+from appell.control.study import StudyResult
+from appell.control.study_plot import plot_study
 from appell.control.tracking import tracking_experiment
 from appell.errors import AppellError
 from appell.plotting import plot_motion, wheel_labels

@@ -8,13 +8,8 @@ import numpy as np
 import pytest
 
 from appell.control import study as st
-from appell.control.study import (
-    StudyResult,
-    plot_study,
-    run_study,
-    sample_seed,
-    study_tasks,
-)
+from appell.control.study import StudyResult, run_study, sample_seed, study_tasks
+from appell.control.study_plot import plot_study
 from appell.errors import AppellError
 
 SHORT = {"robot": "amigobot", "trajectory": "figure8", "samples": 4, "mismatch": 0.3,

@@ -8,6 +8,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from appell.emulator import packets as K
 from appell.emulator import protocol as P
 
 # The doc's test vectors, whole packets.
@@ -427,13 +428,13 @@ def state(**kw):
     base = {"x": 0.0, "y": 0.0, "theta": 0.0, "left": 0.0, "right": 0.0, "battery": 12.5,
             "stall_left": False, "stall_right": False, "motors_enabled": True,
             "estop": False, "moving": False, "rotvel": 0.0}
-    return P.SipState(**{**base, **kw})
+    return K.SipState(**{**base, **kw})
 
 
 def decode(raw: bytes) -> dict:
     (pkt,), parser = parse_all(raw)
     assert parser.packets == 1 and parser.garbage_bytes == 0
-    return P.parse_sip(pkt)
+    return K.parse_sip(pkt)
 
 
 def angle_diff(a, b):
@@ -461,12 +462,12 @@ def test_sip_round_trip_within_quantization(x, y, theta, left, right, battery, r
               lateral_velocity=lat, stall_left=flags[0], stall_right=flags[1],
               motors_enabled=flags[2], estop=flags[3], moving=flags[4],
               temperature=temperature, state_of_charge=soc, uc_time=clock)
-    d = decode(P.sip(s))
+    d = decode(K.sip(s))
     eps = 1e-9
     assert wrap_diff(d["x"], x, 32.768) <= 0.0005 + eps
     assert wrap_diff(d["y"], y, 32.768) <= 0.0005 + eps
     assert 0 <= d["x"] < 32.768
-    assert angle_diff(d["theta"], theta) <= P.ANGLE_UNIT / 2 + eps
+    assert angle_diff(d["theta"], theta) <= K.ANGLE_UNIT / 2 + eps
     assert -math.pi < d["theta"] <= math.pi
     assert abs(d["left"] - left) <= 0.0005 + eps
     assert abs(d["right"] - right) <= 0.0005 + eps
@@ -490,7 +491,7 @@ def test_sip_layout_matches_doc():
               stall_left=False, stall_right=True, motors_enabled=True, estop=True,
               moving=True, rotvel=math.radians(-17.3), lateral_velocity=0.0,
               temperature=31, state_of_charge=0.8, uc_time=12.345678)
-    raw = P.sip(s)
+    raw = K.sip(s)
     assert raw[:2] == P.HEADER and raw[3] == 0x33
     data = raw[4:-2]
     main = struct.unpack_from("<HHhhhBhhHBB", data)
@@ -501,8 +502,8 @@ def test_sip_layout_matches_doc():
 
 
 def test_sip_ids_and_length():
-    stopped = P.sip(state(moving=False))
-    moving = P.sip(state(moving=True))
+    stopped = K.sip(state(moving=False))
+    moving = K.sip(state(moving=True))
     assert stopped[3] == 0x32 and moving[3] == 0x33
     assert len(stopped) == len(moving) == 49
     assert stopped[2] == moving[2] == 46
@@ -510,13 +511,13 @@ def test_sip_ids_and_length():
 
 
 def test_sip_xpos_wraps():
-    assert decode(P.sip(state(x=-0.001)))["raw"]["xpos"] == 0x7FFF
-    assert decode(P.sip(state(x=40.0)))["raw"]["xpos"] == 40000 - 0x8000
-    assert decode(P.sip(state(y=-0.001)))["raw"]["ypos"] == 0x7FFF
-    assert decode(P.sip(state(x=-40.0)))["raw"]["xpos"] == (-40000) % 0x8000
+    assert decode(K.sip(state(x=-0.001)))["raw"]["xpos"] == 0x7FFF
+    assert decode(K.sip(state(x=40.0)))["raw"]["xpos"] == 40000 - 0x8000
+    assert decode(K.sip(state(y=-0.001)))["raw"]["ypos"] == 0x7FFF
+    assert decode(K.sip(state(x=-40.0)))["raw"]["xpos"] == (-40000) % 0x8000
     # ARIA's wrap detection: deltas folded into +-0x1000 recover a step across the wrap
-    a = decode(P.sip(state(x=0.002)))["raw"]["xpos"]
-    b = decode(P.sip(state(x=-0.003)))["raw"]["xpos"]
+    a = decode(K.sip(state(x=0.002)))["raw"]["xpos"]
+    b = decode(K.sip(state(x=-0.003)))["raw"]["xpos"]
     q = b - a
     q = q - 0x8000 if q > 0x1000 else q + 0x8000 if q < -0x1000 else q
     assert q == -5
@@ -525,10 +526,10 @@ def test_sip_xpos_wraps():
 @pytest.mark.parametrize("theta, units", [
     (math.pi, 2048), (-math.pi, 2048), (math.pi - 1e-9, 2048), (-math.pi + 1e-9, 2048),
     (-math.pi + 0.0008, -2047), (math.pi - 0.0008, 2047), (3 * math.pi, 2048),
-    (2 * math.pi - P.ANGLE_UNIT, -1), (0.0, 0), (math.pi / 2, 1024), (-7 * math.pi / 2, 1024),
+    (2 * math.pi - K.ANGLE_UNIT, -1), (0.0, 0), (math.pi / 2, 1024), (-7 * math.pi / 2, 1024),
 ])
 def test_sip_thpos_near_pi(theta, units):
-    raw = decode(P.sip(state(theta=theta)))["raw"]["thpos"]
+    raw = decode(K.sip(state(theta=theta)))["raw"]["thpos"]
     assert raw == units
     assert angle_diff(raw * 0.001534, theta) < 0.002         # ARIA's AngleConvFactor
 
@@ -537,7 +538,7 @@ def test_sip_clamps_instead_of_failing():
     wild = state(x=float("nan"), y=float("inf"), theta=float("-inf"), left=100.0,
                  right=-100.0, battery=1000.0, rotvel=1e9, lateral_velocity=float("nan"),
                  temperature=500, state_of_charge=7.0, uc_time=-1.0)
-    d = decode(P.sip(wild))
+    d = decode(K.sip(wild))
     raw = d["raw"]
     assert (raw["xpos"], raw["ypos"], raw["thpos"]) == (0, 0, 0)
     assert (raw["lvel"], raw["rvel"]) == (32767, -32768)
@@ -545,11 +546,11 @@ def test_sip_clamps_instead_of_failing():
     assert raw["rotvel"] == 32767 and raw["latvel"] == 0
     assert raw["temperature"] == 127 and raw["state_of_charge"] == 100
     assert raw["uc_time"] == 2**32 - 1_000_000
-    assert decode(P.sip(state(temperature=-1000)))["raw"]["temperature"] == -126
+    assert decode(K.sip(state(temperature=-1000)))["raw"]["temperature"] == -126
 
 
 def test_sip_unknowns():
-    d = decode(P.sip(state()))
+    d = decode(K.sip(state()))
     assert d["raw"]["temperature"] == -127 and d["temperature"] is None
     assert d["raw"]["state_of_charge"] == 0 and d["state_of_charge"] is None
     assert d["raw"]["control"] == 0 and d["raw"]["compass"] == 0
@@ -557,23 +558,23 @@ def test_sip_unknowns():
 
 def test_parse_sip_refuses_other_packets():
     with pytest.raises(ValueError):
-        P.parse_sip(P.Packet(0x20, b""))
+        K.parse_sip(P.Packet(0x20, b""))
     with pytest.raises(ValueError):
-        P.parse_sip(P.Packet(0x32, b"\0" * 5))
+        K.parse_sip(P.Packet(0x32, b"\0" * 5))
 
 
 # -- handshake and config ---------------------------------------------------------------
 
 def test_sync_replies():
-    assert P.sync_reply(0) == PULSE                          # SYNC0 echo = ID 0, no data
-    assert P.sync_reply(1) == bytes.fromhex("fafb03010001")
-    (pkt,), _ = parse_all(P.sync_reply(2))
+    assert K.sync_reply(0) == PULSE                          # SYNC0 echo = ID 0, no data
+    assert K.sync_reply(1) == bytes.fromhex("fafb03010001")
+    (pkt,), _ = parse_all(K.sync_reply(2))
     assert pkt.id == 2
     assert pkt.data == b"appell\0Pioneer\0amigo-sh\0"
-    (pkt,), _ = parse_all(P.sync_reply(2, name="r2", robot_type="Pioneer", subtype="amigo"))
+    (pkt,), _ = parse_all(K.sync_reply(2, name="r2", robot_type="Pioneer", subtype="amigo"))
     assert pkt.data.split(b"\0") == [b"r2", b"Pioneer", b"amigo", b""]
     with pytest.raises(ValueError):
-        P.sync_reply(3)
+        K.sync_reply(3)
 
 
 # The doc's field order, as far as it lists it.
@@ -608,7 +609,7 @@ def walk(data: bytes, fields) -> tuple[dict, int]:
 
 
 def config(**kw) -> bytes:
-    (pkt,), parser = parse_all(P.config_packet(**kw))
+    (pkt,), parser = parse_all(K.config_packet(**kw))
     assert pkt.id == 0x20 and parser.packets == 1
     return pkt.data
 
@@ -630,14 +631,14 @@ def test_config_packet_in_doc_order_with_realistic_defaults():
 
 def test_config_packet_is_walked_to_its_end():
     data = config()
-    _, at = walk(data, P.CONFIG_FIELDS)
+    _, at = walk(data, K.CONFIG_FIELDS)
     assert at == len(data)
     doc_names = [n.lower() for n, _ in DOC_CONFIG]
-    ours = [n.lower() for n, _ in P.CONFIG_FIELDS[:len(DOC_CONFIG)]]
+    ours = [n.lower() for n, _ in K.CONFIG_FIELDS[:len(DOC_CONFIG)]]
     # only the byte the doc leaves unnamed differs
     assert [a for a, b in zip(doc_names, ours, strict=True) if a != b] == ["u8"]
     assert [k for _, k in DOC_CONFIG] == [("s" if k == "str" else k)
-                                         for _, k in P.CONFIG_FIELDS[:len(DOC_CONFIG)]]
+                                         for _, k in K.CONFIG_FIELDS[:len(DOC_CONFIG)]]
 
 
 def test_config_overrides_by_field_name():
@@ -648,11 +649,11 @@ def test_config_overrides_by_field_name():
     assert fields["DriftFactor"] == -5
     assert fields["Watchdog"] == 0xFFFF and fields["SipCycle"] == 0      # clamped
     with pytest.raises(TypeError):
-        P.config_packet(NoSuchField=1)
+        K.config_packet(NoSuchField=1)
     with pytest.raises(ValueError):
-        P.config_packet(Name="x\0y")
+        K.config_packet(Name="x\0y")
     with pytest.raises(ValueError):
-        P.config_packet(Serial="s" * 100)                    # too long for one packet
+        K.config_packet(Serial="s" * 100)                    # too long for one packet
 
 
 def test_command_ids():

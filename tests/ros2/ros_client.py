@@ -50,6 +50,14 @@ class Client:
         self.node.create_subscription(Float64, prefix + "/battery_voltage",
                                       lambda m: self.log["battery"].append(m.data), 10)
         self.cmd = self.node.create_publisher(Twist, prefix + "/cmd_vel", 10)
+        from std_msgs.msg import Float64MultiArray
+        self.log["friction_use"] = []
+        self.log["sliding"] = []
+        self.node.create_subscription(Float64MultiArray, prefix + "/friction_use",
+                                      lambda m: self.log["friction_use"].append(list(m.data)),
+                                      10)
+        self.node.create_subscription(Bool, prefix + "/wheels_sliding",
+                                      lambda m: self.log["sliding"].append(bool(m.data)), 10)
 
     def _odom(self, key, m):
         p, t = m.pose.pose, m.twist.twist
@@ -132,9 +140,25 @@ def three(ns: str) -> dict:
     return {"topics": names, "robots": [c.log for c in clients]}
 
 
+def clock(ns: str) -> dict:
+    """A node on the emulator's time (use_sim_time): /clock and the pose's stamps."""
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+    c = Client(ns + "/RosAria")
+    c.node.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+    ticks = []
+    c.node.create_subscription(Clock, "/clock", lambda m: ticks.append(
+        [m.clock.sec + m.clock.nanosec * 1e-9, time.time()]), 100)
+    c.wait_for("pose")
+    c.spin_for(3.0)
+    now = c.node.get_clock().now().nanoseconds * 1e-9
+    c.log.update(clock=ticks, node_now=now, wall_now=time.time())
+    return c.log
+
+
 if __name__ == "__main__":
     rclpy.init()
-    out = {"single": single, "three": three}[sys.argv[1]](sys.argv[2] if len(sys.argv) > 2
+    out = {"single": single, "three": three, "clock": clock}[sys.argv[1]](sys.argv[2] if len(sys.argv) > 2
                                                            else "")
     print(json.dumps(out))
     rclpy.shutdown()

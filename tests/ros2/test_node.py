@@ -178,3 +178,29 @@ def test_three_robots_in_a_namespace_each_answer_on_their_own_topics(tmp_path):
         p = _series(log, "pose")
         moved.append(p[-1, 1] - p[0, 1])
     assert moved[1] > 0.2 and abs(moved[0]) < 1e-6 and abs(moved[2]) < 1e-6
+
+
+def test_under_speedup_clock_carries_the_emulators_time_and_the_stamps_follow_it(tmp_path):
+    """--speedup 4: /clock is the emulator's time, the poses are stamped with it, and a
+    node with use_sim_time reads it as its own clock."""
+    log, _ = _run(tmp_path, ["amigobot", "--speedup", "4"], ["clock"])
+    clock = np.array(log["clock"])
+    assert len(clock) > 10 and np.all(np.diff(clock[:, 0]) > 0)
+    sim = clock[:, 0]
+    stamps = _series(log, "pose")[:, 0]
+    assert stamps.max() < 1e6                     # the emulator's seconds, not the epoch's
+    assert np.all(np.isin(np.round(stamps, 6), np.round(sim, 6))) or \
+        np.all((stamps >= sim.min() - 0.2) & (stamps <= sim.max() + 0.2))
+    assert sim.min() <= log["node_now"] <= sim.max() + 1.0
+    # the emulator's time outran the wall clock (4 times, less what a loaded machine takes)
+    assert (sim[-1] - sim[0]) > 1.5 * (clock[-1, 1] - clock[0, 1])
+
+
+def test_the_friction_use_of_each_wheel_comes_and_nothing_slides_on_a_rolling_run(single):
+    """appell's own topics: |T| / (mu N) per wheel (inside the cone: below 1 while the
+    robot rolls at 0.3 m/s), and wheels_sliding false throughout without --wheel-slip."""
+    log, _ = single
+    use = np.array(log["friction_use"])
+    assert use.ndim == 2 and use.shape[0] >= 3 and use.shape[1] == 2
+    assert np.all(np.isfinite(use)) and np.all((use >= 0) & (use < 1))
+    assert log["sliding"] and not any(log["sliding"])

@@ -81,7 +81,8 @@ def run_track(args) -> str:
 def run_study(args) -> str:
     from ..files import CSV, PLOT, Outputs, check_targets
     from ..options import number_list
-    from .study import plot_study, run_study
+    from .study import run_study
+    from .study_plot import plot_study
     _check(args)
     controllers = tuple(c.strip() for c in args.controller.split(",") if c.strip())
     unknown = [c for c in controllers if c not in CONTROLLERS]

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import AppellError
+from . import packets as K
 from . import protocol as P
 from . import geometry as G
 from .laser import ScanSettings, nearest_hits
@@ -155,7 +156,7 @@ class Emulator:
         self._clients: set[asyncio.Task] = set()
         #: interfaces other than the robot protocol (:mod:`appell.ros2`): each has
         #: ``robots`` (the indices it serves) and ``on_sip(now, states)``, called every
-        #: SIP period with those robots' :class:`~appell.emulator.protocol.SipState`
+        #: SIP period with those robots' :class:`~appell.emulator.packets.SipState`
         self.sip_listeners: list = []
 
     # -- life cycle -------------------------------------------------------------------
@@ -329,7 +330,7 @@ class Emulator:
             if pkt.id < conn.stage:              # the client restarted: follow it
                 conn.stage = pkt.id
             e = self.world.emulator
-            self._send(conn, P.sync_reply(pkt.id, name=self.name, robot_type=e.type,
+            self._send(conn, K.sync_reply(pkt.id, name=self.name, robot_type=e.type,
                                           subtype=e.subtype))
             conn.stage = pkt.id + 1
         else:
@@ -350,7 +351,7 @@ class Emulator:
             log.info("robot %d: %s closed the connection", i, conn.peer)
             return
         if cid == C.CONFIG:
-            self._send(conn, P.config_packet(**self._config_values(fw)))
+            self._send(conn, K.config_packet(**self._config_values(fw)))
             return
         if cid == C.STOP:
             fw.stop()
@@ -434,7 +435,7 @@ class Emulator:
             laser.increment = arg / 100 * DEG
 
     def _simstat(self, i: int) -> bytes:
-        return P.simstat_packet(self.world.true_pose(i), round(PHYSICS_DT * 1000),
+        return K.simstat_packet(self.world.true_pose(i), round(PHYSICS_DT * 1000),
                                 round(SIP_PERIOD * 1000))
 
     def _ignore(self, conn, pkt, why: str) -> None:
@@ -521,7 +522,7 @@ class Emulator:
                         self._send(conn, self._simstat(conn.robot))
                     if conn.robot not in packets:
                         states[conn.robot] = self._sip_state(conn.robot)
-                        packets[conn.robot] = P.sip(states[conn.robot])
+                        packets[conn.robot] = K.sip(states[conn.robot])
                     self._send(conn, packets[conn.robot])
                     conn.sips += 1
             # the same SIP for the other interfaces (ROS 2): one reading of the sonar each
@@ -591,9 +592,9 @@ class Emulator:
                                         # point in the world (the view's rays end there)
                                         "origin": np.round(job.origin, 4).tolist(),
                                         "hits": np.round(hits, 3).tolist()}
-        return P.laser_packets(ranges, job.settings.extended, (odo.x, odo.y, odo.theta))
+        return K.laser_packets(ranges, job.settings.extended, (odo.x, odo.y, odo.theta))
 
-    def _sip_state(self, i: int) -> P.SipState:
+    def _sip_state(self, i: int) -> K.SipState:
         w = self.world
         robot = w.robots[i]
         fw, odo = robot.firmware, robot.odometry
@@ -601,7 +602,7 @@ class Emulator:
         right, left = w.drive.sides(v, rotation)
         stall_right, stall_left = w.drive.side_stall(fw.stall)
         sonar = robot.sonar
-        return P.SipState(
+        return K.SipState(
             x=odo.x, y=odo.y, theta=odo.theta, left=left, right=right,
             battery=13.0, stall_left=stall_left, stall_right=stall_right,
             motors_enabled=fw.motors_enabled, estop=fw.estop, moving=fw.moving,

@@ -31,7 +31,9 @@ INSTALL = ("ROS 2 is not installed for this Python: pip install 'appell[ros2]' "
            "(docs/ros2.md)")
 #: RosAria's queue depths
 DEPTH = {"pose": 1000, "sonar": 50, "battery_voltage": 1000, "motors_state": 5,
-         "ground_truth": 100}
+         "ground_truth": 100, "friction_use": 10, "wheels_sliding": 10}
+#: SIPs between two recoveries of the friction forces (a few ms of work each, in a thread)
+FRICTION_EVERY = 10
 
 
 #: the message and service types the node uses: name -> module
@@ -40,7 +42,8 @@ TYPES = {"Point32": "geometry_msgs.msg", "Twist": "geometry_msgs.msg",
          "PointCloud2": "sensor_msgs.msg", "PointField": "sensor_msgs.msg",
          "Bool": "std_msgs.msg", "Float64": "std_msgs.msg", "Empty": "std_srvs.srv",
          "SingleThreadedExecutor": "rclpy.executors", "DurabilityPolicy": "rclpy.qos",
-         "QoSProfile": "rclpy.qos", "Time": "builtin_interfaces.msg"}
+         "QoSProfile": "rclpy.qos", "Time": "builtin_interfaces.msg",
+         "Clock": "rosgraph_msgs.msg", "Float64MultiArray": "std_msgs.msg"}
 
 
 def _ros() -> SimpleNamespace:
@@ -77,6 +80,7 @@ class RosBridge:
         self.loop = None
         self.nodes, self.pubs = [], []
         self._motors: list[bool | None] = [None] * emulator.count
+        self._sips, self._job = 0, None         # the friction recovery's turn, and its job
         self._thread = None
 
     # -- life cycle ------------------------------------------------------------------
@@ -97,7 +101,12 @@ class RosBridge:
                                                           DEPTH["ground_truth"]),
                     "battery_voltage": node.create_publisher(R.Float64, "~/battery_voltage",
                                                              DEPTH["battery_voltage"]),
-                    "motors_state": node.create_publisher(R.Bool, "~/motors_state", latched)}
+                    "motors_state": node.create_publisher(R.Bool, "~/motors_state", latched),
+                    # appell's own: each wheel's |T| / (mu N), and whether a wheel slides
+                    "friction_use": node.create_publisher(R.Float64MultiArray, "~/friction_use",
+                                                          DEPTH["friction_use"]),
+                    "wheels_sliding": node.create_publisher(R.Bool, "~/wheels_sliding",
+                                                            DEPTH["wheels_sliding"])}
             if self.emulator.world.robots[i].sonar is not None:
                 pubs["sonar"] = node.create_publisher(R.PointCloud, "~/sonar", DEPTH["sonar"])
                 pubs["sonar_pointcloud2"] = node.create_publisher(
@@ -112,6 +121,10 @@ class RosBridge:
             self.nodes.append(node)
             self.pubs.append(pubs)
             log.info("robot %d: ROS 2 node %s", i, node.get_fully_qualified_name())
+        # under --speedup the emulator's time is not the machine's: /clock carries it, for
+        # the nodes with use_sim_time (one publisher, on the first robot's node)
+        self.clock = (self.nodes[0].create_publisher(R.Clock, "/clock", 10)
+                      if self.sim_time else None)
         self.emulator.sip_listeners.append(self)
         self._thread = threading.Thread(target=self._spin, name="appell-ros2", daemon=True)
         self._thread.start()
@@ -154,6 +167,9 @@ class RosBridge:
 
     # -- out: at each SIP, from the loop ------------------------------------------------
     def on_sip(self, now: float, states: dict) -> None:
+        if self.clock is not None:
+            self.clock.publish(self.ros.Clock(clock=self._sim_stamp()))
+        self._friction()
         for i, state in states.items():
             driver = self.drivers[i]
             driver.tick(self.emulator.world.time)
@@ -162,8 +178,7 @@ class RosBridge:
     def _publish(self, i: int, reading: Reading) -> None:
         R, pubs, prefix = self.ros, self.pubs[i], self.names[i][1]
         if self.sim_time:
-            ns = int(round(self.emulator.world.time * 1e9))
-            stamp = R.Time(sec=ns // 10**9, nanosec=ns % 10**9)
+            stamp = self._sim_stamp()
         else:
             stamp = self.nodes[i].get_clock().now().to_msg()
         pubs["pose"].publish(self._odometry(reading.odometry, stamp, prefix + "odom",
@@ -171,6 +186,8 @@ class RosBridge:
         pubs["ground_truth"].publish(self._odometry(reading.truth, stamp, "map",
                                                     prefix + "base_link"))
         pubs["battery_voltage"].publish(R.Float64(data=float(reading.battery)))
+        world = self.emulator.world
+        pubs["wheels_sliding"].publish(R.Bool(data=bool(world.wheel_slip and world.sliding[i])))
         if self._motors[i] != reading.motors:           # latched: on change only
             self._motors[i] = reading.motors
             pubs["motors_state"].publish(R.Bool(data=bool(reading.motors)))
@@ -180,6 +197,29 @@ class RosBridge:
             cloud.points = [R.Point32(x=float(x), y=float(y), z=0.0) for x, y in reading.sonar]
             pubs["sonar"].publish(cloud)
             pubs["sonar_pointcloud2"].publish(self._cloud2(reading.sonar, stamp, prefix + "sonar"))
+
+    def _friction(self) -> None:
+        """Every FRICTION_EVERY SIPs, the friction forces recovered from the model in a
+        worker thread (as the live view does); each robot's friction_use when they come."""
+        from ..emulator.view import friction_use
+        self._sips += 1
+        job = self._job
+        if job is not None and job.done():
+            self._job = None
+            try:
+                use = job.result()
+            except Exception:           # a recovery that failed: no message, no crash
+                use = None
+            if use is not None:
+                for i in self.robots:
+                    self.pubs[i]["friction_use"].publish(
+                        self.ros.Float64MultiArray(data=[float(u) for u in use[i]]))
+        if self._job is None and self._sips % FRICTION_EVERY == 0:
+            self._job = self.loop.run_in_executor(None, friction_use, self.emulator.world)
+
+    def _sim_stamp(self):
+        ns = int(round(self.emulator.world.time * 1e9))
+        return self.ros.Time(sec=ns // 10**9, nanosec=ns % 10**9)
 
     def _odometry(self, o, stamp, frame: str, child: str):
         msg = self.ros.Odometry()

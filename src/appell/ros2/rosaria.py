@@ -44,7 +44,7 @@ class Odometry:
 
 
 def odometry(state) -> Odometry:
-    """The robot's odometry from a :class:`~appell.emulator.protocol.SipState`: its pose as
+    """The robot's odometry from a :class:`~appell.emulator.packets.SipState`: its pose as
     the encoders integrate it, its forward speed (the mean of the sides' speeds), lateral
     speed and rate of turn."""
     return Odometry(state.x, state.y, state.theta, (state.left + state.right) / 2,

@@ -46,7 +46,7 @@ _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 def robot_document(source) -> dict:
     """The TOML document of a robot file (a path) or a built-in (its name), read with
     tomllib; a RobotFileError when there is none."""
-    from ..robots.spec import read_robot_text
+    from ..robots.source import read_robot_text
     text, _ = read_robot_text(source)
     return tomllib.loads(text)
 
