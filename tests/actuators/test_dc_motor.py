@@ -1,4 +1,7 @@
 """Drive motors: the rotor in M, closed-form speed and time constants, power balance."""
+import tomllib
+from importlib import resources
+
 import numpy as np
 import pytest
 import sympy as sp
@@ -114,8 +117,8 @@ def test_current_and_voltage_limits_hold(pioneer):
     np.testing.assert_allclose(run.tau, 0.5 * motors[0].torque_per_ampere)
 
 
-_BASE = appell.robots.spec.tomllib.loads(
-    (appell.robots.spec.resources.files("appell.robots") / "data" / "pioneer3dx.toml")
+_BASE = tomllib.loads(
+    (resources.files("appell.robots") / "data" / "pioneer3dx.toml")
     .read_text())
 
 

@@ -1,5 +1,7 @@
 """[[payload]] in a robot file: a body on the chassis, in M, in the statics, in Kane."""
 import copy
+import tomllib
+from importlib import resources
 
 import pytest
 import sympy as sp
@@ -8,7 +10,6 @@ import appell
 from appell.errors import RobotFileError
 from appell.robots import parse_robot
 from appell.robots.build import normal_load_parameters
-from appell.robots.spec import resources, tomllib
 
 RAW = tomllib.loads((resources.files("appell.robots") / "data" / "amigobot.toml").read_text())
 

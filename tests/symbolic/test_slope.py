@@ -110,7 +110,8 @@ def test_a_slope_too_steep_for_mu_is_reported_as_slip():
 def test_ground_slope_in_a_robot_file_and_its_errors():
     import copy
     from appell.robots import parse_robot
-    from appell.robots.spec import tomllib, resources
+    import tomllib
+    from importlib import resources
     raw = tomllib.loads((resources.files("appell.robots") / "data" / "amigobot.toml")
                         .read_text())
     sloped = copy.deepcopy(raw)
