@@ -15,12 +15,12 @@ import pytest
 from appell.emulator import clock as C
 
 APPELL = [sys.executable, "-m", "appell.cli"]
-TABLE = "t,robot,v,w\n0,0,0.3,0\n0,1,0.2,0.3\n4,0,0.3,0.5\n9,1,0,0\n12,0,-0.2,0\n"
+TABLE = "t,robot,v,w\n0,0,0.3,0\n0,1,0.2,0.6\n2,0,0.3,0.5\n5,1,0,0\n6,0,-0.2,0\n"
 
 
 def _emulate(tmp_path, name: str, seed: int, table: str = TABLE, *extra):
     (tmp_path / "cmds.csv").write_text(table)
-    return subprocess.run([*APPELL, "emulate", "--speedup", "max", "--duration", "15",
+    return subprocess.run([*APPELL, "emulate", "--speedup", "max", "--duration", "8",
                            "--seed", str(seed), "--map", "office", "--robots", "2",
                            "--commands", "cmds.csv", "--log", name, "--port", "0",
                            "--quiet", *extra], cwd=tmp_path, capture_output=True, text=True,
@@ -40,9 +40,9 @@ def test_two_runs_with_the_same_seed_write_the_same_log(tmp_path):
     with open(tmp_path / "a.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     last = {r["robot"]: r for r in rows}
-    assert float(rows[-1]["t"]) == pytest.approx(15.0, abs=0.02)    # all of it simulated
+    assert float(rows[-1]["t"]) == pytest.approx(8.0, abs=0.02)    # all of it simulated
     first = {r["robot"]: r for r in reversed(rows)}
-    # robot 0 went forward, then turned, then back; robot 1 turned and stopped at 9 s
+    # robot 0 went forward, then turned, then back; robot 1 turned and stopped at 5 s
     assert float(last["0"]["odometry_x_m"]) != pytest.approx(float(first["0"]["odometry_x_m"]))
     assert abs(float(last["1"]["odometry_theta_rad"])) > 1.0
     assert all(r["emulator_overruns"] == "0" for r in rows)
@@ -57,9 +57,19 @@ def test_two_runs_with_the_same_seed_write_the_same_log(tmp_path):
     ("t,robot,v\n0,0,0.1\n", "missing column(s) w"),
 ])
 def test_a_bad_command_table_is_refused_naming_the_line(tmp_path, table, message):
-    run = _emulate(tmp_path, "x.csv", 1, table)
-    assert run.returncode == 2 and message in run.stderr and "Traceback" not in run.stderr
-    assert not (tmp_path / "x.csv").exists()
+    from appell.emulator.script import read_commands
+    from appell.errors import AppellError
+    (tmp_path / "cmds.csv").write_text(table)
+    with pytest.raises(AppellError) as refused:
+        read_commands(tmp_path / "cmds.csv", 2, holonomic=False)
+    assert message in str(refused.value) and "cmds.csv" in str(refused.value)
+
+
+def test_the_command_line_refuses_a_bad_table_before_it_builds_anything(tmp_path):
+    run = _emulate(tmp_path, "x.csv", 1, "t,robot,v,w\n0,2,0.1,0\n")
+    assert run.returncode == 2 and "Traceback" not in run.stderr
+    assert "column 'robot': 2 is not one of the robots 0..1" in run.stderr
+    assert not (tmp_path / "x.csv").exists() and "listening" not in run.stdout
 
 
 class FakeMonotonic:
