@@ -20,7 +20,6 @@ the settings MuJoCo recommends against slip; its defaults creep, see BENCHMARKS.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
