@@ -22,11 +22,12 @@ def read_commands(path, robots: int, holonomic: bool):
     """(t, robot, v, w, v_lat) rows of the table, checked: times from 0 on and in order,
     robots among those emulated."""
     columns = ["t", "robot", "v", "w"]
-    header = read_table(path, ["t"], "command table").header
-    lateral = "v_lat" in header
+    table = read_table(path, columns, "command table")
+    lateral = "v_lat" in table.header
     if lateral and not holonomic:
         raise AppellError(f"{path}: column 'v_lat': this robot cannot move sideways")
-    table = read_table(path, columns + (["v_lat"] if lateral else []), "command table")
+    if lateral:                     # read again only for the optional column
+        table = read_table(path, columns + ["v_lat"], "command table")
     rows = []
     last = 0.0
     for k, row in enumerate(table.data):

@@ -12,7 +12,7 @@ import os
 from pathlib import Path
 
 from ..errors import AppellError
-from .rosaria import Driver, Reading
+from .rosaria import Reading, reading
 
 INSTALL = "--bag needs rosbags: pip install 'appell[ros2]'"
 
@@ -46,7 +46,6 @@ class BagRecorder:
         self.emulator = emulator
         self.robots = list(range(emulator.count))
         self.prefixes = prefixes
-        self.readers = [Driver(emulator.world, i) for i in self.robots]    # readings only
         self.writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
         self.writer.open()
         self.connections = []
@@ -63,8 +62,7 @@ class BagRecorder:
     def on_sip(self, now: float, states: dict) -> None:
         t_ns = int(round(self.emulator.world.time * 1e9))
         for i, state in states.items():
-            reading = self.readers[i].reading(state, now)
-            self._write(i, reading, t_ns)
+            self._write(i, reading(self.emulator.world, i, state, now), t_ns)
 
     def _write(self, i: int, r: Reading, t_ns: int) -> None:
         T, frame = self.ts.types, self.prefixes[i][1]

@@ -199,10 +199,15 @@ class Driver:
 
     def reading(self, state, now: float) -> Reading:
         """The topics' contents from the SIP ``state`` (what ARIA clients get too)."""
-        robot = self.world.robots[self.index]
-        x, y, theta = self.world.true_pose(self.index)
-        v, v_lat, w = (float(c) for c in self.world.body_velocity(self.index))
-        sonar = (sonar_points(robot.sonar.spec.units, robot.sonar.latest)
-                 if robot.sonar is not None else None)
-        return Reading(now, odometry(state), Odometry(x, y, theta, v, v_lat, w), sonar,
-                       state.battery, state.motors_enabled)
+        return reading(self.world, self.index, state, now)
+
+
+def reading(world, index: int, state, now: float) -> Reading:
+    """Robot ``index``'s topics at a SIP: ``state`` (its SipState) and the world's truth."""
+    robot = world.robots[index]
+    x, y, theta = world.true_pose(index)
+    v, v_lat, w = (float(c) for c in world.body_velocity(index))
+    sonar = (sonar_points(robot.sonar.spec.units, robot.sonar.latest)
+             if robot.sonar is not None else None)
+    return Reading(now, odometry(state), Odometry(x, y, theta, v, v_lat, w), sonar,
+                   state.battery, state.motors_enabled)
